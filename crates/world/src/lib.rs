@@ -1,2 +1,18 @@
-//! world
+//! The particle world of the Multi-Agent Particle Environment and its games, `simple` and
+//! `ranger_poacher_uav`, matching the original Python code step for step.
+//!
+//! Pure: no ROS, no learning. [`physics`] moves discs; [`game`] defines what a game is and
+//! chooses one by name; [`games`] holds the scenarios; [`episode`] runs seeded episodes and
+//! reports their outcomes; [`policy`] holds scripted and random baselines; [`render`] draws
+//! frames and GIFs without a display.
+
+pub mod episode;
+pub mod game;
+pub mod games;
+pub mod physics;
+pub mod policy;
 pub mod render;
+
+pub use episode::{Ending, Env, EpisodeOutcome, StepResult};
+pub use game::{AgentId, Game, GameName, Observation, StepEvent, StepReport, UnknownGame};
+pub use physics::{Body, Control, PhysicsParams, Vec2, World};

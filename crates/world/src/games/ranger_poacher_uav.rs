@@ -1,0 +1,310 @@
+//! `ranger_poacher_uav`: a poacher after animals, a ranger and a UAV after the poacher.
+//!
+//! The course's scenario (SCENARIO.md): the ranger catches the poacher by coming within
+//! 0.15; the poacher captures an animal by staying within 0.135 of it for 20 steps in a
+//! row; the ranger and the UAV share what they see of the poacher.
+
+use serde::{Deserialize, Serialize};
+
+use crate::game::{AgentId, Game, GameName, Observation, StepEvent, StepReport};
+use crate::physics::{Body, Control, PhysicsParams, Vec2, World};
+use crate::render::{Disc, Scene};
+
+/// Number of agents.
+pub const N_AGENTS: usize = 3;
+/// Number of animals.
+pub const N_ANIMALS: usize = 8;
+/// Observation length: own state 4, two others 7 each, animals 16.
+pub const OBS_DIM: usize = 4 + 7 * (N_AGENTS - 1) + 2 * N_ANIMALS;
+/// The poacher's id.
+pub const POACHER: AgentId = AgentId(0);
+/// The ranger's id.
+pub const RANGER: AgentId = AgentId(1);
+/// The UAV's id.
+pub const UAV: AgentId = AgentId(2);
+/// The ranger catches the poacher strictly closer than this.
+pub const CATCH_DISTANCE: f64 = 0.15;
+/// The poacher is on an animal strictly closer than this.
+pub const CAPTURE_DISTANCE: f64 = 0.135;
+/// Consecutive steps on an animal that capture it.
+pub const CAPTURE_STEPS: u32 = 20;
+/// Agents start uniformly in [-RESET_HALF_WIDTH, RESET_HALF_WIDTH]^2.
+pub const RESET_HALF_WIDTH: f64 = 0.9;
+/// Rewards (poacher, ranger, UAV) for a step in which the poacher is caught.
+pub const CATCH_REWARD: [f64; 3] = [-1.0, 1.0, 1.0];
+/// Rewards (poacher, ranger, UAV) for a step in which an animal is captured.
+pub const CAPTURE_REWARD: [f64; 3] = [1.25, -5.0, -5.0];
+/// The animals' fixed positions, on a circle of radius 0.70.
+pub const ANIMALS: [[f64; 2]; N_ANIMALS] = [
+    [0.647, 0.268],
+    [0.268, 0.647],
+    [-0.268, 0.647],
+    [-0.647, 0.268],
+    [-0.647, -0.268],
+    [-0.268, -0.647],
+    [0.268, -0.647],
+    [0.647, -0.268],
+];
+
+/// Another agent as seen by the observer.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SeenAgent {
+    /// Who it is.
+    pub id: AgentId,
+    /// Its absolute position.
+    pub pos: Vec2,
+    /// Its absolute velocity.
+    pub vel: Vec2,
+}
+
+/// What one agent of `ranger_poacher_uav` perceives, in a form another robot stack can fill in.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RpuObservation {
+    /// The observer.
+    pub observer: AgentId,
+    /// Own absolute position.
+    pub pos: Vec2,
+    /// Own absolute velocity.
+    pub vel: Vec2,
+    /// The other agents in id order skipping the observer; `None` where not seen.
+    pub others: [Option<SeenAgent>; N_AGENTS - 1],
+    /// The animals' absolute positions.
+    pub animals: [Vec2; N_ANIMALS],
+    /// Each animal's capture counter (0..20), public knowledge; not part of the network input.
+    pub capture_steps: [u32; N_ANIMALS],
+}
+
+impl RpuObservation {
+    /// The ids of the two agents other than `observer`, in the slot order of `others`.
+    pub fn other_ids(observer: AgentId) -> [AgentId; N_AGENTS - 1] {
+        let mut ids = [AgentId(0); N_AGENTS - 1];
+        let mut k = 0;
+        for j in 0..N_AGENTS {
+            if j != observer.0 {
+                ids[k] = AgentId(j);
+                k += 1;
+            }
+        }
+        ids
+    }
+
+    /// Writes the original's 34 values: own pos, own vel, per other agent
+    /// (relative pos, velocity, one-hot id) or 7 zeros, then animals relative to self.
+    pub fn encode(&self, out: &mut [f64]) {
+        assert_eq!(out.len(), OBS_DIM, "ranger_poacher_uav observation has 34 values");
+        out[..4].copy_from_slice(&[self.pos.x, self.pos.y, self.vel.x, self.vel.y]);
+        for (k, other) in self.others.iter().enumerate() {
+            let slot = &mut out[4 + 7 * k..4 + 7 * (k + 1)];
+            slot.fill(0.0);
+            if let Some(o) = other {
+                let rel = o.pos - self.pos;
+                slot[..4].copy_from_slice(&[rel.x, rel.y, o.vel.x, o.vel.y]);
+                if let Some(hot) = slot.get_mut(4 + o.id.0) {
+                    *hot = 1.0;
+                }
+            }
+        }
+        let base = 4 + 7 * (N_AGENTS - 1);
+        for (k, a) in self.animals.iter().enumerate() {
+            let rel = a - self.pos;
+            out[base + 2 * k] = rel.x;
+            out[base + 2 * k + 1] = rel.y;
+        }
+    }
+
+    /// The poacher as this observer sees it, if it does (ranger and UAV only).
+    pub fn poacher(&self) -> Option<SeenAgent> {
+        self.others.iter().flatten().find(|o| o.id == POACHER).copied()
+    }
+}
+
+/// The `ranger_poacher_uav` scenario.
+#[derive(Clone, Debug)]
+pub struct RangerPoacherUav {
+    world: World,
+    /// Per animal: consecutive steps the poacher has been on it.
+    pub capture_steps: [u32; N_ANIMALS],
+    /// Per animal: captured this episode.
+    pub captured: [bool; N_ANIMALS],
+    /// The ranger caught the poacher this episode.
+    pub poacher_caught: bool,
+    sight: [f64; N_AGENTS],
+}
+
+impl Default for RangerPoacherUav {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+fn agent(name: &str, size: f64, accel: f64, max_speed: f64, color: [f32; 3]) -> Body {
+    let mut b = Body::new(name, true);
+    b.size = size;
+    b.accel = Some(accel);
+    b.max_speed = Some(max_speed);
+    b.color = color;
+    b
+}
+
+impl RangerPoacherUav {
+    /// The course's world: poacher, ranger, UAV and the eight animals.
+    pub fn new() -> Self {
+        let agents = vec![
+            agent("poacher", 0.075, 2.0, 1.0, [0.85, 0.35, 0.35]),
+            agent("ranger", 0.075, 2.15, 1.0, [0.35, 0.35, 0.85]),
+            agent("uav", 0.05, 3.0, 1.3, [0.35, 0.85, 0.35]),
+        ];
+        let animals = ANIMALS
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let mut b = Body::new(format!("animal {k}"), false);
+                b.size = 0.06;
+                b.color = [0.5, 0.5, 0.5];
+                b.pos = Vec2::new(p[0], p[1]);
+                b
+            })
+            .collect();
+        Self {
+            world: World::new(agents, animals, PhysicsParams::default()),
+            capture_steps: [0; N_ANIMALS],
+            captured: [false; N_ANIMALS],
+            poacher_caught: false,
+            sight: [0.3, 0.3, 0.5],
+        }
+    }
+
+    /// How far each agent sees (poacher, ranger, UAV).
+    pub fn sight(&self, agent: AgentId) -> f64 {
+        self.sight[agent.0]
+    }
+
+    fn pos(&self, agent: AgentId) -> Vec2 {
+        self.world.bodies[agent.0].pos
+    }
+
+    /// Whether `observer` sees `target` now (the ranger and UAV share sightings of the poacher).
+    pub fn sees(&self, observer: AgentId, target: AgentId) -> bool {
+        let dist = |a: AgentId, b: AgentId| (self.pos(a) - self.pos(b)).norm();
+        if observer == POACHER {
+            dist(POACHER, target) < self.sight[POACHER.0]
+        } else if target == POACHER {
+            dist(RANGER, POACHER) < self.sight[RANGER.0] || dist(UAV, POACHER) < self.sight[UAV.0]
+        } else {
+            true
+        }
+    }
+
+    /// The structured observation of `observer`.
+    pub fn observe_structured(&self, observer: AgentId) -> RpuObservation {
+        let me = &self.world.bodies[observer.0];
+        let others = RpuObservation::other_ids(observer).map(|id| {
+            self.sees(observer, id).then(|| SeenAgent {
+                id,
+                pos: self.world.bodies[id.0].pos,
+                vel: self.world.bodies[id.0].vel,
+            })
+        });
+        let mut animals = [Vec2::zeros(); N_ANIMALS];
+        for (a, b) in animals.iter_mut().zip(self.world.landmarks()) {
+            *a = b.pos;
+        }
+        RpuObservation {
+            observer,
+            pos: me.pos,
+            vel: me.vel,
+            others,
+            animals,
+            capture_steps: self.capture_steps,
+        }
+    }
+
+    /// Sets the capture counters and flags, for replaying a recorded state.
+    pub fn set_progress(&mut self, capture_steps: [u32; N_ANIMALS], poacher_caught: bool) {
+        self.capture_steps = capture_steps;
+        self.poacher_caught = poacher_caught;
+        self.captured = capture_steps.map(|c| c >= CAPTURE_STEPS);
+    }
+}
+
+impl Game for RangerPoacherUav {
+    fn name(&self) -> GameName {
+        GameName::RangerPoacherUav
+    }
+
+    fn world(&self) -> &World {
+        &self.world
+    }
+
+    fn world_mut(&mut self) -> &mut World {
+        &mut self.world
+    }
+
+    fn reset(&mut self, uniform: &mut dyn FnMut() -> f64) {
+        let w = RESET_HALF_WIDTH;
+        for body in &mut self.world.bodies[..N_AGENTS] {
+            let x = -w + 2.0 * w * uniform();
+            let y = -w + 2.0 * w * uniform();
+            body.pos = Vec2::new(x, y);
+            body.vel = Vec2::zeros();
+        }
+        self.capture_steps = [0; N_ANIMALS];
+        self.captured = [false; N_ANIMALS];
+        self.poacher_caught = false;
+    }
+
+    fn step(&mut self, controls: &[Control], rewards: &mut [f64]) -> StepReport {
+        self.world.step(controls);
+        let poacher = self.pos(POACHER);
+        let caught = (self.pos(RANGER) - poacher).norm() < CATCH_DISTANCE;
+        self.poacher_caught |= caught;
+        let mut captured_now = None;
+        for (k, animal) in self.world.landmarks().iter().enumerate() {
+            if (poacher - animal.pos).norm() < CAPTURE_DISTANCE {
+                self.capture_steps[k] += 1;
+            } else {
+                self.capture_steps[k] = 0;
+            }
+            if self.capture_steps[k] >= CAPTURE_STEPS {
+                self.captured[k] = true;
+                captured_now.get_or_insert(k);
+            }
+        }
+        let (event, reward) = match (caught, captured_now) {
+            (true, _) => (Some(StepEvent::PoacherCaught), CATCH_REWARD),
+            (false, Some(k)) => (Some(StepEvent::AnimalCaptured(k)), CAPTURE_REWARD),
+            (false, None) => (None, [0.0; 3]),
+        };
+        rewards.copy_from_slice(&reward);
+        StepReport {
+            done: event.is_some(),
+            event,
+        }
+    }
+
+    fn observation(&self, agent: AgentId) -> Observation {
+        Observation::RangerPoacherUav(self.observe_structured(agent))
+    }
+
+    fn scene(&self) -> Scene {
+        let mut discs = Vec::with_capacity(self.world.bodies.len());
+        for (i, b) in self.world.bodies.iter().enumerate() {
+            let is_agent = i < N_AGENTS;
+            discs.push(Disc {
+                pos: [b.pos.x, b.pos.y],
+                radius: b.size,
+                color: b.color,
+                alpha: if is_agent { 0.5 } else { 1.0 },
+                sight: is_agent.then(|| self.sight[i]),
+                progress: (!is_agent).then(|| {
+                    let k = i - N_AGENTS;
+                    f64::from(self.capture_steps[k]) / f64::from(CAPTURE_STEPS)
+                }),
+            });
+        }
+        Scene {
+            discs,
+            status: None,
+        }
+    }
+}
