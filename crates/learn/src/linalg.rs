@@ -104,6 +104,11 @@ impl<'a> MatRef<'a> {
         &self.data[s..s + self.rows]
     }
 
+    /// The underlying slice, including any padding between columns.
+    pub fn data(&self) -> &'a [f32] {
+        self.data
+    }
+
     /// Element at row `r`, column `j`.
     #[inline]
     pub fn get(&self, r: usize, j: usize) -> f32 {
@@ -196,6 +201,11 @@ impl<'a> MatMut<'a> {
     pub fn col_mut(&mut self, j: usize) -> &mut [f32] {
         let s = j * self.col_stride;
         &mut self.data[s..s + self.rows]
+    }
+
+    /// The underlying slice, including any padding between columns.
+    pub fn data_mut(&mut self) -> &mut [f32] {
+        self.data
     }
 
     /// Read-only view of the same matrix.

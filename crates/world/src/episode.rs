@@ -176,13 +176,12 @@ impl Env {
             let w = self.game.world();
             (w.bodies[0].pos - w.bodies[1].pos).norm()
         });
-        let outcome = EpisodeOutcome {
+        EpisodeOutcome {
             episode: self.episode,
             ending,
             returns: self.returns.clone(),
             final_distance,
-        };
-        outcome
+        }
     }
 }
 

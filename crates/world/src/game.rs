@@ -107,6 +107,8 @@ pub struct StepReport {
 }
 
 /// What one agent perceives, in structured form; [`Observation::encode`] is the network input.
+// Boxing the larger variant would allocate on every observation in the step loop.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Observation {
     /// `simple`: own velocity and where the landmark is.

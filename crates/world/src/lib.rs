@@ -10,6 +10,7 @@ pub mod episode;
 pub mod game;
 pub mod games;
 pub mod physics;
+pub mod play;
 pub mod policy;
 pub mod render;
 

@@ -112,7 +112,13 @@ impl Control {
 
     /// A control with each component clamped into [-1, 1]; non-finite parts become 0.
     pub fn clamped(x: f64, y: f64) -> Self {
-        let c = |v: f64| if v.is_finite() { v.clamp(-1.0, 1.0) } else { 0.0 };
+        let c = |v: f64| {
+            if v.is_finite() {
+                v.clamp(-1.0, 1.0)
+            } else {
+                0.0
+            }
+        };
         Control(Vec2::new(c(x), c(y)))
     }
 }

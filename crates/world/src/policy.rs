@@ -9,7 +9,7 @@ use std::str::FromStr;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::game::{AgentId, Observation};
+use crate::game::{AgentId, GameName, Observation};
 use crate::games::ranger_poacher_uav::{N_ANIMALS, POACHER, RANGER, RpuObservation, UAV};
 use crate::physics::{Control, Vec2};
 
@@ -30,6 +30,19 @@ pub fn steer(pos: Vec2, vel: Vec2, target: Vec2) -> Control {
 pub fn steer_with(pos: Vec2, vel: Vec2, target: Vec2, gain: f64, damping: f64) -> Control {
     let u = (target - pos) * gain - vel * damping;
     Control::clamped(u.x, u.y)
+}
+
+/// `simple`'s baseline: steer to the landmark.
+#[derive(Clone, Debug, Default)]
+pub struct ScriptedSeeker;
+
+impl Policy for ScriptedSeeker {
+    fn act(&mut self, obs: &Observation) -> Control {
+        match obs {
+            Observation::Simple(o) => steer_with(o.pos, o.vel, o.landmark, 4.0, 2.0),
+            Observation::RangerPoacherUav(_) => Control::ZERO,
+        }
+    }
 }
 
 fn rpu(obs: &Observation) -> Option<&RpuObservation> {
@@ -206,13 +219,14 @@ impl BuiltinPolicy {
             .unwrap_or("scripted")
     }
 
-    /// This built-in for `agent` of ranger_poacher_uav (scripted needs to know the role).
-    pub fn build(self, agent: AgentId, seed: u64) -> Box<dyn Policy> {
+    /// This built-in for `agent` of `game` (scripted needs to know the game and the role).
+    pub fn build(self, game: GameName, agent: AgentId, seed: u64) -> Box<dyn Policy> {
         match self {
-            BuiltinPolicy::Scripted => match agent {
-                POACHER => Box::new(ScriptedPoacher),
-                RANGER => Box::new(ScriptedRanger::default()),
-                UAV => Box::new(ScriptedUav::default()),
+            BuiltinPolicy::Scripted => match (game, agent) {
+                (GameName::Simple, _) => Box::new(ScriptedSeeker),
+                (_, POACHER) => Box::new(ScriptedPoacher),
+                (_, RANGER) => Box::new(ScriptedRanger::default()),
+                (_, UAV) => Box::new(ScriptedUav::default()),
                 _ => Box::new(IdlePolicy),
             },
             BuiltinPolicy::Random => Box::new(RandomPolicy::new(seed)),
@@ -252,11 +266,14 @@ impl FromStr for BuiltinPolicy {
 mod tests {
     use super::*;
     use crate::episode::{Ending, Env};
-    use crate::game::GameName;
-    use crate::games::ranger_poacher_uav::{CAPTURE_STEPS, RangerPoacherUav};
     use crate::game::Game;
+    use crate::games::ranger_poacher_uav::{CAPTURE_STEPS, RangerPoacherUav};
 
-    fn play(game: &mut RangerPoacherUav, policies: &mut [Box<dyn Policy>], steps: u32) -> Option<(u32, crate::game::StepEvent)> {
+    fn play(
+        game: &mut RangerPoacherUav,
+        policies: &mut [Box<dyn Policy>],
+        steps: u32,
+    ) -> Option<(u32, crate::game::StepEvent)> {
         let mut rewards = [0.0; 3];
         for t in 1..=steps {
             let controls: Vec<Control> = (0..3)
@@ -282,7 +299,11 @@ mod tests {
 
     #[test]
     fn chasing_ranger_catches_a_standing_poacher() {
-        let mut g = placed(Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.1), Vec2::new(-0.8, -0.8));
+        let mut g = placed(
+            Vec2::new(0.0, 0.0),
+            Vec2::new(0.2, 0.1),
+            Vec2::new(-0.8, -0.8),
+        );
         let mut pols: Vec<Box<dyn Policy>> = vec![
             Box::new(IdlePolicy),
             Box::new(ScriptedRanger::default()),
@@ -296,7 +317,11 @@ mod tests {
     #[test]
     fn ranger_finds_an_unseen_poacher_with_the_uav() {
         // Poacher out of the ranger's sight; the UAV's search brings it into the team's view.
-        let mut g = placed(Vec2::new(0.6, 0.0), Vec2::new(-0.6, 0.0), Vec2::new(0.0, -0.6));
+        let mut g = placed(
+            Vec2::new(0.6, 0.0),
+            Vec2::new(-0.6, 0.0),
+            Vec2::new(0.0, -0.6),
+        );
         assert!(!g.sees(RANGER, POACHER));
         let mut pols: Vec<Box<dyn Policy>> = vec![
             Box::new(IdlePolicy),
@@ -309,7 +334,11 @@ mod tests {
 
     #[test]
     fn lone_poacher_captures_an_animal_about_twenty_steps_after_arriving() {
-        let mut g = placed(Vec2::new(0.3, 0.1), Vec2::new(-0.8, -0.8), Vec2::new(-0.8, 0.8));
+        let mut g = placed(
+            Vec2::new(0.3, 0.1),
+            Vec2::new(-0.8, -0.8),
+            Vec2::new(-0.8, 0.8),
+        );
         let mut policy = ScriptedPoacher;
         let mut rewards = [0.0; 3];
         let mut arrived = None;
@@ -322,7 +351,11 @@ mod tests {
             if let Some(e) = report.event {
                 let arrived = arrived.expect("arrived before capturing");
                 assert_eq!(e, crate::game::StepEvent::AnimalCaptured(0));
-                assert_eq!(t - arrived + 1, CAPTURE_STEPS, "held on from step {arrived} to {t}");
+                assert_eq!(
+                    t - arrived + 1,
+                    CAPTURE_STEPS,
+                    "held on from step {arrived} to {t}"
+                );
                 assert_eq!(rewards, [1.25, -5.0, -5.0]);
                 return;
             }
@@ -334,7 +367,7 @@ mod tests {
     fn scripted_teams_play_whole_episodes() {
         let mut env = Env::new(GameName::RangerPoacherUav, 3, 50);
         let mut pols: Vec<Box<dyn Policy>> = (0..3)
-            .map(|i| BuiltinPolicy::Scripted.build(AgentId(i), 0))
+            .map(|i| BuiltinPolicy::Scripted.build(GameName::RangerPoacherUav, AgentId(i), 0))
             .collect();
         let mut endings = Vec::new();
         let mut controls = vec![Control::ZERO; 3];
@@ -348,7 +381,24 @@ mod tests {
                 pols.iter_mut().for_each(|p| p.reset());
             }
         }
-        assert!(endings.iter().any(|e| matches!(e, Ending::PoacherCaught { .. })));
+        assert!(
+            endings
+                .iter()
+                .any(|e| matches!(e, Ending::PoacherCaught { .. }))
+        );
+    }
+
+    #[test]
+    fn seeker_reaches_the_landmark_in_simple() {
+        let mut env = Env::new(GameName::Simple, 5, 25);
+        let mut p = ScriptedSeeker;
+        loop {
+            let u = p.act(&env.game().observation(AgentId(0)));
+            if let Some(o) = env.step(&[u]).outcome {
+                assert!(o.final_distance.unwrap() < 0.05, "{o:?}");
+                break;
+            }
+        }
     }
 
     #[test]

@@ -27,7 +27,11 @@ fn golden_files() -> Vec<PathBuf> {
         .filter(|p| p.extension().is_some_and(|x| x == "json"))
         .collect();
     files.sort();
-    assert!(!files.is_empty(), "golden folder {} holds no .json files", dir.display());
+    assert!(
+        !files.is_empty(),
+        "golden folder {} holds no .json files",
+        dir.display()
+    );
     files
 }
 
@@ -57,7 +61,11 @@ fn close(what: &str, got: f64, want: f64) {
 }
 
 fn apply_bodies(world: &mut maddpg_world::World, state: &Value) {
-    let recorded = state["agents"].as_array().unwrap().iter().chain(state["landmarks"].as_array().unwrap());
+    let recorded = state["agents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .chain(state["landmarks"].as_array().unwrap());
     let n = world.bodies.len();
     let mut count = 0;
     for (body, rec) in world.bodies.iter_mut().zip(recorded) {
@@ -70,12 +78,24 @@ fn apply_bodies(world: &mut maddpg_world::World, state: &Value) {
 }
 
 fn check_bodies(case: &str, world: &maddpg_world::World, state: &Value) {
-    let recorded = state["agents"].as_array().unwrap().iter().chain(state["landmarks"].as_array().unwrap());
+    let recorded = state["agents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .chain(state["landmarks"].as_array().unwrap());
     for (body, rec) in world.bodies.iter().zip(recorded) {
         let (p, v) = (vec2(&rec["p_pos"]), vec2(&rec["p_vel"]));
         for k in 0..2 {
-            close(&format!("{case} {} p_pos[{k}]", body.name), body.pos[k], p[k]);
-            close(&format!("{case} {} p_vel[{k}]", body.name), body.vel[k], v[k]);
+            close(
+                &format!("{case} {} p_pos[{k}]", body.name),
+                body.pos[k],
+                p[k],
+            );
+            close(
+                &format!("{case} {} p_vel[{k}]", body.name),
+                body.vel[k],
+                v[k],
+            );
         }
     }
 }
@@ -87,7 +107,11 @@ fn check_obs(case: &str, game: &dyn Game, obs: &Value) {
         let want = floats(want);
         let mut got = vec![0.0; game.obs_dims()[i]];
         game.observe(AgentId(i), &mut got);
-        assert_eq!(got.len(), want.len(), "{case}: agent {i} observation length");
+        assert_eq!(
+            got.len(),
+            want.len(),
+            "{case}: agent {i} observation length"
+        );
         for (k, (g, w)) in got.iter().zip(&want).enumerate() {
             close(&format!("{case}: agent {i} obs[{k}]"), *g, *w);
         }
@@ -102,10 +126,23 @@ fn check_progress(case: &str, game: &RangerPoacherUav, state: &Value) {
         .map(|v| v.as_u64().unwrap() as u32)
         .collect();
     assert_eq!(counters, game.capture_steps, "{case}: capture counters");
-    let caught: Vec<bool> = state["landmark_caught"].as_array().unwrap().iter().map(|v| v.as_bool().unwrap()).collect();
+    let caught: Vec<bool> = state["landmark_caught"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_bool().unwrap())
+        .collect();
     assert_eq!(caught, game.captured, "{case}: animals captured");
-    assert_eq!(state["poacher_caught_flag"].as_bool(), Some(game.poacher_caught), "{case}: poacher_caught_flag");
-    assert_eq!(state["was_poacher_caught"].as_bool(), Some(game.poacher_caught), "{case}: was_poacher_caught");
+    assert_eq!(
+        state["poacher_caught_flag"].as_bool(),
+        Some(game.poacher_caught),
+        "{case}: poacher_caught_flag"
+    );
+    assert_eq!(
+        state["was_poacher_caught"].as_bool(),
+        Some(game.poacher_caught),
+        "{case}: was_poacher_caught"
+    );
     assert_eq!(
         state["was_animal_caught"].as_bool(),
         Some(game.captured.iter().any(|&c| c)),
@@ -168,7 +205,11 @@ fn replay(path: &Path) -> usize {
             })
             .collect();
         let game = replay.game();
-        for (i, (u, want)) in controls.iter().zip(step["u_force"].as_array().unwrap()).enumerate() {
+        for (i, (u, want)) in controls
+            .iter()
+            .zip(step["u_force"].as_array().unwrap())
+            .enumerate()
+        {
             let got = game.world().control_force(i, *u);
             let want = vec2(want);
             close(&format!("{at} agent {i} u_force x"), got.x, want.x);
@@ -178,7 +219,12 @@ fn replay(path: &Path) -> usize {
         check_bodies(&at, game.world(), step);
         check_obs(&at, game, &step["obs"]);
         assert_eq!(rewards, floats(&step["reward"]), "{at}: rewards");
-        let done: Vec<bool> = step["done"].as_array().unwrap().iter().map(|v| v.as_bool().unwrap()).collect();
+        let done: Vec<bool> = step["done"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_bool().unwrap())
+            .collect();
         assert_eq!(done, vec![report.done; n], "{at}: done");
         if let Replay::Rpu(g) = &replay {
             check_progress(&at, g, step);
@@ -209,14 +255,34 @@ fn golden_reset_formula_matches_recorded_uniform_draws() {
         let mut used = 0;
         game.reset(&mut || {
             used += 1;
-            it.next().unwrap_or_else(|| panic!("{case}: reset wanted more draws than recorded"))
+            it.next()
+                .unwrap_or_else(|| panic!("{case}: reset wanted more draws than recorded"))
         });
-        assert_eq!(used, draws.len(), "{case}: reset used {used} draws, recorded {}", draws.len());
+        assert_eq!(
+            used,
+            draws.len(),
+            "{case}: reset used {used} draws, recorded {}",
+            draws.len()
+        );
         let initial = &data["initial"];
-        let recorded = initial["agents"].as_array().unwrap().iter().chain(initial["landmarks"].as_array().unwrap());
+        let recorded = initial["agents"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .chain(initial["landmarks"].as_array().unwrap());
         for (body, rec) in game.world().bodies.iter().zip(recorded) {
-            assert_eq!(body.pos, vec2(&rec["p_pos"]), "{case}: {} reset position", body.name);
-            assert_eq!(body.vel, vec2(&rec["p_vel"]), "{case}: {} reset velocity", body.name);
+            assert_eq!(
+                body.pos,
+                vec2(&rec["p_pos"]),
+                "{case}: {} reset position",
+                body.name
+            );
+            assert_eq!(
+                body.vel,
+                vec2(&rec["p_vel"]),
+                "{case}: {} reset velocity",
+                body.name
+            );
         }
         check_obs(&format!("{case} reset"), game.as_ref(), &initial["obs"]);
     }

@@ -91,7 +91,11 @@ impl RpuObservation {
     /// Writes the original's 34 values: own pos, own vel, per other agent
     /// (relative pos, velocity, one-hot id) or 7 zeros, then animals relative to self.
     pub fn encode(&self, out: &mut [f64]) {
-        assert_eq!(out.len(), OBS_DIM, "ranger_poacher_uav observation has 34 values");
+        assert_eq!(
+            out.len(),
+            OBS_DIM,
+            "ranger_poacher_uav observation has 34 values"
+        );
         out[..4].copy_from_slice(&[self.pos.x, self.pos.y, self.vel.x, self.vel.y]);
         for (k, other) in self.others.iter().enumerate() {
             let slot = &mut out[4 + 7 * k..4 + 7 * (k + 1)];
@@ -114,7 +118,11 @@ impl RpuObservation {
 
     /// The poacher as this observer sees it, if it does (ranger and UAV only).
     pub fn poacher(&self) -> Option<SeenAgent> {
-        self.others.iter().flatten().find(|o| o.id == POACHER).copied()
+        self.others
+            .iter()
+            .flatten()
+            .find(|o| o.id == POACHER)
+            .copied()
     }
 }
 
