@@ -6,6 +6,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::game::{AgentId, Game, GameName, StepEvent};
 use crate::physics::Control;
+use crate::shaping::{ShapingTerms, ShapingWeights};
+
+/// Shaping asked of a game that has no shaped reward.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "the game '{0}' has no shaped reward; use reward 'original' (shaping exists for ranger_poacher_uav)"
+)]
+pub struct NoShaping(pub GameName);
 
 /// How an episode ended.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -65,8 +73,10 @@ pub struct EpisodeOutcome {
 /// What one call of [`Env::step`] produced.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepResult<'a> {
-    /// Each agent's reward for this step.
+    /// Each agent's reward for this step: the game's original reward, what reports use.
     pub rewards: &'a [f64],
+    /// The reward to train on: the shaped reward when shaping is on, else `rewards`.
+    pub train_rewards: &'a [f64],
     /// The game reached a terminal state (what the replay buffer stores as `done`).
     pub done: bool,
     /// The episode is over: `done` or the time limit (the caller resets).
@@ -84,6 +94,15 @@ pub struct Env {
     episode: u64,
     rewards: Vec<f64>,
     returns: Vec<f64>,
+    shaping: Option<Shaping>,
+}
+
+/// Shaping switched on: the weights, the discount of its potentials, and the running terms.
+struct Shaping {
+    weights: ShapingWeights,
+    gamma: f64,
+    before: ShapingTerms,
+    rewards: Vec<f64>,
 }
 
 impl Env {
@@ -99,9 +118,26 @@ impl Env {
             episode: 0,
             rewards: vec![0.0; n],
             returns: vec![0.0; n],
+            shaping: None,
         };
         env.reset_episode();
         env
+    }
+
+    /// Also computes the shaped reward (see [`crate::shaping`]) with potentials discounted by
+    /// `gamma` (the learner's). An error names the game if it has no shaped reward.
+    pub fn with_shaping(mut self, weights: ShapingWeights, gamma: f64) -> Result<Self, NoShaping> {
+        let before = self
+            .game
+            .shaping_terms(&weights)
+            .ok_or(NoShaping(self.game.name()))?;
+        self.shaping = Some(Shaping {
+            weights,
+            gamma,
+            before,
+            rewards: vec![0.0; self.rewards.len()],
+        });
+        Ok(self)
     }
 
     /// The game, for observations and pictures.
@@ -139,6 +175,11 @@ impl Env {
         self.game.reset(&mut || rng.random::<f64>());
         self.step_in_episode = 0;
         self.returns.fill(0.0);
+        if let Some(s) = &mut self.shaping {
+            if let Some(t) = self.game.shaping_terms(&s.weights) {
+                s.before = t;
+            }
+        }
     }
 
     /// Starts the next episode (after one ended, or abandoning the current one).
@@ -155,10 +196,27 @@ impl Env {
         for (ret, r) in self.returns.iter_mut().zip(&self.rewards) {
             *ret += r;
         }
+        if let Some(s) = &mut self.shaping {
+            if let Some(after) = self.game.shaping_terms(&s.weights) {
+                s.weights.shape(
+                    &self.rewards,
+                    &s.before,
+                    &after,
+                    report.done,
+                    s.gamma,
+                    &mut s.rewards,
+                );
+                s.before = after;
+            }
+        }
         let timed_out = self.step_in_episode >= self.max_episode_len;
         let outcome = (report.done || timed_out).then(|| self.finish(report.event));
         StepResult {
             rewards: &self.rewards,
+            train_rewards: match &self.shaping {
+                Some(s) => &s.rewards,
+                None => &self.rewards,
+            },
             done: report.done,
             episode_over: outcome.is_some(),
             outcome,
@@ -234,6 +292,35 @@ mod tests {
         let env = Env::new(GameName::Simple, 0, 25);
         let p = positions(&env);
         assert_eq!(p, PINNED);
+    }
+
+    #[test]
+    fn shaping_changes_only_the_training_reward() {
+        let weights = ShapingWeights::default();
+        assert!(
+            Env::new(GameName::Simple, 0, 5)
+                .with_shaping(weights, 0.95)
+                .is_err()
+        );
+        let mut plain = Env::new(GameName::RangerPoacherUav, 2, 50);
+        let mut shaped = Env::new(GameName::RangerPoacherUav, 2, 50)
+            .with_shaping(weights, 0.95)
+            .unwrap();
+        let u = [Control(crate::Vec2::new(0.3, -0.2)); 3];
+        let mut differs = false;
+        for _ in 0..30 {
+            let a = plain.step(&u);
+            let (ra, oa) = (a.rewards.to_vec(), a.outcome.clone());
+            let b = shaped.step(&u);
+            assert_eq!(ra, b.rewards);
+            assert_eq!(oa, b.outcome);
+            differs |= b.train_rewards != b.rewards;
+            if oa.is_some() {
+                plain.reset();
+                shaped.reset();
+            }
+        }
+        assert!(differs);
     }
 
     #[test]

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::games::{ranger_poacher_uav, simple};
 use crate::physics::{Control, World};
 use crate::render::Scene;
+use crate::shaping::{ShapingTerms, ShapingWeights};
 
 /// An agent's index in its game, in the original's agent order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -178,6 +179,10 @@ pub trait Game: Send {
     }
     /// A picture description of the current state.
     fn scene(&self) -> Scene;
+    /// The shaped-reward terms of the current state, for games that define a shaped reward.
+    fn shaping_terms(&self, _weights: &ShapingWeights) -> Option<ShapingTerms> {
+        None
+    }
 }
 
 #[cfg(test)]

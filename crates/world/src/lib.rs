@@ -13,7 +13,8 @@ pub mod physics;
 pub mod play;
 pub mod policy;
 pub mod render;
+pub mod shaping;
 
-pub use episode::{Ending, Env, EpisodeOutcome, StepResult};
+pub use episode::{Ending, Env, EpisodeOutcome, NoShaping, StepResult};
 pub use game::{AgentId, Game, GameName, Observation, StepEvent, StepReport, UnknownGame};
 pub use physics::{Body, Control, PhysicsParams, Vec2, World};

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::game::{AgentId, Game, GameName, Observation, StepEvent, StepReport};
 use crate::physics::{Body, Control, PhysicsParams, Vec2, World};
 use crate::render::{Disc, Scene};
+use crate::shaping::{ShapingTerms, ShapingWeights};
 
 /// Number of agents.
 pub const N_AGENTS: usize = 3;
@@ -182,6 +183,11 @@ impl RangerPoacherUav {
         }
     }
 
+    /// The physical state (without going through the [`Game`] trait).
+    pub fn world_ref(&self) -> &World {
+        &self.world
+    }
+
     /// How far each agent sees (poacher, ranger, UAV).
     pub fn sight(&self, agent: AgentId) -> f64 {
         self.sight[agent.0]
@@ -292,6 +298,10 @@ impl Game for RangerPoacherUav {
 
     fn observation(&self, agent: AgentId) -> Observation {
         Observation::RangerPoacherUav(self.observe_structured(agent))
+    }
+
+    fn shaping_terms(&self, weights: &ShapingWeights) -> Option<ShapingTerms> {
+        Some(weights.terms(self))
     }
 
     fn scene(&self) -> Scene {
