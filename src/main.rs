@@ -1,7 +1,15 @@
 //! `maddpg`: the one command-line program. Subcommands only; the work is in the crates.
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use maddpg_learn::curve::Block;
+use maddpg_learn::train::TrainObserver;
+use maddpg_learn::{Maddpg, run, settings};
+use maddpg_world::EpisodeOutcome;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -23,8 +31,239 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Train MADDPG in process (game and learner in one loop) and write a run folder.
+    Train(TrainArgs),
     /// Play episodes with built-in policies and write them as an animated GIF.
     Render(RenderArgs),
+}
+
+#[derive(Args)]
+struct TrainArgs {
+    /// ROS 2 parameter file for the trainer node (`trainer: ros__parameters: ...`), e.g. params/trainer.yaml.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Game: simple or ranger_poacher_uav (default ranger_poacher_uav).
+    #[arg(long)]
+    scenario: Option<String>,
+    /// Episodes to train.
+    #[arg(long)]
+    episodes: Option<u64>,
+    /// Time limit of an episode in steps.
+    #[arg(long)]
+    max_episode_len: Option<u32>,
+    /// Episodes per learning-curve block and checkpoint.
+    #[arg(long)]
+    save_rate: Option<usize>,
+    /// Seed of resets and learner.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Adam learning rate.
+    #[arg(long)]
+    lr: Option<f32>,
+    /// Discount factor.
+    #[arg(long)]
+    gamma: Option<f32>,
+    /// Mini-batch size.
+    #[arg(long)]
+    batch_size: Option<usize>,
+    /// Soft target update rate.
+    #[arg(long)]
+    tau: Option<f32>,
+    /// Units in each of the two hidden layers.
+    #[arg(long)]
+    num_units: Option<usize>,
+    /// Agents (from id 0) in the adversary team.
+    #[arg(long)]
+    num_adversaries: Option<usize>,
+    /// maddpg or ddpg for the good team.
+    #[arg(long)]
+    good_policy: Option<String>,
+    /// maddpg or ddpg for the adversaries.
+    #[arg(long)]
+    adv_policy: Option<String>,
+    /// Reward to train on: original or shaped.
+    #[arg(long)]
+    reward: Option<String>,
+    /// Any parameter by name, as name=value (repeatable); `maddpg train --list-params` lists them.
+    #[arg(short = 'p', long = "param", value_name = "NAME=VALUE")]
+    params: Vec<String>,
+    /// List every parameter with its default and exit.
+    #[arg(long)]
+    list_params: bool,
+    /// Run folder (default: a new folder under ./runs).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run in this folder from its checkpoint.
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// No progress bar (block lines only).
+    #[arg(long)]
+    quiet: bool,
+}
+
+impl TrainArgs {
+    /// The named flags and `-p` pairs as parameter overrides.
+    fn overrides(&self) -> Result<BTreeMap<String, serde_json::Value>> {
+        use serde_json::json;
+        let mut o = BTreeMap::new();
+        let mut put = |k: &str, v: Option<serde_json::Value>| {
+            if let Some(v) = v {
+                o.insert(k.to_string(), v);
+            }
+        };
+        put("scenario", self.scenario.as_ref().map(|v| json!(v)));
+        put("episodes", self.episodes.map(|v| json!(v)));
+        put("max_episode_len", self.max_episode_len.map(|v| json!(v)));
+        put("save_rate", self.save_rate.map(|v| json!(v)));
+        put("seed", self.seed.map(|v| json!(v)));
+        put("lr", self.lr.map(|v| json!(v)));
+        put("gamma", self.gamma.map(|v| json!(v)));
+        put("batch_size", self.batch_size.map(|v| json!(v)));
+        put("tau", self.tau.map(|v| json!(v)));
+        put("hidden", self.num_units.map(|v| json!([v, v])));
+        put("num_adversaries", self.num_adversaries.map(|v| json!(v)));
+        put("good_policy", self.good_policy.as_ref().map(|v| json!(v)));
+        put("adv_policy", self.adv_policy.as_ref().map(|v| json!(v)));
+        put("reward", self.reward.as_ref().map(|v| json!(v)));
+        for p in &self.params {
+            let (k, v) = settings::parse_override(p)?;
+            o.insert(k, v);
+        }
+        Ok(o)
+    }
+}
+
+/// Shows training progress: a bar with episodes/s, ETA and recent rewards, and a line per block.
+struct Progress {
+    bar: ProgressBar,
+    names: &'static [&'static str],
+    recent: Vec<Vec<f64>>,
+    start: Instant,
+}
+
+impl Progress {
+    fn new(total: u64, done: u64, game: GameName, quiet: bool) -> Self {
+        let bar = if quiet {
+            ProgressBar::hidden()
+        } else {
+            ProgressBar::new(total)
+        };
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} episodes  {per_sec}  ETA {eta}  {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar.set_position(done);
+        let names = run::agent_names(game);
+        Self {
+            bar,
+            names,
+            recent: vec![Vec::new(); names.len()],
+            start: Instant::now(),
+        }
+    }
+}
+
+impl TrainObserver for Progress {
+    fn episode(&mut self, outcome: &EpisodeOutcome, _train_step: u64) {
+        self.bar.inc(1);
+        for (r, v) in self.recent.iter_mut().zip(&outcome.returns) {
+            r.push(*v);
+            if r.len() > 100 {
+                r.remove(0);
+            }
+        }
+        if outcome.episode % 20 == 0 {
+            let parts: Vec<String> = self
+                .names
+                .iter()
+                .zip(&self.recent)
+                .map(|(n, r)| format!("{n} {:.3}", r.iter().sum::<f64>() / r.len().max(1) as f64))
+                .collect();
+            self.bar
+                .set_message(format!("last 100: {}", parts.join(", ")));
+        }
+    }
+
+    fn block(&mut self, block: &Block, _learner: &Maddpg) {
+        let agents: Vec<String> = block.agents.iter().map(|a| format!("{a:.3}")).collect();
+        let line = format!(
+            "steps: {}, episodes: {}, mean episode reward: {:.3}, agent episode reward: [{}], time: {:.1} s ({:.1} s total)",
+            block.train_step,
+            block.episode,
+            block.total,
+            agents.join(", "),
+            block.seconds,
+            self.start.elapsed().as_secs_f64()
+        );
+        if self.bar.is_hidden() {
+            println!("{line}");
+        } else {
+            self.bar.println(line);
+        }
+    }
+}
+
+fn train(args: &TrainArgs) -> Result<()> {
+    if args.list_params {
+        let defaults = settings::TrainParams::for_game(GameName::RangerPoacherUav);
+        print!("{}", run::params_yaml(&defaults)?);
+        return Ok(());
+    }
+    let overrides = args.overrides()?;
+    let (params, dir, resume) = match &args.resume {
+        Some(dir) => {
+            let ck = run::read_checkpoint(dir)?;
+            let mut params = ck.params.clone();
+            if let Some(file) = &args.config {
+                let from_file = settings::read_ros_params(file, run::TRAINER_NODE)?;
+                params = params.with_overrides(&from_file, &file.display().to_string())?;
+            }
+            params = params.with_overrides(&overrides, "command line")?;
+            (params, dir.clone(), Some(ck))
+        }
+        None => {
+            let params = settings::resolve(args.config.as_deref(), run::TRAINER_NODE, &overrides)?;
+            let dir = match &args.out {
+                Some(d) => {
+                    run::ensure_run_dir(d)?;
+                    d.clone()
+                }
+                None => run::new_run_dir(Path::new("runs"), params.scenario.as_str())?,
+            };
+            (params, dir, None)
+        }
+    };
+    params.to_settings()?;
+    let done = resume.as_ref().map_or(0, |c| c.log.episodes_done());
+    println!(
+        "training {} for {} episodes (seed {}, reward {:?}) into {}",
+        params.scenario,
+        params.episodes,
+        params.seed,
+        params.reward,
+        dir.display()
+    );
+    let mut progress = Progress::new(params.episodes, done, params.scenario, args.quiet);
+    let summary = run::execute(&params, &dir, resume, &mut progress)?;
+    progress.bar.finish_and_clear();
+    println!(
+        "finished {} episodes ({} steps) in {:.2} s; run folder {}",
+        summary.episodes,
+        summary.train_step,
+        summary.seconds,
+        summary.dir.display()
+    );
+    if let Some(b) = &summary.last_block {
+        let agents: Vec<String> = b.agents.iter().map(|a| format!("{a:.3}")).collect();
+        println!(
+            "final block (episodes to {}): [{}]",
+            b.episode,
+            agents.join(", ")
+        );
+    }
+    Ok(())
 }
 
 /// Which policy drives each agent.
@@ -147,6 +386,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Render(args) => render(args),
+        Command::Train(args) => train(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

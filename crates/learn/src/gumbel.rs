@@ -68,9 +68,7 @@ pub fn softmax_backward(p: &[f32; MOVEMENT_DIM], dp: &[f32; MOVEMENT_DIM]) -> [f
 
 /// Fills `noise` with standard Gumbel samples.
 pub fn fill_noise(noise: &mut [f32], rng: &mut impl Rng) {
-    for g in noise {
-        *g = crate::rng::gumbel(rng);
-    }
+    crate::rng::fill_gumbel(noise, rng);
 }
 
 /// Batched sample with given noise: `probs[:, j] = softmax(logits[:, j] + noise[:, j])`,
@@ -87,7 +85,10 @@ pub(crate) fn sample_batch(
     let movement = dst.rows() == MOVEMENT_DIM;
     for j in 0..n {
         let mut s = as5(logits.col(j));
-        for (v, g) in s.iter_mut().zip(&noise[j * MOVEMENT_DIM..(j + 1) * MOVEMENT_DIM]) {
+        for (v, g) in s
+            .iter_mut()
+            .zip(&noise[j * MOVEMENT_DIM..(j + 1) * MOVEMENT_DIM])
+        {
             *v += g;
         }
         let p = softmax(&s);
@@ -115,7 +116,11 @@ pub(crate) fn backward_batch(
     let movement = d_act.rows() == MOVEMENT_DIM;
     for j in 0..n {
         let da = d_act.col(j);
-        let dp = if movement { as5(da) } else { control_backward([da[0], da[1]]) };
+        let dp = if movement {
+            as5(da)
+        } else {
+            control_backward([da[0], da[1]])
+        };
         let p = as5(&probs[j * MOVEMENT_DIM..(j + 1) * MOVEMENT_DIM]);
         let ds = softmax_backward(&p, &dp);
         let z = logits.col(j);
@@ -151,7 +156,10 @@ mod tests {
             counts[k] += 1;
         }
         for k in 0..5 {
-            assert!((counts[k] as f32 / n as f32 - p[k]).abs() < 0.01, "{counts:?} {p:?}");
+            assert!(
+                (counts[k] as f32 / n as f32 - p[k]).abs() < 0.01,
+                "{counts:?} {p:?}"
+            );
         }
     }
 

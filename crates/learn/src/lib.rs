@@ -3,14 +3,21 @@
 //! Batch matrices hold one sample per column (features x batch, column-major),
 //! so every sample is contiguous and a replay row copies straight into a column.
 
+pub mod curve;
+pub mod files;
 pub mod gumbel;
 pub mod linalg;
 pub mod maddpg;
 pub mod mlp;
 pub mod optim;
+pub mod plot;
+pub mod policy_file;
 pub mod replay;
 pub mod rng;
+pub mod run;
+pub mod settings;
 pub mod tanh_head;
+pub mod train;
 
 pub use maddpg::{
     Action, ActorHead, AgentStats, Algorithm, Config, CriticAction, Maddpg, NetKind, Policy,

@@ -8,6 +8,16 @@
 //! dimension is 5 or less (the 5-way head, the critic's 1-wide output, a
 //! 4-wide observation); those shapes are handled here by loops written so
 //! that the innermost loop always runs over a contiguous, long dimension.
+//!
+//! The product functions are the learner's internals, public so benchmarks
+//! can time them: they check shapes with `debug_assert` only, and a caller
+//! passing inconsistent shapes gets a slice-bound panic (never undefined
+//! behaviour, the AVX2 loads go through bounds-checked slices). `Mlp`'s
+//! `forward`/`backward` are the checked entry points.
+
+// Kernels index several arrays with one loop counter; iterator chains would
+// hide the shared index that the register blocking is built around.
+#![allow(clippy::needless_range_loop)]
 
 use nalgebra::{DMatrixView, DMatrixViewMut, Dyn};
 
@@ -115,30 +125,6 @@ impl<'a> MatRef<'a> {
         self.data[j * self.col_stride + r]
     }
 
-    /// Rows `start..start + n` of every column, as a strided view of the same data.
-    pub(crate) fn row_block(&self, start: usize, n: usize) -> MatRef<'a> {
-        debug_assert!(start + n <= self.rows);
-        if self.cols == 0 || n == 0 {
-            return MatRef::from_parts(&[], n, self.cols, self.col_stride.max(n));
-        }
-        MatRef::from_parts(&self.data[start..], n, self.cols, self.col_stride)
-    }
-
-    /// Columns `start..start + n`.
-    pub(crate) fn col_block(&self, start: usize, n: usize) -> MatRef<'a> {
-        debug_assert!(start + n <= self.cols);
-        if n == 0 {
-            return MatRef::from_parts(&[], self.rows, 0, self.col_stride);
-        }
-        let s = start * self.col_stride;
-        MatRef::from_parts(
-            &self.data[s..s + needed_len(self.rows, n, self.col_stride)],
-            self.rows,
-            n,
-            self.col_stride,
-        )
-    }
-
     fn na(&self) -> DMatrixView<'a, f32, Dyn, Dyn> {
         DMatrixView::from_slice_with_strides(self.data, self.rows, self.cols, 1, self.col_stride)
     }
@@ -229,35 +215,59 @@ impl<'a> MatMut<'a> {
     }
 }
 
-/// Dot product with eight independent accumulators: without fast-math the
-/// compiler will not reassociate a single running sum, so this is what lets
-/// it use SIMD lanes.
-#[inline]
-pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
-    debug_assert_eq!(a.len(), b.len());
-    let mut acc = [0.0f32; 8];
-    let ca = a.chunks_exact(8);
-    let cb = b.chunks_exact(8);
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for l in 0..8 {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    let mut tail = 0.0;
-    for (x, y) in ra.iter().zip(rb) {
-        tail += x * y;
-    }
-    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
+// Kernel bodies are generic over the lane count `W` of their accumulators
+// and compiled twice: W = 4 for the x86-64 baseline (SSE2, 16 registers,
+// two-operand instructions) and W = 8 inside `#[target_feature(enable =
+// "avx2")]` wrappers chosen at run time, as matrixmultiply does for sgemm.
+// Accumulator blocks are sized so they fit the 16 registers either way.
+
+#[inline(always)]
+fn ld<const W: usize>(s: &[f32], at: usize) -> [f32; W] {
+    s[at..at + W].try_into().expect("slice of exactly W values")
 }
 
-/// `y += alpha * x`.
-#[inline]
-pub(crate) fn axpy(y: &mut [f32], alpha: f32, x: &[f32]) {
-    debug_assert_eq!(y.len(), x.len());
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += alpha * xi;
+#[inline(always)]
+fn fma<const W: usize>(acc: &mut [f32; W], a: [f32; W], b: [f32; W]) {
+    for l in 0..W {
+        acc[l] += a[l] * b[l];
     }
+}
+
+#[inline(always)]
+fn fma_s<const W: usize>(acc: &mut [f32; W], a: [f32; W], s: f32) {
+    for l in 0..W {
+        acc[l] += a[l] * s;
+    }
+}
+
+#[inline(always)]
+fn hsum<const W: usize>(mut a: [f32; W]) -> f32 {
+    let mut w = W;
+    while w > 1 {
+        w /= 2;
+        for l in 0..w {
+            a[l] += a[l + w];
+        }
+    }
+    a[0]
+}
+
+/// Dot product with independent accumulators: without fast-math the
+/// compiler will not reassociate a single running sum, so this is what lets
+/// it use SIMD lanes.
+#[inline(always)]
+fn dot<const W: usize>(a: &[f32], b: &[f32]) -> f32 {
+    debug_assert_eq!(a.len(), b.len());
+    let nw = a.len() / W * W;
+    let mut acc = [0.0f32; W];
+    for c in (0..nw).step_by(W) {
+        fma(&mut acc, ld(a, c), ld(b, c));
+    }
+    let mut tail = 0.0;
+    for c in nw..a.len() {
+        tail += a[c] * b[c];
+    }
+    hsum(acc) + tail
 }
 
 /// Writes the transpose of `w` (m x k) densely into `out` (k x m), i.e. the rows of `w` become contiguous.
@@ -272,40 +282,465 @@ fn transpose_into(w: MatRef<'_>, out: &mut [f32]) {
     }
 }
 
+/// At most this many outputs: nalgebra would not use sgemm, so the few-output kernels run.
+pub const FEW_OUTPUTS: usize = NALGEBRA_SMALL_DIM;
+
+/// At most this many inputs: the few-input kernels run. From 6 on sgemm is
+/// faster than them (see `benches/kernels.rs`), so this is nalgebra's own limit.
+pub const FEW_INPUTS: usize = NALGEBRA_SMALL_DIM;
+
 /// Scratch length the product functions may need for weights of shape `m x k`.
 pub fn scratch_len(m: usize, k: usize) -> usize {
-    if m <= NALGEBRA_SMALL_DIM { m * k } else { 0 }
+    if m <= FEW_OUTPUTS { m * k } else { 0 }
+}
+
+/// Calls `$body` with `$M` bound to the compile-time value of `$m` (1..=5),
+/// so the small dimension's loops unroll and its accumulators stay in
+/// registers; other sizes take `$fallback`.
+macro_rules! with_const {
+    ($m:expr, $M:ident, $body:expr, $fallback:expr) => {
+        match $m {
+            1 => {
+                const $M: usize = 1;
+                $body
+            }
+            2 => {
+                const $M: usize = 2;
+                $body
+            }
+            3 => {
+                const $M: usize = 3;
+                $body
+            }
+            4 => {
+                const $M: usize = 4;
+                $body
+            }
+            5 => {
+                const $M: usize = 5;
+                $body
+            }
+            _ => $fallback,
+        }
+    };
+}
+
+/// Whether the AVX2/FMA kernels may run (detected once, then a cached load).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn avx2_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
+/// Runs kernel `$f` from `avx2_kernels` when the CPU has AVX2 and FMA, else
+/// the portable body with 4 lanes (SSE2, always present on x86-64).
+macro_rules! simd {
+    ($f:ident ( $($arg:expr),* )) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            if avx2_fma() {
+                // SAFETY: these kernels only require AVX2 and FMA, which
+                // `avx2_fma()` has just confirmed this CPU supports.
+                return unsafe { avx2_kernels::$f($($arg),*) };
+            }
+        }
+        $f::<4>($($arg),*)
+    }};
+}
+
+/// The six small-dimension kernels written with AVX2/FMA intrinsics: the
+/// auto-vectorised bodies spill and shuffle (LLVM's SLP pass handles the
+/// small accumulator arrays badly), these keep every accumulator in a
+/// register. Same loop structure and arguments as the portable bodies.
+#[cfg(target_arch = "x86_64")]
+mod avx2_kernels {
+    use std::arch::x86_64::*;
+
+    use super::{MatMut, MatRef};
+
+    const W: usize = 8;
+
+    /// Loads 8 values at `s[at..at + 8]`; the slice index keeps it in bounds.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn load(s: &[f32], at: usize) -> __m256 {
+        let v = &s[at..at + W];
+        // SAFETY: `v` holds exactly 8 readable f32s; loadu needs no alignment.
+        unsafe { _mm256_loadu_ps(v.as_ptr()) }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn store(s: &mut [f32], at: usize, x: __m256) {
+        let v = &mut s[at..at + W];
+        // SAFETY: `v` holds exactly 8 writable f32s; storeu needs no alignment.
+        unsafe { _mm256_storeu_ps(v.as_mut_ptr(), x) }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn hsum(x: __m256) -> f32 {
+        let s = _mm_add_ps(_mm256_castps256_ps128(x), _mm256_extractf128_ps(x, 1));
+        let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
+        let s = _mm_add_ss(s, _mm_movehdup_ps(s));
+        _mm_cvtss_f32(s)
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn affine_few_outputs_body(
+        wt: &[f32],
+        bias: &[f32],
+        x: MatRef<'_>,
+        mut out: MatMut<'_>,
+    ) {
+        let (m, k, n) = (bias.len(), x.rows, x.cols);
+        let kw = k / W * W;
+        with_const!(
+            m,
+            M,
+            {
+                // Two columns at a time: each weight load feeds two FMAs.
+                let mut j = 0;
+                while j < n {
+                    let j1 = (j + 1).min(n - 1);
+                    let (x0, x1) = (x.col(j), x.col(j1));
+                    let mut a0 = [_mm256_setzero_ps(); M];
+                    let mut a1 = [_mm256_setzero_ps(); M];
+                    for c in (0..kw).step_by(W) {
+                        let (v0, v1) = (load(x0, c), load(x1, c));
+                        for o in 0..M {
+                            let w = load(wt, o * k + c);
+                            a0[o] = _mm256_fmadd_ps(w, v0, a0[o]);
+                            a1[o] = _mm256_fmadd_ps(w, v1, a1[o]);
+                        }
+                    }
+                    for o in 0..M {
+                        let t0: f32 = (kw..k).map(|c| wt[o * k + c] * x0[c]).sum();
+                        out.col_mut(j)[o] = bias[o] + hsum(a0[o]) + t0;
+                        if j1 != j {
+                            let t1: f32 = (kw..k).map(|c| wt[o * k + c] * x1[c]).sum();
+                            out.col_mut(j1)[o] = bias[o] + hsum(a1[o]) + t1;
+                        }
+                    }
+                    j += 2;
+                }
+            },
+            super::affine_few_outputs_body::<W>(wt, bias, x, out)
+        )
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn affine_few_inputs_body(
+        w: MatRef<'_>,
+        bias: &[f32],
+        x: MatRef<'_>,
+        mut out: MatMut<'_>,
+    ) {
+        let (m, k) = (w.rows, w.cols);
+        let mw = m / W * W;
+        with_const!(
+            k,
+            K,
+            for j in 0..x.cols {
+                let xj = x.col(j);
+                let xb: [__m256; K] = std::array::from_fn(|c| _mm256_set1_ps(xj[c]));
+                let oj = out.col_mut(j);
+                for r in (0..mw).step_by(W) {
+                    let mut acc = load(bias, r);
+                    for c in 0..K {
+                        acc = _mm256_fmadd_ps(load(w.col(c), r), xb[c], acc);
+                    }
+                    store(oj, r, acc);
+                }
+                for r in mw..m {
+                    oj[r] = bias[r] + (0..K).map(|c| w.get(r, c) * xj[c]).sum::<f32>();
+                }
+            },
+            super::affine_few_inputs_body::<W>(w, bias, x, out)
+        )
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn grad_weights_few_outputs_body(
+        dz: MatRef<'_>,
+        x: MatRef<'_>,
+        mut dw: MatMut<'_>,
+        dwt: &mut [f32],
+    ) {
+        let (m, n, k) = (dz.rows, dz.cols, x.rows);
+        let kw = k / (2 * W) * (2 * W);
+        with_const!(
+            m,
+            M,
+            {
+                for c in (0..kw).step_by(2 * W) {
+                    let mut a0 = [_mm256_setzero_ps(); M];
+                    let mut a1 = [_mm256_setzero_ps(); M];
+                    for j in 0..n {
+                        let xj = x.col(j);
+                        let (v0, v1) = (load(xj, c), load(xj, c + W));
+                        let dzj = dz.col(j);
+                        for o in 0..M {
+                            let g = _mm256_set1_ps(dzj[o]);
+                            a0[o] = _mm256_fmadd_ps(v0, g, a0[o]);
+                            a1[o] = _mm256_fmadd_ps(v1, g, a1[o]);
+                        }
+                    }
+                    for o in 0..M {
+                        store(dwt, o * k + c, a0[o]);
+                        store(dwt, o * k + c + W, a1[o]);
+                    }
+                }
+                for o in 0..M {
+                    for c in kw..k {
+                        dwt[o * k + c] = (0..n).map(|j| dz.get(o, j) * x.get(c, j)).sum();
+                    }
+                }
+                for c in 0..k {
+                    for (o, v) in dw.col_mut(c).iter_mut().enumerate() {
+                        *v = dwt[o * k + c];
+                    }
+                }
+            },
+            super::grad_weights_few_outputs_body::<W>(dz, x, dw, dwt)
+        )
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn grad_weights_few_inputs_body(
+        dz: MatRef<'_>,
+        x: MatRef<'_>,
+        mut dw: MatMut<'_>,
+    ) {
+        let (m, n, k) = (dz.rows, dz.cols, x.rows);
+        let mw = m / (2 * W) * (2 * W);
+        with_const!(
+            k,
+            K,
+            {
+                for r in (0..mw).step_by(2 * W) {
+                    let mut a0 = [_mm256_setzero_ps(); K];
+                    let mut a1 = [_mm256_setzero_ps(); K];
+                    for j in 0..n {
+                        let dzj = dz.col(j);
+                        let (g0, g1) = (load(dzj, r), load(dzj, r + W));
+                        let xj = x.col(j);
+                        for c in 0..K {
+                            let xb = _mm256_set1_ps(xj[c]);
+                            a0[c] = _mm256_fmadd_ps(g0, xb, a0[c]);
+                            a1[c] = _mm256_fmadd_ps(g1, xb, a1[c]);
+                        }
+                    }
+                    for c in 0..K {
+                        let col = dw.col_mut(c);
+                        store(col, r, a0[c]);
+                        store(col, r + W, a1[c]);
+                    }
+                }
+                for r in mw..m {
+                    for c in 0..K {
+                        dw.col_mut(c)[r] = (0..n).map(|j| dz.get(r, j) * x.get(c, j)).sum();
+                    }
+                }
+            },
+            super::grad_weights_few_inputs_body::<W>(dz, x, dw)
+        )
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn grad_input_few_outputs_body(
+        wt: &[f32],
+        dz: MatRef<'_>,
+        mut dx: MatMut<'_>,
+    ) {
+        let (m, k) = (dz.rows, dx.rows);
+        let kw = k / W * W;
+        with_const!(
+            m,
+            M,
+            for j in 0..dz.cols {
+                let dzj = dz.col(j);
+                let g: [__m256; M] = std::array::from_fn(|o| _mm256_set1_ps(dzj[o]));
+                let dxj = dx.col_mut(j);
+                for c in (0..kw).step_by(W) {
+                    let mut acc = _mm256_setzero_ps();
+                    for o in 0..M {
+                        acc = _mm256_fmadd_ps(load(wt, o * k + c), g[o], acc);
+                    }
+                    store(dxj, c, acc);
+                }
+                for c in kw..k {
+                    dxj[c] = (0..M).map(|o| dzj[o] * wt[o * k + c]).sum();
+                }
+            },
+            super::grad_input_few_outputs_body::<W>(wt, dz, dx)
+        )
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn grad_input_few_inputs_body(
+        w: MatRef<'_>,
+        dz: MatRef<'_>,
+        mut dx: MatMut<'_>,
+    ) {
+        let (m, k, n) = (w.rows, w.cols, dz.cols);
+        let mw = m / W * W;
+        with_const!(
+            k,
+            K,
+            {
+                // Two columns at a time: each weight load feeds two FMAs.
+                let mut j = 0;
+                while j < n {
+                    let j1 = (j + 1).min(n - 1);
+                    let (d0, d1) = (dz.col(j), dz.col(j1));
+                    let mut a0 = [_mm256_setzero_ps(); K];
+                    let mut a1 = [_mm256_setzero_ps(); K];
+                    for r in (0..mw).step_by(W) {
+                        let (g0, g1) = (load(d0, r), load(d1, r));
+                        for c in 0..K {
+                            let wv = load(w.col(c), r);
+                            a0[c] = _mm256_fmadd_ps(wv, g0, a0[c]);
+                            a1[c] = _mm256_fmadd_ps(wv, g1, a1[c]);
+                        }
+                    }
+                    for c in 0..K {
+                        let t0: f32 = (mw..m).map(|r| w.get(r, c) * d0[r]).sum();
+                        dx.col_mut(j)[c] = hsum(a0[c]) + t0;
+                        if j1 != j {
+                            let t1: f32 = (mw..m).map(|r| w.get(r, c) * d1[r]).sum();
+                            dx.col_mut(j1)[c] = hsum(a1[c]) + t1;
+                        }
+                    }
+                    j += 2;
+                }
+            },
+            super::grad_input_few_inputs_body::<W>(w, dz, dx)
+        )
+    }
 }
 
 fn uses_gemm(m: usize, k: usize, n: usize) -> bool {
     m > NALGEBRA_SMALL_DIM && k > NALGEBRA_SMALL_DIM && n > NALGEBRA_SMALL_DIM
 }
 
-/// `out = w · x + bias` (bias added to every column). `w` is m x k, `x` is k x n.
+// The `*_gemm` kernels are only entered when nalgebra will take its sgemm
+// path: its own small-dimension fallback, given a transposed (strided) view,
+// trips slice-bounds preconditions in nalgebra 0.35.
+
+// ---------------------------------------------------------------- forward
+
+/// `out = w · x + bias` through nalgebra's `gemm` (sgemm), ReLU applied if asked.
 ///
-/// `scratch` must hold at least `scratch_len(m, k)` values.
-pub fn affine(w: MatRef<'_>, bias: &[f32], x: MatRef<'_>, mut out: MatMut<'_>, scratch: &mut [f32]) {
-    let (m, k, n) = (w.rows, w.cols, x.cols);
-    debug_assert_eq!(x.rows, k);
-    debug_assert_eq!(bias.len(), m);
-    debug_assert_eq!((out.rows, out.cols), (m, n));
-    if m <= NALGEBRA_SMALL_DIM {
-        // Few outputs: each is a long dot product of a weight row with a
-        // contiguous input column, so make the weight rows contiguous once.
-        let wt = &mut scratch[..m * k];
-        transpose_into(w, wt);
-        for j in 0..n {
+/// `beta = 0` so sgemm only writes `out`; bias (and ReLU) then go in one
+/// pass instead of a bias fill, a read-modify-write sgemm and a ReLU pass.
+fn affine_gemm(w: MatRef<'_>, bias: &[f32], x: MatRef<'_>, mut out: MatMut<'_>, relu: bool) {
+    debug_assert!(uses_gemm(w.rows, w.cols, x.cols));
+    out.na().gemm(1.0, &w.na(), &x.na(), 0.0);
+    for j in 0..x.cols {
+        let oj = out.col_mut(j);
+        if relu {
+            for (v, &b) in oj.iter_mut().zip(bias) {
+                *v = (*v + b).max(0.0);
+            }
+        } else {
+            for (v, &b) in oj.iter_mut().zip(bias) {
+                *v += b;
+            }
+        }
+    }
+}
+
+/// `out = w · x + bias` for few outputs (m <= 5): dot products of weight
+/// rows (transposed once into `scratch`, so contiguous) with contiguous
+/// input columns, all m accumulated at once.
+pub fn affine_few_outputs(
+    w: MatRef<'_>,
+    bias: &[f32],
+    x: MatRef<'_>,
+    out: MatMut<'_>,
+    scratch: &mut [f32],
+) {
+    let m = w.rows;
+    let wt = &mut scratch[..m * w.cols];
+    transpose_into(w, wt);
+    simd!(affine_few_outputs_body(wt, bias, x, out));
+}
+
+#[inline(always)]
+fn affine_few_outputs_body<const W: usize>(
+    wt: &[f32],
+    bias: &[f32],
+    x: MatRef<'_>,
+    mut out: MatMut<'_>,
+) {
+    let (m, k) = (bias.len(), x.rows);
+    let kw = k / W * W;
+    with_const!(
+        m,
+        M,
+        for j in 0..x.cols {
+            let xj = x.col(j);
+            let mut acc = [[0.0f32; W]; M];
+            for c in (0..kw).step_by(W) {
+                let v = ld(xj, c);
+                for o in 0..M {
+                    fma(&mut acc[o], ld(wt, o * k + c), v);
+                }
+            }
+            let oj = out.col_mut(j);
+            for o in 0..M {
+                let tail: f32 = (kw..k).map(|c| wt[o * k + c] * xj[c]).sum();
+                oj[o] = bias[o] + hsum(acc[o]) + tail;
+            }
+        },
+        for j in 0..x.cols {
             let xj = x.col(j);
             let oj = out.col_mut(j);
             for o in 0..m {
-                oj[o] = bias[o] + dot(&wt[o * k..(o + 1) * k], xj);
+                oj[o] = bias[o] + dot::<W>(&wt[o * k..(o + 1) * k], xj);
             }
         }
-        return;
-    }
-    if k <= NALGEBRA_SMALL_DIM {
-        // Few inputs: every output column is a handful of scaled weight columns.
-        for j in 0..n {
+    );
+}
+
+/// `out = w · x + bias` for few inputs (k <= 5): per block of output rows,
+/// the k scaled weight columns accumulate in registers.
+pub fn affine_few_inputs(w: MatRef<'_>, bias: &[f32], x: MatRef<'_>, out: MatMut<'_>) {
+    simd!(affine_few_inputs_body(w, bias, x, out));
+}
+
+#[inline(always)]
+fn affine_few_inputs_body<const W: usize>(
+    w: MatRef<'_>,
+    bias: &[f32],
+    x: MatRef<'_>,
+    mut out: MatMut<'_>,
+) {
+    let (m, k) = (w.rows, w.cols);
+    let mw = m / W * W;
+    with_const!(
+        k,
+        K,
+        for j in 0..x.cols {
+            let xj: [f32; K] = x.col(j).try_into().expect("K rows");
+            let oj = out.col_mut(j);
+            for r in (0..mw).step_by(W) {
+                let mut acc: [f32; W] = ld(bias, r);
+                for c in 0..K {
+                    fma_s(&mut acc, ld(w.col(c), r), xj[c]);
+                }
+                oj[r..r + W].copy_from_slice(&acc);
+            }
+            for r in mw..m {
+                let mut s = bias[r];
+                for c in 0..K {
+                    s += w.get(r, c) * xj[c];
+                }
+                oj[r] = s;
+            }
+        },
+        for j in 0..x.cols {
             let xj = x.col(j);
             let oj = out.col_mut(j);
             oj.copy_from_slice(bias);
@@ -313,23 +748,193 @@ pub fn affine(w: MatRef<'_>, bias: &[f32], x: MatRef<'_>, mut out: MatMut<'_>, s
                 axpy(oj, xv, w.col(c));
             }
         }
-        return;
+    );
+}
+
+/// `out = w · x + bias`. `w` is m x k, `x` is k x n.
+///
+/// `scratch` must hold at least `scratch_len(m, k)` values.
+pub fn affine(w: MatRef<'_>, bias: &[f32], x: MatRef<'_>, out: MatMut<'_>, scratch: &mut [f32]) {
+    affine_act(w, bias, x, out, scratch, false);
+}
+
+/// `out = max(w · x + bias, 0)`: a hidden layer.
+pub fn affine_relu(
+    w: MatRef<'_>,
+    bias: &[f32],
+    x: MatRef<'_>,
+    out: MatMut<'_>,
+    scratch: &mut [f32],
+) {
+    affine_act(w, bias, x, out, scratch, true);
+}
+
+fn affine_act(
+    w: MatRef<'_>,
+    bias: &[f32],
+    x: MatRef<'_>,
+    mut out: MatMut<'_>,
+    scratch: &mut [f32],
+    relu: bool,
+) {
+    let (m, k, n) = (w.rows, w.cols, x.cols);
+    debug_assert_eq!(x.rows, k);
+    debug_assert_eq!(bias.len(), m);
+    debug_assert_eq!((out.rows, out.cols), (m, n));
+    if m > FEW_OUTPUTS && k > FEW_INPUTS && uses_gemm(m, k, n) {
+        return affine_gemm(w, bias, x, out, relu);
     }
-    for j in 0..n {
-        out.col_mut(j).copy_from_slice(bias);
-    }
-    if uses_gemm(m, k, n) {
-        out.na().gemm(1.0, &w.na(), &x.na(), 1.0);
+    if m <= FEW_OUTPUTS {
+        affine_few_outputs(w, bias, x, out.reborrow(), scratch);
     } else {
-        // Tiny batch: correctness only.
+        affine_few_inputs(w, bias, x, out.reborrow());
+    }
+    if relu {
         for j in 0..n {
-            let xj = x.col(j);
-            let oj = out.col_mut(j);
-            for (c, &xv) in xj.iter().enumerate() {
-                axpy(oj, xv, w.col(c));
+            for v in out.col_mut(j) {
+                *v = v.max(0.0);
             }
         }
     }
+}
+
+// ------------------------------------------------------- weight gradients
+
+/// `db = Σ_j dz[:, j]`.
+pub fn bias_grad(dz: MatRef<'_>, db: &mut [f32]) {
+    db.fill(0.0);
+    for j in 0..dz.cols {
+        for (b, &g) in db.iter_mut().zip(dz.col(j)) {
+            *b += g;
+        }
+    }
+}
+
+/// `dw = dz · xᵀ` through nalgebra's `gemm` (sgemm), the transpose being a strided view.
+fn grad_weights_gemm(dz: MatRef<'_>, x: MatRef<'_>, mut dw: MatMut<'_>) {
+    debug_assert!(uses_gemm(dz.rows, dz.cols, x.rows));
+    dw.na().gemm(1.0, &dz.na(), &x.na_t(), 0.0);
+}
+
+/// `dw = dz · xᵀ` for few outputs (m <= 5): for each block of 2W inputs,
+/// the m x 2W block of `dw` accumulates in registers over the whole batch.
+pub fn grad_weights_few_outputs(
+    dz: MatRef<'_>,
+    x: MatRef<'_>,
+    dw: MatMut<'_>,
+    scratch: &mut [f32],
+) {
+    let dwt = &mut scratch[..dz.rows * x.rows];
+    simd!(grad_weights_few_outputs_body(dz, x, dw, dwt));
+}
+
+#[inline(always)]
+fn grad_weights_few_outputs_body<const W: usize>(
+    dz: MatRef<'_>,
+    x: MatRef<'_>,
+    mut dw: MatMut<'_>,
+    dwt: &mut [f32],
+) {
+    let (m, n, k) = (dz.rows, dz.cols, x.rows);
+    let kw = k / (2 * W) * (2 * W);
+    with_const!(
+        m,
+        M,
+        {
+            for c in (0..kw).step_by(2 * W) {
+                let mut a0 = [[0.0f32; W]; M];
+                let mut a1 = [[0.0f32; W]; M];
+                for j in 0..n {
+                    let xj = x.col(j);
+                    let (v0, v1): ([f32; W], [f32; W]) = (ld(xj, c), ld(xj, c + W));
+                    let dzj = dz.col(j);
+                    for o in 0..M {
+                        fma_s(&mut a0[o], v0, dzj[o]);
+                        fma_s(&mut a1[o], v1, dzj[o]);
+                    }
+                }
+                for o in 0..M {
+                    dwt[o * k + c..o * k + c + W].copy_from_slice(&a0[o]);
+                    dwt[o * k + c + W..o * k + c + 2 * W].copy_from_slice(&a1[o]);
+                }
+            }
+            for o in 0..M {
+                for c in kw..k {
+                    dwt[o * k + c] = (0..n).map(|j| dz.get(o, j) * x.get(c, j)).sum();
+                }
+            }
+        },
+        {
+            dwt.fill(0.0);
+            for j in 0..n {
+                let (xj, dzj) = (x.col(j), dz.col(j));
+                for o in 0..m {
+                    axpy(&mut dwt[o * k..(o + 1) * k], dzj[o], xj);
+                }
+            }
+        }
+    );
+    for c in 0..k {
+        for (o, v) in dw.col_mut(c).iter_mut().enumerate() {
+            *v = dwt[o * k + c];
+        }
+    }
+}
+
+/// `dw = dz · xᵀ` for few inputs (k <= 5): for each block of 2W outputs,
+/// the 2W x k block of `dw` accumulates in registers over the whole batch.
+pub fn grad_weights_few_inputs(dz: MatRef<'_>, x: MatRef<'_>, dw: MatMut<'_>) {
+    simd!(grad_weights_few_inputs_body(dz, x, dw));
+}
+
+#[inline(always)]
+fn grad_weights_few_inputs_body<const W: usize>(dz: MatRef<'_>, x: MatRef<'_>, mut dw: MatMut<'_>) {
+    let (m, n, k) = (dz.rows, dz.cols, x.rows);
+    let m8 = m / (2 * W) * (2 * W);
+    with_const!(
+        k,
+        K,
+        {
+            for r in (0..m8).step_by(2 * W) {
+                let mut a0 = [[0.0f32; W]; K];
+                let mut a1 = [[0.0f32; W]; K];
+                for j in 0..n {
+                    let dzj = dz.col(j);
+                    let (g0, g1): ([f32; W], [f32; W]) = (ld(dzj, r), ld(dzj, r + W));
+                    let xj: [f32; K] = x.col(j).try_into().expect("K rows");
+                    for c in 0..K {
+                        fma_s(&mut a0[c], g0, xj[c]);
+                        fma_s(&mut a1[c], g1, xj[c]);
+                    }
+                }
+                for c in 0..K {
+                    let col = dw.col_mut(c);
+                    col[r..r + W].copy_from_slice(&a0[c]);
+                    col[r + W..r + 2 * W].copy_from_slice(&a1[c]);
+                }
+            }
+            for r in m8..m {
+                for c in 0..K {
+                    let mut s = 0.0;
+                    for j in 0..n {
+                        s += dz.get(r, j) * x.get(c, j);
+                    }
+                    dw.col_mut(c)[r] = s;
+                }
+            }
+        },
+        {
+            for c in 0..k {
+                dw.col_mut(c).fill(0.0);
+            }
+            for j in 0..n {
+                let (dzj, xj) = (dz.col(j), x.col(j));
+                for (c, &xv) in xj.iter().enumerate() {
+                    axpy(dw.col_mut(c), xv, dzj);
+                }
+            }
+        }
+    );
 }
 
 /// `dw = dz · xᵀ` and `db = Σ_j dz[:, j]`, overwriting both. `dz` is m x n, `x` is k x n.
@@ -338,7 +943,7 @@ pub fn affine(w: MatRef<'_>, bias: &[f32], x: MatRef<'_>, mut out: MatMut<'_>, s
 pub fn grad_weights(
     dz: MatRef<'_>,
     x: MatRef<'_>,
-    mut dw: MatMut<'_>,
+    dw: MatMut<'_>,
     db: &mut [f32],
     scratch: &mut [f32],
 ) {
@@ -346,61 +951,54 @@ pub fn grad_weights(
     debug_assert_eq!(x.cols, n);
     debug_assert_eq!((dw.rows, dw.cols), (m, k));
     debug_assert_eq!(db.len(), m);
-    db.fill(0.0);
-    for j in 0..n {
-        for (b, &g) in db.iter_mut().zip(dz.col(j)) {
-            *b += g;
-        }
-    }
-    if m <= NALGEBRA_SMALL_DIM {
-        // Accumulate the transpose so the inner loop runs over the long,
-        // contiguous input column; transpose back at the end.
-        let dwt = &mut scratch[..m * k];
-        dwt.fill(0.0);
-        for j in 0..n {
-            let xj = x.col(j);
-            let dzj = dz.col(j);
-            for o in 0..m {
-                axpy(&mut dwt[o * k..(o + 1) * k], dzj[o], xj);
-            }
-        }
-        for c in 0..k {
-            let col = dw.col_mut(c);
-            for (o, v) in col.iter_mut().enumerate() {
-                *v = dwt[o * k + c];
-            }
-        }
-        return;
-    }
-    if uses_gemm(m, n, k) {
-        dw.na().gemm(1.0, &dz.na(), &x.na_t(), 0.0);
-        return;
-    }
-    // Few inputs (or a tiny batch): each weight column is a sum of scaled dz columns.
-    for c in 0..k {
-        dw.col_mut(c).fill(0.0);
-    }
-    for j in 0..n {
-        let dzj = dz.col(j);
-        let xj = x.col(j);
-        for (c, &xv) in xj.iter().enumerate() {
-            axpy(dw.col_mut(c), xv, dzj);
-        }
+    bias_grad(dz, db);
+    if m <= FEW_OUTPUTS {
+        grad_weights_few_outputs(dz, x, dw, scratch);
+    } else if k <= FEW_INPUTS || !uses_gemm(m, n, k) {
+        grad_weights_few_inputs(dz, x, dw);
+    } else {
+        grad_weights_gemm(dz, x, dw);
     }
 }
 
-/// `dx = wᵀ · dz`, overwriting `dx`. `w` is m x k, `dz` is m x n, `dx` is k x n.
-///
-/// `scratch` must hold at least `scratch_len(m, k)` values.
-pub fn grad_input(w: MatRef<'_>, dz: MatRef<'_>, mut dx: MatMut<'_>, scratch: &mut [f32]) {
-    let (m, k, n) = (w.rows, w.cols, dz.cols);
-    debug_assert_eq!(dz.rows, m);
-    debug_assert_eq!((dx.rows, dx.cols), (k, n));
-    if m <= NALGEBRA_SMALL_DIM {
-        // Few outputs: each input-gradient column is a handful of scaled weight rows.
-        let wt = &mut scratch[..m * k];
-        transpose_into(w, wt);
-        for j in 0..n {
+// -------------------------------------------------------- input gradients
+
+/// `dx = wᵀ · dz` through nalgebra's `gemm` (sgemm), the transpose being a strided view.
+fn grad_input_gemm(w: MatRef<'_>, dz: MatRef<'_>, mut dx: MatMut<'_>) {
+    debug_assert!(uses_gemm(w.rows, w.cols, dz.cols));
+    dx.na().gemm(1.0, &w.na_t(), &dz.na(), 0.0);
+}
+
+/// `dx = wᵀ · dz` for few outputs (m <= 5): each input-gradient column is m
+/// scaled rows of `w` (transposed once into `scratch`, so contiguous).
+pub fn grad_input_few_outputs(w: MatRef<'_>, dz: MatRef<'_>, dx: MatMut<'_>, scratch: &mut [f32]) {
+    let wt = &mut scratch[..w.rows * w.cols];
+    transpose_into(w, wt);
+    simd!(grad_input_few_outputs_body(wt, dz, dx));
+}
+
+#[inline(always)]
+fn grad_input_few_outputs_body<const W: usize>(wt: &[f32], dz: MatRef<'_>, mut dx: MatMut<'_>) {
+    let (m, k) = (dz.rows, dx.rows);
+    let kw = k / W * W;
+    with_const!(
+        m,
+        M,
+        for j in 0..dz.cols {
+            let dzj: [f32; M] = dz.col(j).try_into().expect("M rows");
+            let dxj = dx.col_mut(j);
+            for c in (0..kw).step_by(W) {
+                let mut acc = [0.0f32; W];
+                for o in 0..M {
+                    fma_s(&mut acc, ld(wt, o * k + c), dzj[o]);
+                }
+                dxj[c..c + W].copy_from_slice(&acc);
+            }
+            for c in kw..k {
+                dxj[c] = (0..M).map(|o| dzj[o] * wt[o * k + c]).sum();
+            }
+        },
+        for j in 0..dz.cols {
             let dzj = dz.col(j);
             let dxj = dx.col_mut(j);
             dxj.fill(0.0);
@@ -408,20 +1006,70 @@ pub fn grad_input(w: MatRef<'_>, dz: MatRef<'_>, mut dx: MatMut<'_>, scratch: &m
                 axpy(dxj, dzj[o], &wt[o * k..(o + 1) * k]);
             }
         }
-        return;
-    }
-    if uses_gemm(k, m, n) {
-        dx.na().gemm(1.0, &w.na_t(), &dz.na(), 0.0);
-        return;
-    }
-    // Few inputs (e.g. one agent's action rows) or a tiny batch: long dot
-    // products of contiguous weight columns with contiguous dz columns.
-    for j in 0..n {
-        let dzj = dz.col(j);
-        let dxj = dx.col_mut(j);
-        for (c, v) in dxj.iter_mut().enumerate() {
-            *v = dot(w.col(c), dzj);
+    );
+}
+
+/// `dx = wᵀ · dz` for few inputs (k <= 5, e.g. one agent's action rows):
+/// k dot products of contiguous weight columns with a contiguous `dz`
+/// column, accumulated together.
+pub fn grad_input_few_inputs(w: MatRef<'_>, dz: MatRef<'_>, dx: MatMut<'_>) {
+    simd!(grad_input_few_inputs_body(w, dz, dx));
+}
+
+#[inline(always)]
+fn grad_input_few_inputs_body<const W: usize>(w: MatRef<'_>, dz: MatRef<'_>, mut dx: MatMut<'_>) {
+    let (m, k) = (w.rows, w.cols);
+    let mw = m / W * W;
+    with_const!(
+        k,
+        K,
+        for j in 0..dz.cols {
+            let dzj = dz.col(j);
+            let mut acc = [[0.0f32; W]; K];
+            for r in (0..mw).step_by(W) {
+                let g = ld(dzj, r);
+                for c in 0..K {
+                    fma(&mut acc[c], ld(w.col(c), r), g);
+                }
+            }
+            let dxj = dx.col_mut(j);
+            for c in 0..K {
+                let tail: f32 = (mw..m).map(|r| w.get(r, c) * dzj[r]).sum();
+                dxj[c] = hsum(acc[c]) + tail;
+            }
+        },
+        for j in 0..dz.cols {
+            let dzj = dz.col(j);
+            let dxj = dx.col_mut(j);
+            for (c, v) in dxj.iter_mut().enumerate() {
+                *v = dot::<W>(w.col(c), dzj);
+            }
         }
+    );
+}
+
+/// `dx = wᵀ · dz`, overwriting `dx`. `w` is m x k, `dz` is m x n, `dx` is k x n.
+///
+/// `scratch` must hold at least `scratch_len(m, k)` values.
+pub fn grad_input(w: MatRef<'_>, dz: MatRef<'_>, dx: MatMut<'_>, scratch: &mut [f32]) {
+    let (m, k, n) = (w.rows, w.cols, dz.cols);
+    debug_assert_eq!(dz.rows, m);
+    debug_assert_eq!((dx.rows, dx.cols), (k, n));
+    if m <= FEW_OUTPUTS {
+        grad_input_few_outputs(w, dz, dx, scratch);
+    } else if k <= FEW_INPUTS || !uses_gemm(k, m, n) {
+        grad_input_few_inputs(w, dz, dx);
+    } else {
+        grad_input_gemm(w, dz, dx);
+    }
+}
+
+/// `y += alpha * x`.
+#[inline]
+fn axpy(y: &mut [f32], alpha: f32, x: &[f32]) {
+    debug_assert_eq!(y.len(), x.len());
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
     }
 }
 
@@ -436,7 +1084,13 @@ mod tests {
     }
 
     /// Naive f64 reference for `a (m x k, strided) · b (k x n, strided)`.
-    fn naive(a: &dyn Fn(usize, usize) -> f32, b: &dyn Fn(usize, usize) -> f32, m: usize, k: usize, n: usize) -> Vec<f64> {
+    fn naive(
+        a: &dyn Fn(usize, usize) -> f32,
+        b: &dyn Fn(usize, usize) -> f32,
+        m: usize,
+        k: usize,
+        n: usize,
+    ) -> Vec<f64> {
         let mut out = vec![0.0f64; m * n];
         for j in 0..n {
             for r in 0..m {
@@ -454,12 +1108,34 @@ mod tests {
         (f64::from(a) - b).abs() <= 1e-4 * (1.0 + b.abs())
     }
 
-    // Every branch (small m, small k, gemm, tiny batch) against the naive
-    // product, with padded column strides to catch stride mistakes.
+    // Every kernel variant (and the dispatcher) on shapes that hit the
+    // register-blocked bodies, their tails, the generic fallbacks and tiny
+    // batches, with padded column strides to catch stride mistakes.
     #[test]
-    fn products_match_naive_on_all_paths() {
+    fn every_kernel_matches_naive_products() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
-        let shapes = [(1, 64, 9), (5, 64, 9), (64, 4, 9), (64, 64, 9), (7, 6, 9), (64, 2, 9), (8, 8, 3), (2, 3, 2)];
+        let shapes = [
+            (1, 64, 9),
+            (5, 64, 9),
+            (3, 13, 9),
+            (64, 4, 9),
+            (13, 3, 9),
+            (64, 8, 9),
+            (64, 9, 9),
+            (64, 64, 9),
+            (7, 6, 9),
+            (64, 2, 9),
+            (8, 8, 3),
+            (6, 10, 4),
+            (2, 3, 2),
+            (9, 11, 1),
+            (4, 21, 7),
+            (21, 4, 7),
+            (40, 3, 6),
+        ];
+        type Fwd = fn(MatRef<'_>, &[f32], MatRef<'_>, MatMut<'_>, &mut [f32]);
+        type Gw = fn(MatRef<'_>, MatRef<'_>, MatMut<'_>, &mut [f32]);
+        type Gi = fn(MatRef<'_>, MatRef<'_>, MatMut<'_>, &mut [f32]);
         for &(m, k, n) in &shapes {
             let pad = 3;
             let w = rand_vec(&mut rng, m * k);
@@ -467,23 +1143,117 @@ mod tests {
             let bias = rand_vec(&mut rng, m);
             let x = rand_vec(&mut rng, (k + pad) * n);
             let xm = MatRef::from_parts(&x, k, n, k + pad);
-            let mut scratch = vec![0.0; scratch_len(m, k).max(1)];
+            let dz = rand_vec(&mut rng, m * n);
+            let dzm = MatRef::from_parts(&dz, m, n, m);
+            let mut scratch = vec![0.0; m * k];
 
-            let mut out = vec![f32::NAN; (m + pad) * n];
-            affine(wm, &bias, xm, MatMut::from_parts(&mut out, m, n, m + pad), &mut scratch);
+            let mut fwd: Vec<(&str, Fwd)> = vec![
+                ("affine", affine),
+                ("affine_few_inputs", |w, b, x, o, _| {
+                    affine_few_inputs(w, b, x, o)
+                }),
+            ];
+            let mut gw: Vec<(&str, Gw)> = vec![("grad_weights_few_inputs", |d, x, o, _| {
+                grad_weights_few_inputs(d, x, o)
+            })];
+            let mut gi: Vec<(&str, Gi)> = vec![
+                ("grad_input", grad_input),
+                ("grad_input_few_inputs", |w, d, o, _| {
+                    grad_input_few_inputs(w, d, o)
+                }),
+            ];
+            if uses_gemm(m, k, n) {
+                fwd.push(("affine_gemm", |w, b, x, o, _| {
+                    affine_gemm(w, b, x, o, false)
+                }));
+                gw.push(("grad_weights_gemm", |d, x, o, _| grad_weights_gemm(d, x, o)));
+                gi.push(("grad_input_gemm", |w, d, o, _| grad_input_gemm(w, d, o)));
+            }
+            // Both lane widths of every body, whatever this CPU dispatches to.
+            fwd.push(("affine_few_inputs_body::<4>", |w, b, x, o, _| {
+                affine_few_inputs_body::<4>(w, b, x, o)
+            }));
+            fwd.push(("affine_few_inputs_body::<8>", |w, b, x, o, _| {
+                affine_few_inputs_body::<8>(w, b, x, o)
+            }));
+            gw.push(("grad_weights_few_inputs_body::<4>", |d, x, o, _| {
+                grad_weights_few_inputs_body::<4>(d, x, o)
+            }));
+            gw.push(("grad_weights_few_inputs_body::<8>", |d, x, o, _| {
+                grad_weights_few_inputs_body::<8>(d, x, o)
+            }));
+            gi.push(("grad_input_few_inputs_body::<4>", |w, d, o, _| {
+                grad_input_few_inputs_body::<4>(w, d, o)
+            }));
+            gi.push(("grad_input_few_inputs_body::<8>", |w, d, o, _| {
+                grad_input_few_inputs_body::<8>(w, d, o)
+            }));
+            if m <= 8 {
+                fwd.push(("affine_few_outputs", affine_few_outputs));
+                gw.push(("grad_weights_few_outputs", grad_weights_few_outputs));
+                gi.push(("grad_input_few_outputs", grad_input_few_outputs));
+                fwd.push(("affine_few_outputs_body::<4>", |w, b, x, o, s| {
+                    transpose_into(w, s);
+                    affine_few_outputs_body::<4>(s, b, x, o)
+                }));
+                fwd.push(("affine_few_outputs_body::<8>", |w, b, x, o, s| {
+                    transpose_into(w, s);
+                    affine_few_outputs_body::<8>(s, b, x, o)
+                }));
+                gw.push(("grad_weights_few_outputs_body::<4>", |d, x, o, s| {
+                    grad_weights_few_outputs_body::<4>(d, x, o, s)
+                }));
+                gw.push(("grad_weights_few_outputs_body::<8>", |d, x, o, s| {
+                    grad_weights_few_outputs_body::<8>(d, x, o, s)
+                }));
+                gi.push(("grad_input_few_outputs_body::<4>", |w, d, o, s| {
+                    transpose_into(w, s);
+                    grad_input_few_outputs_body::<4>(s, d, o)
+                }));
+                gi.push(("grad_input_few_outputs_body::<8>", |w, d, o, s| {
+                    transpose_into(w, s);
+                    grad_input_few_outputs_body::<8>(s, d, o)
+                }));
+            }
+
             let want = naive(&|r, c| wm.get(r, c), &|r, c| xm.get(r, c), m, k, n);
-            for j in 0..n {
-                for r in 0..m {
-                    assert!(close(out[j * (m + pad) + r], want[j * m + r] + f64::from(bias[r])), "affine {m}x{k}x{n}");
+            for (name, f) in &fwd {
+                let mut out = vec![f32::NAN; (m + pad) * n];
+                f(
+                    wm,
+                    &bias,
+                    xm,
+                    MatMut::from_parts(&mut out, m, n, m + pad),
+                    &mut scratch,
+                );
+                for j in 0..n {
+                    for r in 0..m {
+                        let v = out[j * (m + pad) + r];
+                        assert!(
+                            close(v, want[j * m + r] + f64::from(bias[r])),
+                            "{name} {m}x{k}x{n}"
+                        );
+                    }
                 }
             }
 
-            let dz = rand_vec(&mut rng, m * n);
-            let dzm = MatRef::from_parts(&dz, m, n, m);
+            let want = naive(&|r, j| dzm.get(r, j), &|j, c| xm.get(c, j), m, n, k);
+            for (name, f) in &gw {
+                let mut dw = vec![f32::NAN; m * k];
+                f(dzm, xm, MatMut::from_parts(&mut dw, m, k, m), &mut scratch);
+                for i in 0..m * k {
+                    assert!(close(dw[i], want[i]), "{name} {m}x{k}x{n}");
+                }
+            }
             let mut dw = vec![f32::NAN; m * k];
             let mut db = vec![f32::NAN; m];
-            grad_weights(dzm, xm, MatMut::from_parts(&mut dw, m, k, m), &mut db, &mut scratch);
-            let want = naive(&|r, j| dzm.get(r, j), &|j, c| xm.get(c, j), m, n, k);
+            grad_weights(
+                dzm,
+                xm,
+                MatMut::from_parts(&mut dw, m, k, m),
+                &mut db,
+                &mut scratch,
+            );
             for i in 0..m * k {
                 assert!(close(dw[i], want[i]), "grad_weights {m}x{k}x{n}");
             }
@@ -492,12 +1262,22 @@ mod tests {
                 assert!(close(db[r], s));
             }
 
-            let mut dx = vec![f32::NAN; (k + pad) * n];
-            grad_input(wm, dzm, MatMut::from_parts(&mut dx, k, n, k + pad), &mut scratch);
             let want = naive(&|c, r| wm.get(r, c), &|r, j| dzm.get(r, j), k, m, n);
-            for j in 0..n {
-                for c in 0..k {
-                    assert!(close(dx[j * (k + pad) + c], want[j * k + c]), "grad_input {m}x{k}x{n}");
+            for (name, f) in &gi {
+                let mut dx = vec![f32::NAN; (k + pad) * n];
+                f(
+                    wm,
+                    dzm,
+                    MatMut::from_parts(&mut dx, k, n, k + pad),
+                    &mut scratch,
+                );
+                for j in 0..n {
+                    for c in 0..k {
+                        assert!(
+                            close(dx[j * (k + pad) + c], want[j * k + c]),
+                            "{name} {m}x{k}x{n}"
+                        );
+                    }
                 }
             }
         }

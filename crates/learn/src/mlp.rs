@@ -206,7 +206,11 @@ impl Mlp {
     fn tensor_meta(&self) -> impl Iterator<Item = (String, Vec<usize>, Range<usize>)> + '_ {
         self.layers.iter().enumerate().flat_map(|(i, l)| {
             [
-                (format!("fc{i}.weight"), vec![l.fan_in, l.fan_out], l.w_range()),
+                (
+                    format!("fc{i}.weight"),
+                    vec![l.fan_in, l.fan_out],
+                    l.w_range(),
+                ),
                 (format!("fc{i}.bias"), vec![l.fan_out], l.b_range()),
             ]
         })
@@ -246,7 +250,12 @@ impl Mlp {
     }
 
     /// Overwrites one tensor; the name must exist and the shape must match exactly.
-    pub fn set_tensor(&mut self, name: &str, shape: &[usize], data: &[f32]) -> Result<(), LearnError> {
+    pub fn set_tensor(
+        &mut self,
+        name: &str,
+        shape: &[usize],
+        data: &[f32],
+    ) -> Result<(), LearnError> {
         let Some((_, want, r)) = self.tensor_meta().find(|(n, _, _)| n == name) else {
             return Err(LearnError::Shape(format!(
                 "no tensor named {name:?}; this network has {:?}",
@@ -329,20 +338,18 @@ impl Mlp {
             let x = if l == 0 {
                 input
             } else {
-                MatRef::from_parts(&done[l - 1][..], self.layers[l].fan_in, n, self.layers[l].fan_in)
+                MatRef::from_parts(
+                    &done[l - 1][..],
+                    self.layers[l].fan_in,
+                    n,
+                    self.layers[l].fan_in,
+                )
             };
-            let out = &mut rest[0][..fan_out * n];
-            linalg::affine(
-                self.weight(l),
-                self.bias(l),
-                x,
-                MatMut::from_parts(out, fan_out, n, fan_out),
-                &mut ws.scratch,
-            );
+            let out = MatMut::from_parts(&mut rest[0][..fan_out * n], fan_out, n, fan_out);
             if l < last {
-                for v in out.iter_mut() {
-                    *v = v.max(0.0);
-                }
+                linalg::affine_relu(self.weight(l), self.bias(l), x, out, &mut ws.scratch);
+            } else {
+                linalg::affine(self.weight(l), self.bias(l), x, out, &mut ws.scratch);
             }
         }
     }
@@ -404,11 +411,21 @@ impl Mlp {
         for l in (0..self.layers.len()).rev() {
             let layer = self.layers[l];
             let (lower, upper) = ws.deltas.split_at_mut(l);
-            let dz = MatRef::from_parts(&upper[0][..layer.fan_out * n], layer.fan_out, n, layer.fan_out);
+            let dz = MatRef::from_parts(
+                &upper[0][..layer.fan_out * n],
+                layer.fan_out,
+                n,
+                layer.fan_out,
+            );
             let x = if l == 0 {
                 input
             } else {
-                MatRef::from_parts(&ws.acts[l - 1][..layer.fan_in * n], layer.fan_in, n, layer.fan_in)
+                MatRef::from_parts(
+                    &ws.acts[l - 1][..layer.fan_in * n],
+                    layer.fan_in,
+                    n,
+                    layer.fan_in,
+                )
             };
             if let Some(g) = grads.as_deref_mut() {
                 let (dw, db) = g[layer.w..layer.b + layer.fan_out].split_at_mut(layer.b - layer.w);
@@ -429,10 +446,10 @@ impl Mlp {
                     &mut ws.scratch,
                 );
                 // ReLU passes gradient only where its output was positive.
+                // Written as a select, not a conditional store: half the
+                // units are off at random, so a branch mispredicts constantly.
                 for (d, &a) in dx.iter_mut().zip(&ws.acts[l - 1][..layer.fan_in * n]) {
-                    if a <= 0.0 {
-                        *d = 0.0;
-                    }
+                    *d = if a > 0.0 { *d } else { 0.0 };
                 }
             }
         }
@@ -446,7 +463,12 @@ impl Mlp {
                 rows,
                 layer.fan_out,
             );
-            let dz = MatRef::from_parts(&ws.deltas[0][..layer.fan_out * n], layer.fan_out, n, layer.fan_out);
+            let dz = MatRef::from_parts(
+                &ws.deltas[0][..layer.fan_out * n],
+                layer.fan_out,
+                n,
+                layer.fan_out,
+            );
             linalg::grad_input(w, dz, out, &mut ws.scratch);
         }
     }
@@ -477,7 +499,11 @@ impl MlpWorkspace {
         debug_assert!(nets.iter().all(|n| n.sizes[1..] == outs[..]));
         let scratch = nets
             .iter()
-            .flat_map(|n| n.layers.iter().map(|l| linalg::scratch_len(l.fan_out, l.fan_in)))
+            .flat_map(|n| {
+                n.layers
+                    .iter()
+                    .map(|l| linalg::scratch_len(l.fan_out, l.fan_in))
+            })
             .max()
             .unwrap_or(0);
         Self {
@@ -512,7 +538,12 @@ impl MlpWorkspace {
     /// Network output of the last forward pass (out x batch).
     pub fn output(&self) -> MatRef<'_> {
         let o = self.outs[self.outs.len() - 1];
-        MatRef::from_parts(&self.acts[self.acts.len() - 1][..o * self.batch], o, self.batch, o)
+        MatRef::from_parts(
+            &self.acts[self.acts.len() - 1][..o * self.batch],
+            o,
+            self.batch,
+            o,
+        )
     }
 
     /// Output of layer `l` (after ReLU for hidden layers) of the last forward pass.
@@ -587,8 +618,12 @@ pub(crate) mod tests {
             }
         }
         let (din, dout) = (net.input_dim(), net.output_dim());
-        let x: Vec<f32> = (0..din * batch).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let c: Vec<f32> = (0..dout * batch).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let x: Vec<f32> = (0..din * batch)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        let c: Vec<f32> = (0..dout * batch)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
         let mut ws = MlpWorkspace::new(&net, batch);
         let xin = MatRef::dense(&x, din, batch).unwrap();
         net.forward(xin, &mut ws).unwrap();
@@ -596,8 +631,13 @@ pub(crate) mod tests {
         ws.output_grad_mut().data_mut().copy_from_slice(&c);
         let mut grads = vec![0.0; net.num_params()];
         let mut gx = vec![0.0; din * batch];
-        net.backward(xin, &mut ws, Some(&mut grads), Some((0, MatMut::dense(&mut gx, din, batch).unwrap())))
-            .unwrap();
+        net.backward(
+            xin,
+            &mut ws,
+            Some(&mut grads),
+            Some((0, MatMut::dense(&mut gx, din, batch).unwrap())),
+        )
+        .unwrap();
 
         let p64: Vec<f64> = net.params.iter().map(|&v| f64::from(v)).collect();
         let x64: Vec<f64> = x.iter().map(|&v| f64::from(v)).collect();
@@ -605,7 +645,10 @@ pub(crate) mod tests {
             (0..batch)
                 .map(|j| {
                     let out = forward_f64(sizes, p, &xs[j * din..(j + 1) * din]);
-                    out.iter().zip(&c[j * dout..(j + 1) * dout]).map(|(o, &cc)| o * f64::from(cc)).sum::<f64>()
+                    out.iter()
+                        .zip(&c[j * dout..(j + 1) * dout])
+                        .map(|(o, &cc)| o * f64::from(cc))
+                        .sum::<f64>()
                 })
                 .sum()
         };
@@ -673,9 +716,21 @@ pub(crate) mod tests {
         net.forward(xin, &mut ws).unwrap();
         ws.output_grad_mut().data_mut().fill(1.0);
         let mut full = vec![0.0; 10 * n];
-        net.backward(xin, &mut ws, None, Some((0, MatMut::dense(&mut full, 10, n).unwrap()))).unwrap();
+        net.backward(
+            xin,
+            &mut ws,
+            None,
+            Some((0, MatMut::dense(&mut full, 10, n).unwrap())),
+        )
+        .unwrap();
         let mut part = vec![0.0; 2 * n];
-        net.backward(xin, &mut ws, None, Some((6, MatMut::dense(&mut part, 2, n).unwrap()))).unwrap();
+        net.backward(
+            xin,
+            &mut ws,
+            None,
+            Some((6, MatMut::dense(&mut part, 2, n).unwrap())),
+        )
+        .unwrap();
         for j in 0..n {
             for r in 0..2 {
                 assert!((part[j * 2 + r] - full[j * 10 + 6 + r]).abs() < 1e-6);
@@ -713,12 +768,21 @@ pub(crate) mod tests {
         let t = &a.tensors()[0];
         assert_eq!(t.shape, vec![3, 4]);
         assert_eq!(t.data[4 + 2], a.weight(0).get(2, 1));
-        let err = b.set_tensor("fc0.weight", &[4, 3], &[0.0; 12]).unwrap_err().to_string();
+        let err = b
+            .set_tensor("fc0.weight", &[4, 3], &[0.0; 12])
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("[3, 4]") && err.contains("[4, 3]"), "{err}");
-        let err = b.copy_from(&Mlp::zeros(&[3, 5, 2]).unwrap()).unwrap_err().to_string();
-        assert!(err.contains("[3, 5, 2]") && err.contains("[3, 4, 2]"), "{err}");
+        let err = b
+            .copy_from(&Mlp::zeros(&[3, 5, 2]).unwrap())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("[3, 5, 2]") && err.contains("[3, 4, 2]"),
+            "{err}"
+        );
         assert!(b.set_tensor("fc9.bias", &[2], &[0.0; 2]).is_err());
-        for mut t in b.tensors_mut() {
+        for t in b.tensors_mut() {
             t.data.fill(1.0);
         }
         assert!(b.params().iter().all(|&v| v == 1.0));
@@ -729,7 +793,13 @@ pub(crate) mod tests {
         let net = Mlp::zeros(&[3, 4, 2]).unwrap();
         let mut ws = MlpWorkspace::new(&net, 2);
         let x = [0.0f32; 8];
-        assert!(net.forward(MatRef::dense(&x, 4, 2).unwrap(), &mut ws).is_err());
-        assert!(net.forward(MatRef::dense(&x[..6], 3, 2).unwrap(), &mut ws).is_ok());
+        assert!(
+            net.forward(MatRef::dense(&x, 4, 2).unwrap(), &mut ws)
+                .is_err()
+        );
+        assert!(
+            net.forward(MatRef::dense(&x[..6], 3, 2).unwrap(), &mut ws)
+                .is_ok()
+        );
     }
 }

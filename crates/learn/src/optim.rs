@@ -34,15 +34,23 @@ impl AdamConfig {
     /// Checks every value is in range.
     pub fn validate(&self) -> Result<(), LearnError> {
         if !(self.lr.is_finite() && self.lr > 0.0) {
-            return Err(LearnError::Config(format!("Adam lr must be positive and finite, got {}", self.lr)));
+            return Err(LearnError::Config(format!(
+                "Adam lr must be positive and finite, got {}",
+                self.lr
+            )));
         }
         for (name, b) in [("beta1", self.beta1), ("beta2", self.beta2)] {
             if !(0.0..1.0).contains(&b) {
-                return Err(LearnError::Config(format!("Adam {name} must be in [0, 1), got {b}")));
+                return Err(LearnError::Config(format!(
+                    "Adam {name} must be in [0, 1), got {b}"
+                )));
             }
         }
         if !(self.eps.is_finite() && self.eps > 0.0) {
-            return Err(LearnError::Config(format!("Adam eps must be positive and finite, got {}", self.eps)));
+            return Err(LearnError::Config(format!(
+                "Adam eps must be positive and finite, got {}",
+                self.eps
+            )));
         }
         Ok(())
     }
@@ -71,6 +79,11 @@ impl Adam {
     /// Hyper-parameters.
     pub fn config(&self) -> &AdamConfig {
         &self.config
+    }
+
+    /// Replaces the hyper-parameters, keeping t and the moments (e.g. a new lr on resume).
+    pub fn set_config(&mut self, config: AdamConfig) {
+        self.config = config;
     }
 
     /// Number of steps taken.
@@ -122,7 +135,12 @@ impl Adam {
             / (1.0 - f64::from(c.beta1).powi(t))) as f32;
         let (b1, b2, eps) = (c.beta1, c.beta2, c.eps);
         let (ob1, ob2) = (1.0 - b1, 1.0 - b2);
-        for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(&mut self.m).zip(&mut self.v) {
+        for (((p, &g), m), v) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
             *m = b1 * *m + ob1 * g;
             *v = b2 * *v + ob2 * g * g;
             *p -= lr_t * *m / (v.sqrt() + eps);
@@ -133,7 +151,11 @@ impl Adam {
 /// `tf.clip_by_norm(g, clip)`: scales `g` to L2 norm `clip` if it is longer;
 /// returns the norm before clipping.
 pub fn clip_by_norm(g: &mut [f32], clip: f32) -> f32 {
-    let norm = g.iter().map(|&x| f64::from(x) * f64::from(x)).sum::<f64>().sqrt();
+    let norm = g
+        .iter()
+        .map(|&x| f64::from(x) * f64::from(x))
+        .sum::<f64>()
+        .sqrt();
     if norm > f64::from(clip) {
         let scale = (f64::from(clip) / norm) as f32;
         for x in g.iter_mut() {
@@ -192,9 +214,15 @@ mod tests {
         assert!((m1[0] - 0.025f64).abs() < 1e-12 && (m1[1] - 0.021).abs() < 1e-12);
         let p2 = [exp(p1[0], m1[0], v1[0], lr2), exp(p1[1], m1[1], v1[1], lr2)];
         for i in 0..2 {
-            assert!((f64::from(p[i]) - p2[i]).abs() < 1e-6, "{} vs {}", p[i], p2[i]);
+            assert!(
+                (f64::from(p[i]) - p2[i]).abs() < 1e-6,
+                "{} vs {}",
+                p[i],
+                p2[i]
+            );
             assert!((f64::from(adam.m()[i]) - m1[i]).abs() < 1e-7);
-            assert!((f64::from(adam.v()[i]) - v1[i]).abs() < 1e-9);
+            // 1 - 0.999 is 0.00100005 in f32 (as in TF), hence a relative tolerance.
+            assert!((f64::from(adam.v()[i]) - v1[i]).abs() < 1e-4 * v1[i]);
         }
         assert_eq!(adam.t(), 2);
         // Hand-evaluated: 0.99 - 0.0023523 * 0.025 / sqrt(0.00028975) = 0.986545...

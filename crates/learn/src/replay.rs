@@ -57,7 +57,9 @@ impl TransitionLayout {
             return Err(LearnError::Config("at least one agent is needed".into()));
         }
         if let Some(i) = obs_dims.iter().position(|&d| d == 0) {
-            return Err(LearnError::Config(format!("agent {i} has an empty observation")));
+            return Err(LearnError::Config(format!(
+                "agent {i} has an empty observation"
+            )));
         }
         if act_dim == 0 {
             return Err(LearnError::Config("actions need at least one value".into()));
@@ -107,7 +109,9 @@ impl TransitionLayout {
             if j < n {
                 Ok(j)
             } else {
-                Err(LearnError::Input(format!("agent {j} does not exist; there are {n} agents")))
+                Err(LearnError::Input(format!(
+                    "agent {j} does not exist; there are {n} agents"
+                )))
             }
         };
         let ot = self.obs_total();
@@ -157,7 +161,9 @@ impl ReplayBuffer {
     /// Empty buffer holding at most `capacity` transitions of `layout`.
     pub fn new(layout: TransitionLayout, capacity: usize) -> Result<Self, LearnError> {
         if capacity == 0 {
-            return Err(LearnError::Config("replay capacity must be at least 1".into()));
+            return Err(LearnError::Config(
+                "replay capacity must be at least 1".into(),
+            ));
         }
         let stride = layout.stride();
         Ok(Self {
@@ -203,7 +209,10 @@ impl ReplayBuffer {
 
     /// Bytes currently allocated for rows.
     pub fn bytes_allocated(&self) -> usize {
-        self.chunks.iter().map(|c| c.capacity() * std::mem::size_of::<f32>()).sum()
+        self.chunks
+            .iter()
+            .map(|c| c.capacity() * std::mem::size_of::<f32>())
+            .sum()
     }
 
     #[inline]
@@ -230,14 +239,17 @@ impl ReplayBuffer {
     }
 
     /// Writes the next row in place; `fill` must write every value.
-    pub(crate) fn push_with(&mut self, fill: impl FnOnce(&mut [f32])) {
+    pub(crate) fn push_with(&mut self, fill: impl FnOnce(&TransitionLayout, &mut [f32])) {
         let slot = self.next;
         let (c, r) = (slot / self.chunk_len, slot % self.chunk_len);
         if c == self.chunks.len() {
             let rows = self.chunk_len.min(self.capacity - c * self.chunk_len);
             self.chunks.push(vec![0.0; rows * self.stride]);
         }
-        fill(&mut self.chunks[c][r * self.stride..(r + 1) * self.stride]);
+        fill(
+            &self.layout,
+            &mut self.chunks[c][r * self.stride..(r + 1) * self.stride],
+        );
         self.next = (slot + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
     }
@@ -253,9 +265,17 @@ impl ReplayBuffer {
         next_obs: &[&[f32]],
         done: bool,
     ) -> Result<(), LearnError> {
-        validate_transition(&self.layout, obs, actions, rewards, next_obs)?;
-        let layout = self.layout.clone();
-        self.push_with(|row| write_row(&layout, row, obs, |j| actions[j], rewards, next_obs, done));
+        validate_transition(
+            &self.layout,
+            obs,
+            actions.len(),
+            &|j| actions[j],
+            rewards,
+            next_obs,
+        )?;
+        self.push_with(|layout, row| {
+            write_row(layout, row, obs, |j| actions[j], rewards, next_obs, done)
+        });
         Ok(())
     }
 
@@ -269,7 +289,9 @@ impl ReplayBuffer {
     /// Allocation-free `make_index` into a caller's buffer.
     pub fn make_index_into(&self, idx: &mut [usize], rng: &mut impl Rng) -> Result<(), LearnError> {
         if self.len == 0 {
-            return Err(LearnError::Input("cannot sample from an empty replay buffer".into()));
+            return Err(LearnError::Input(
+                "cannot sample from an empty replay buffer".into(),
+            ));
         }
         // u64 ranges consume the RNG the same way on every platform.
         let len = self.len as u64;
@@ -358,22 +380,25 @@ impl ReplayBuffer {
     }
 }
 
-pub(crate) fn validate_transition<A: AsRef<[f32]>>(
+pub(crate) fn validate_transition<'a>(
     layout: &TransitionLayout,
     obs: &[&[f32]],
-    actions: &[A],
+    n_actions: usize,
+    action: &impl Fn(usize) -> &'a [f32],
     rewards: &[f32],
     next_obs: &[&[f32]],
 ) -> Result<(), LearnError> {
     let n = layout.num_agents();
     for (what, got) in [
         ("observations", obs.len()),
-        ("actions", actions.len()),
+        ("actions", n_actions),
         ("rewards", rewards.len()),
         ("next observations", next_obs.len()),
     ] {
         if got != n {
-            return Err(LearnError::Input(format!("got {got} {what} for {n} agents")));
+            return Err(LearnError::Input(format!(
+                "got {got} {what} for {n} agents"
+            )));
         }
     }
     let finite = |what: &str, j: usize, v: &[f32]| {
@@ -397,7 +422,7 @@ pub(crate) fn validate_transition<A: AsRef<[f32]>>(
             }
             finite(what, j, v)?;
         }
-        let a = actions[j].as_ref();
+        let a = action(j);
         if a.len() != layout.act_dim {
             return Err(LearnError::Shape(format!(
                 "action of agent {j} has {} values, the critic takes {}",
@@ -451,7 +476,11 @@ impl SampleBatch {
     /// Buffers for up to `capacity` samples of `layout`.
     pub fn new(layout: &TransitionLayout, capacity: usize) -> Self {
         let per = |d: usize| -> Vec<Vec<f32>> {
-            layout.obs_dims.iter().map(|&od| vec![0.0; if d == 0 { od } else { d } * capacity]).collect()
+            layout
+                .obs_dims
+                .iter()
+                .map(|&od| vec![0.0; if d == 0 { od } else { d } * capacity])
+                .collect()
         };
         Self {
             layout: layout.clone(),
@@ -516,8 +545,14 @@ mod tests {
         let o1 = [-v];
         let n0 = [v + 100.0, v + 100.5];
         let n1 = [-v - 100.0];
-        buf.push(&[&o0, &o1], &[&[v * 10.0], &[v * 20.0]], &[v, -v], &[&n0, &n1], k % 2 == 0)
-            .unwrap();
+        buf.push(
+            &[&o0, &o1],
+            &[&[v * 10.0], &[v * 20.0]],
+            &[v, -v],
+            &[&n0, &n1],
+            k % 2 == 0,
+        )
+        .unwrap();
     }
 
     #[test]
@@ -538,10 +573,25 @@ mod tests {
             let row = buf.row(slot).unwrap();
             assert_eq!(
                 row,
-                &[v, v + 0.5, -v, v * 10.0, v * 20.0, v, -v, v + 100.0, v + 100.5, -v - 100.0, if k % 2 == 0 { 1.0 } else { 0.0 }]
+                &[
+                    v,
+                    v + 0.5,
+                    -v,
+                    v * 10.0,
+                    v * 20.0,
+                    v,
+                    -v,
+                    v + 100.0,
+                    v + 100.5,
+                    -v - 100.0,
+                    if k % 2 == 0 { 1.0 } else { 0.0 }
+                ]
             );
             assert_eq!(buf.get(slot, Field::NextObs(1)).unwrap(), &[-v - 100.0]);
-            assert_eq!(buf.get(slot, Field::CriticInput).unwrap(), &[v, v + 0.5, -v, v * 10.0, v * 20.0]);
+            assert_eq!(
+                buf.get(slot, Field::CriticInput).unwrap(),
+                &[v, v + 0.5, -v, v * 10.0, v * 20.0]
+            );
         }
         assert!(buf.row(5).is_err());
         // Memory follows capacity, not a fixed chunk.
@@ -554,12 +604,21 @@ mod tests {
         let mut buf = ReplayBuffer::new(layout, 1_000_000).unwrap();
         assert_eq!(buf.bytes_allocated(), 0);
         push_k(&mut buf, 0);
-        assert_eq!(buf.bytes_allocated(), CHUNK_TRANSITIONS * buf.bytes_per_transition());
+        assert_eq!(
+            buf.bytes_allocated(),
+            CHUNK_TRANSITIONS * buf.bytes_per_transition()
+        );
         for k in 1..=CHUNK_TRANSITIONS {
             push_k(&mut buf, k);
         }
-        assert_eq!(buf.bytes_allocated(), 2 * CHUNK_TRANSITIONS * buf.bytes_per_transition());
-        assert_eq!(buf.get(CHUNK_TRANSITIONS, Field::Reward(0)).unwrap(), &[CHUNK_TRANSITIONS as f32]);
+        assert_eq!(
+            buf.bytes_allocated(),
+            2 * CHUNK_TRANSITIONS * buf.bytes_per_transition()
+        );
+        assert_eq!(
+            buf.get(CHUNK_TRANSITIONS, Field::Reward(0)).unwrap(),
+            &[CHUNK_TRANSITIONS as f32]
+        );
     }
 
     #[test]
@@ -576,9 +635,18 @@ mod tests {
         for &i in &idx {
             counts[i] += 1;
         }
-        assert!(counts.iter().all(|&c| (c as f64 - 10_000.0).abs() < 400.0), "{counts:?}");
-        let again = buf.make_index(5, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
-        assert_eq!(again, buf.make_index(5, &mut ChaCha8Rng::seed_from_u64(9)).unwrap());
+        assert!(
+            counts.iter().all(|&c| (c as f64 - 10_000.0).abs() < 400.0),
+            "{counts:?}"
+        );
+        let again = buf
+            .make_index(5, &mut ChaCha8Rng::seed_from_u64(9))
+            .unwrap();
+        assert_eq!(
+            again,
+            buf.make_index(5, &mut ChaCha8Rng::seed_from_u64(9))
+                .unwrap()
+        );
     }
 
     #[test]
@@ -599,7 +667,10 @@ mod tests {
         // Into a padded destination at a row offset.
         let mut dst = vec![0.0; 3 * 4];
         buf.gather(&idx, Field::Obs(0), &mut dst, 1, 4).unwrap();
-        assert_eq!(dst, [0.0, 3.0, 3.5, 0.0, 0.0, 1.0, 1.5, 0.0, 0.0, 3.0, 3.5, 0.0]);
+        assert_eq!(
+            dst,
+            [0.0, 3.0, 3.5, 0.0, 0.0, 1.0, 1.5, 0.0, 0.0, 3.0, 3.5, 0.0]
+        );
         assert!(buf.gather(&idx, Field::Obs(0), &mut dst, 3, 4).is_err());
         assert!(buf.gather(&[7], Field::Obs(0), &mut dst, 0, 4).is_err());
         assert!(buf.gather(&idx, Field::Obs(2), &mut dst, 0, 4).is_err());
@@ -609,9 +680,21 @@ mod tests {
     fn push_rejects_bad_input() {
         let layout = TransitionLayout::new(&[2, 1], 1).unwrap();
         let mut buf = ReplayBuffer::new(layout, 10).unwrap();
-        let e = buf.push(&[&[0.0, 0.0], &[0.0]], &[&[0.0], &[0.0]], &[0.0, f32::NAN], &[&[0.0, 0.0], &[0.0]], false);
+        let e = buf.push(
+            &[&[0.0, 0.0], &[0.0]],
+            &[&[0.0], &[0.0]],
+            &[0.0, f32::NAN],
+            &[&[0.0, 0.0], &[0.0]],
+            false,
+        );
         assert!(e.unwrap_err().to_string().contains("reward of agent 1"));
-        let e = buf.push(&[&[0.0], &[0.0]], &[&[0.0], &[0.0]], &[0.0, 0.0], &[&[0.0, 0.0], &[0.0]], false);
+        let e = buf.push(
+            &[&[0.0], &[0.0]],
+            &[&[0.0], &[0.0]],
+            &[0.0, 0.0],
+            &[&[0.0, 0.0], &[0.0]],
+            false,
+        );
         assert!(e.unwrap_err().to_string().contains("expected 2"));
         assert!(buf.is_empty());
     }

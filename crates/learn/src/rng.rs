@@ -6,16 +6,56 @@ use rand::Rng;
 /// Uniform on the open interval (0, 1): never 0 or 1, so `-ln(-ln u)` is finite.
 #[inline]
 pub fn open_uniform(rng: &mut impl Rng) -> f32 {
-    // 24 random bits are every f32 in [0, 1) at spacing 2^-24; the half-step
-    // offset keeps both ends out.
-    const SCALE: f32 = 1.0 / (1u32 << 24) as f32;
-    ((rng.next_u32() >> 8) as f32 + 0.5) * SCALE
+    // 23 bits plus a half step: the largest value, 1 - 2^-24, is still an
+    // exact f32 below 1 (with 24 bits it would round up to 1.0).
+    const SCALE: f32 = 1.0 / (1u32 << 23) as f32;
+    ((rng.next_u32() >> 9) as f32 + 0.5) * SCALE
+}
+
+/// Natural log of a positive, finite, normal `x` (Cephes `logf`, about 1 ulp).
+///
+/// Plain f32 arithmetic and a select instead of a branch: a loop of these
+/// vectorises, and the result does not depend on the platform's libm.
+#[inline(always)]
+pub fn ln(x: f32) -> f32 {
+    const SQRT_HALF: f32 = std::f32::consts::FRAC_1_SQRT_2;
+    let bits = x.to_bits();
+    // x = m * 2^e with m in [0.5, 1).
+    let e = ((bits >> 23) & 0xff) as i32 - 126;
+    let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f00_0000);
+    // Move m to [sqrt(1/2), sqrt(2)) so the polynomial is used near 1.
+    let small = m < SQRT_HALF;
+    let e = (e - i32::from(small)) as f32;
+    let m = if small { m + m - 1.0 } else { m - 1.0 };
+    let z = m * m;
+    let mut p = 7.037_683_6e-2;
+    p = p * m - 1.151_461e-1;
+    p = p * m + 1.167_699_9e-1;
+    p = p * m - 1.242_014_1e-1;
+    p = p * m + 1.424_932_3e-1;
+    p = p * m - 1.666_805_8e-1;
+    p = p * m + 2.000_071_5e-1;
+    p = p * m - 2.499_999_4e-1;
+    p = p * m + 3.333_333e-1;
+    let y = p * m * z - 2.121_944_4e-4 * e - 0.5 * z;
+    m + y + 0.693_359_4 * e
 }
 
 /// Standard Gumbel sample `-ln(-ln u)`.
 #[inline]
 pub fn gumbel(rng: &mut impl Rng) -> f32 {
-    -(-open_uniform(rng).ln()).ln()
+    -ln(-ln(open_uniform(rng)))
+}
+
+/// Fills `out` with standard Gumbel samples: the same values, in the same
+/// order, as calling `gumbel` for each, but with the logs in vectorisable passes.
+pub fn fill_gumbel(out: &mut [f32], rng: &mut impl Rng) {
+    for v in out.iter_mut() {
+        *v = open_uniform(rng);
+    }
+    for v in out.iter_mut() {
+        *v = -ln(-ln(*v));
+    }
 }
 
 /// Standard normal sample (Box-Muller, cosine branch only, so one draw is two uniforms).
@@ -51,13 +91,60 @@ mod tests {
     }
 
     #[test]
+    fn ln_matches_std_within_an_ulp_or_two() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut worst = 0.0f64;
+        let mut check = |x: f32| {
+            let want = f64::from(x).ln();
+            let err = (f64::from(ln(x)) - want).abs() / want.abs().max(1e-30);
+            // Relative to the result, except where ln(x) itself is tiny (x near 1).
+            let tol = if want.abs() < 1e-3 {
+                3e-7 * (f64::from(x) - 1.0).abs() / want.abs()
+            } else {
+                3e-7
+            };
+            assert!(err <= tol.max(3e-7), "ln({x}) = {} vs {want}", ln(x));
+            worst = worst.max(err);
+        };
+        for _ in 0..200_000 {
+            check(open_uniform(&mut rng));
+            check(-open_uniform(&mut rng).ln());
+        }
+        let r2 = std::f32::consts::FRAC_1_SQRT_2;
+        for x in [
+            1e-30f32,
+            5.96e-8,
+            0.5,
+            r2,
+            f32::from_bits(r2.to_bits() + 1),
+            1.0,
+            1.0000001,
+            2.0,
+            16.6,
+            1e30,
+        ] {
+            check(x);
+        }
+        assert_eq!(ln(1.0), 0.0);
+        let mut a = [0.0f32; 7];
+        fill_gumbel(&mut a, &mut ChaCha8Rng::seed_from_u64(1));
+        let mut r = ChaCha8Rng::seed_from_u64(1);
+        assert_eq!(a, std::array::from_fn(|_| gumbel(&mut r)));
+    }
+
+    #[test]
     fn normal_moments() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let n = 200_000;
-        let xs: Vec<f64> = (0..n).map(|_| f64::from(standard_normal(&mut rng))).collect();
+        let xs: Vec<f64> = (0..n)
+            .map(|_| f64::from(standard_normal(&mut rng)))
+            .collect();
         let mean = xs.iter().sum::<f64>() / n as f64;
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
-        assert!(mean.abs() < 0.01 && (var - 1.0).abs() < 0.02, "{mean} {var}");
+        assert!(
+            mean.abs() < 0.01 && (var - 1.0).abs() < 0.02,
+            "{mean} {var}"
+        );
         let g: Vec<f64> = (0..n).map(|_| f64::from(gumbel(&mut rng))).collect();
         // Gumbel mean is the Euler-Mascheroni constant.
         let gm = g.iter().sum::<f64>() / n as f64;

@@ -28,7 +28,13 @@ pub(crate) fn forward_batch(out: MatRef<'_>, u: &mut [f32], mut dst: MatMut<'_>)
 }
 
 /// Batched backward: `d_out = du ⊙ (1 - u²) + 2 reg out / (2 n)`.
-pub(crate) fn backward_batch(out: MatRef<'_>, u: &[f32], du: MatRef<'_>, reg: f32, mut d_out: MatMut<'_>) {
+pub(crate) fn backward_batch(
+    out: MatRef<'_>,
+    u: &[f32],
+    du: MatRef<'_>,
+    reg: f32,
+    mut d_out: MatMut<'_>,
+) {
     let n = out.cols();
     let reg_scale = 2.0 * reg / (CONTROL_DIM * n) as f32;
     for j in 0..n {
@@ -86,7 +92,10 @@ mod tests {
             MatMut::dense(&mut d, 2, n).unwrap(),
         );
         let loss = |o: &[f64]| -> f64 {
-            o.iter().zip(&c).map(|(x, &cc)| x.tanh() * f64::from(cc)).sum::<f64>()
+            o.iter()
+                .zip(&c)
+                .map(|(x, &cc)| x.tanh() * f64::from(cc))
+                .sum::<f64>()
                 + f64::from(reg) * o.iter().map(|x| x * x).sum::<f64>() / 6.0
         };
         let o64: Vec<f64> = out.iter().map(|&v| f64::from(v)).collect();
@@ -96,7 +105,11 @@ mod tests {
             let lp = loss(&p);
             p[i] -= 2e-6;
             let num = (lp - loss(&p)) / 2e-6;
-            assert!(crate::mlp::tests::grad_close(f64::from(d[i]), num), "{i}: {} vs {num}", d[i]);
+            assert!(
+                crate::mlp::tests::grad_close(f64::from(d[i]), num),
+                "{i}: {} vs {num}",
+                d[i]
+            );
         }
     }
 }

@@ -88,7 +88,7 @@ pub struct StepResult<'a> {
 /// A game with a seeded random stream, a time limit and per-episode bookkeeping.
 pub struct Env {
     game: Box<dyn Game>,
-    rng: ChaCha8Rng,
+    seed: u64,
     max_episode_len: u32,
     step_in_episode: u32,
     episode: u64,
@@ -106,16 +106,22 @@ struct Shaping {
 }
 
 impl Env {
-    /// A `game` whose resets draw from a ChaCha8 stream seeded by `seed` (the same on every machine).
+    /// A `game` whose episode `k` starts from ChaCha8 stream `k` of `seed`: the same on every
+    /// machine, and any episode can be started directly (resumed runs, parallel simulators).
     pub fn new(game: GameName, seed: u64, max_episode_len: u32) -> Self {
+        Self::starting_at(game, seed, max_episode_len, 0)
+    }
+
+    /// Like [`Env::new`], with `episode` as the first episode.
+    pub fn starting_at(game: GameName, seed: u64, max_episode_len: u32, episode: u64) -> Self {
         let game = game.build();
         let n = game.n_agents();
         let mut env = Self {
             game,
-            rng: ChaCha8Rng::seed_from_u64(seed),
+            seed,
             max_episode_len: max_episode_len.max(1),
             step_in_episode: 0,
-            episode: 0,
+            episode,
             rewards: vec![0.0; n],
             returns: vec![0.0; n],
             shaping: None,
@@ -171,7 +177,8 @@ impl Env {
     }
 
     fn reset_episode(&mut self) {
-        let rng = &mut self.rng;
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        rng.set_stream(self.episode);
         self.game.reset(&mut || rng.random::<f64>());
         self.step_in_episode = 0;
         self.returns.fill(0.0);
@@ -321,6 +328,17 @@ mod tests {
             }
         }
         assert!(differs);
+    }
+
+    #[test]
+    fn any_episode_can_be_started_directly() {
+        let mut a = Env::new(GameName::RangerPoacherUav, 9, 2);
+        for _ in 0..3 {
+            a.reset();
+        }
+        let b = Env::starting_at(GameName::RangerPoacherUav, 9, 2, 3);
+        assert_eq!(a.episode(), 3);
+        assert_eq!(positions(&a), positions(&b));
     }
 
     #[test]

@@ -1,0 +1,199 @@
+//! The trained policies as one safetensors file that any language can read.
+//!
+//! Tensors are named `<agent>.fc<l>.weight` (shape `[fan_in, fan_out]`, row-major f32)
+//! and `<agent>.fc<l>.bias` (`[fan_out]`); hidden layers are `relu(x W + b)`, the last
+//! layer is linear. The metadata (all strings) says how to use them:
+//!
+//! | key | value |
+//! |---|---|
+//! | `format` | `maddpg-policy` |
+//! | `version` | `1` |
+//! | `scenario` | the game (`simple`, `ranger_poacher_uav`) |
+//! | `agents` | JSON list of agent names, in id order |
+//! | `obs_dims` | JSON list of each agent's observation length |
+//! | `actor_head` | `gumbel`: 5 logits; deterministic action `softmax`, control `u = (a1 - a2, a3 - a4)`; or `tanh`: `u = tanh(out)` |
+//! | `hidden` | JSON list of hidden sizes |
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+
+use maddpg_world::GameName;
+
+use crate::files::write_atomic;
+use crate::maddpg::{ActorHead, CriticAction, Maddpg, Policy};
+use crate::mlp::Mlp;
+use crate::run::agent_names;
+
+/// `format` metadata value.
+pub const POLICY_FORMAT: &str = "maddpg-policy";
+/// `version` metadata value.
+pub const POLICY_VERSION: &str = "1";
+
+/// A policy file that could not be written or read.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct PolicyFileError {
+    /// The file.
+    pub path: String,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+/// The policies of a policy file, with the game they were trained on.
+#[derive(Clone, Debug)]
+pub struct PolicySet {
+    /// The game.
+    pub scenario: GameName,
+    /// One policy per agent, in id order.
+    pub policies: Vec<Policy>,
+}
+
+fn head_name(head: ActorHead) -> &'static str {
+    match head {
+        ActorHead::Gumbel => "gumbel",
+        ActorHead::Tanh { .. } => "tanh",
+    }
+}
+
+/// Writes every agent's actor of `learner` to `path`.
+pub fn write_policy_file(
+    path: &Path,
+    scenario: GameName,
+    learner: &Maddpg,
+) -> Result<(), PolicyFileError> {
+    let err = |m: String| PolicyFileError {
+        path: path.display().to_string(),
+        message: m,
+    };
+    let names = agent_names(scenario);
+    let mut bytes_of: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
+    let mut head = ActorHead::Gumbel;
+    let mut hidden = Vec::new();
+    for (i, name) in names.iter().enumerate() {
+        let policy = learner.policy(i).map_err(|e| err(e.to_string()))?;
+        head = policy.head();
+        let net = policy.network();
+        hidden = net.sizes()[1..net.sizes().len() - 1].to_vec();
+        for t in net.tensors() {
+            let raw: Vec<u8> = t.data.iter().flat_map(|v| v.to_le_bytes()).collect();
+            bytes_of.push((format!("{name}.{}", t.name), t.shape.clone(), raw));
+        }
+    }
+    let views: Vec<(String, TensorView<'_>)> = bytes_of
+        .iter()
+        .map(|(n, shape, raw)| {
+            TensorView::new(Dtype::F32, shape.clone(), raw)
+                .map(|v| (n.clone(), v))
+                .map_err(|e| err(e.to_string()))
+        })
+        .collect::<Result<_, _>>()?;
+    let mut meta = HashMap::new();
+    meta.insert("format".to_string(), POLICY_FORMAT.to_string());
+    meta.insert("version".to_string(), POLICY_VERSION.to_string());
+    meta.insert("scenario".to_string(), scenario.as_str().to_string());
+    meta.insert(
+        "agents".to_string(),
+        serde_json::to_string(names).unwrap_or_default(),
+    );
+    meta.insert(
+        "obs_dims".to_string(),
+        serde_json::to_string(scenario.obs_dims()).unwrap_or_default(),
+    );
+    meta.insert("actor_head".to_string(), head_name(head).to_string());
+    meta.insert(
+        "hidden".to_string(),
+        serde_json::to_string(&hidden).unwrap_or_default(),
+    );
+    let bytes = safetensors::serialize(views, Some(meta)).map_err(|e| err(e.to_string()))?;
+    write_atomic(path, &bytes).map_err(|e| err(e.to_string()))
+}
+
+/// Reads a policy file (or a run folder holding `policy.safetensors`), checking every
+/// name, shape and value.
+pub fn read_policy_file(path: &Path) -> Result<PolicySet, PolicyFileError> {
+    let file = if path.is_dir() {
+        path.join("policy.safetensors")
+    } else {
+        path.to_path_buf()
+    };
+    let err = |m: String| PolicyFileError {
+        path: file.display().to_string(),
+        message: m,
+    };
+    let bytes = std::fs::read(&file).map_err(|e| {
+        err(format!(
+            "cannot read policy file: {e}; give a run folder or its policy.safetensors"
+        ))
+    })?;
+    let (_, header) = SafeTensors::read_metadata(&bytes)
+        .map_err(|e| err(format!("not a safetensors file: {e}")))?;
+    let meta = header.metadata().clone().unwrap_or_default();
+    let get = |k: &str| {
+        meta.get(k).cloned().ok_or_else(|| {
+            err(format!(
+                "metadata has no '{k}'; expected a file written by `maddpg train`"
+            ))
+        })
+    };
+    if get("format")? != POLICY_FORMAT {
+        return Err(err(format!("metadata format is not '{POLICY_FORMAT}'")));
+    }
+    let version = get("version")?;
+    if version != POLICY_VERSION {
+        return Err(err(format!(
+            "policy file version {version}; this program reads version {POLICY_VERSION}"
+        )));
+    }
+    let scenario: GameName = get("scenario")?.parse().map_err(|e| err(format!("{e}")))?;
+    let head = match get("actor_head")?.as_str() {
+        "gumbel" => ActorHead::Gumbel,
+        "tanh" => ActorHead::tanh(),
+        other => {
+            return Err(err(format!(
+                "actor_head '{other}' is neither 'gumbel' nor 'tanh'"
+            )));
+        }
+    };
+    let hidden: Vec<usize> = serde_json::from_str(&get("hidden")?)
+        .map_err(|e| err(format!("hidden is not a list of sizes: {e}")))?;
+    let tensors = SafeTensors::deserialize(&bytes)
+        .map_err(|e| err(format!("not a safetensors file: {e}")))?;
+    let mut policies = Vec::new();
+    for (i, name) in agent_names(scenario).iter().enumerate() {
+        let mut sizes = vec![scenario.obs_dims()[i]];
+        sizes.extend(&hidden);
+        sizes.push(head.output_dim());
+        let mut net = Mlp::zeros(&sizes).map_err(|e| err(e.to_string()))?;
+        for t in net.tensor_names() {
+            let key = format!("{name}.{t}");
+            let view = tensors
+                .tensor(&key)
+                .map_err(|_| err(format!("tensor '{key}' is missing")))?;
+            if view.dtype() != Dtype::F32 {
+                return Err(err(format!(
+                    "tensor '{key}' is {:?}, expected F32",
+                    view.dtype()
+                )));
+            }
+            let data: Vec<f32> = view
+                .data()
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect();
+            if let Some(k) = data.iter().position(|v| !v.is_finite()) {
+                return Err(err(format!(
+                    "tensor '{key}' value {k} is {}; weights must be finite",
+                    data[k]
+                )));
+            }
+            net.set_tensor(&t, view.shape(), &data)
+                .map_err(|e| err(format!("tensor '{key}': {e}")))?;
+        }
+        let policy = Policy::from_network(net, head, CriticAction::Control)
+            .map_err(|e| err(e.to_string()))?;
+        policies.push(policy);
+    }
+    Ok(PolicySet { scenario, policies })
+}

@@ -1,0 +1,340 @@
+//! A training run's folder: parameters, learning curves (CSV, pickle, PNG), checkpoints and
+//! the final policies, each file written atomically.
+//!
+//! ```text
+//! params.yaml              every parameter, in ROS 2 format (`--config` reads it back)
+//! curve.csv                mean episode reward per block, in total and per agent
+//! curve.png                the same, one line per agent
+//! <exp>_rewards.pkl        the original's `final_ep_rewards` list
+//! <exp>_agrewards.pkl      the original's `final_ep_ag_rewards` list
+//! shaped_curve.csv         with reward 'shaped': the curve of the reward trained on
+//! checkpoint.json          learner (weights, Adam, RNG), curve and counters; `--resume` reads it
+//! policy.safetensors       the actors, for other stacks (see `policy_file`)
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::curve::{RewardLog, write_curve_csv, write_pickle_list};
+use crate::files::write_atomic;
+use crate::maddpg::Maddpg;
+use crate::plot::{AGENT_COLORS, PlotSpec, Series, plot_png};
+use crate::settings::TrainParams;
+use crate::train::Trainer;
+
+/// Version of `checkpoint.json`.
+pub const CHECKPOINT_FORMAT: u32 = 1;
+/// The ROS 2 node name whose parameters `params.yaml` holds.
+pub const TRAINER_NODE: &str = "trainer";
+
+/// A file of a run that could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// Reading or writing failed.
+    #[error("{path}: {message}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong, and what to do.
+        message: String,
+    },
+    /// A checkpoint that does not fit.
+    #[error("{path}: {message}")]
+    Checkpoint {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> RunError {
+    RunError::Io {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// A new, empty run folder `base/<scenario>-<n>` with the first free `n`.
+pub fn new_run_dir(base: &Path, scenario: &str) -> Result<PathBuf, RunError> {
+    std::fs::create_dir_all(base).map_err(|e| io_err(base, format!("cannot create: {e}")))?;
+    for n in 1..100_000 {
+        let dir = base.join(format!("{scenario}-{n:03}"));
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(io_err(&dir, format!("cannot create: {e}"))),
+        }
+    }
+    Err(io_err(base, "no free run folder name; clean up old runs"))
+}
+
+/// Creates `dir` (and parents) for a run chosen by the user.
+pub fn ensure_run_dir(dir: &Path) -> Result<(), RunError> {
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, format!("cannot create run folder: {e}")))
+}
+
+/// What `checkpoint.json` holds.
+#[derive(Serialize, Deserialize)]
+pub struct Checkpoint {
+    /// [`CHECKPOINT_FORMAT`].
+    pub format: u32,
+    /// Every parameter of the run.
+    pub params: TrainParams,
+    /// Observation size of each agent (checked against the game on load).
+    pub obs_dims: Vec<usize>,
+    /// Environment steps taken.
+    pub train_step: u64,
+    /// The learning curve so far (original reward).
+    pub log: RewardLog,
+    /// The curve of the reward trained on, when it differs.
+    pub shaped_log: Option<RewardLog>,
+    /// The learner.
+    pub learner: Maddpg,
+}
+
+/// The parameters as a ROS 2 parameter file for the trainer node.
+pub fn params_yaml(params: &TrainParams) -> Result<String, RunError> {
+    let mut node = BTreeMap::new();
+    let mut inner = BTreeMap::new();
+    inner.insert("ros__parameters", params);
+    node.insert(TRAINER_NODE, inner);
+    serde_norway::to_string(&node).map_err(|e| io_err(Path::new("params.yaml"), e))
+}
+
+/// Writes `params.yaml`.
+pub fn write_params(dir: &Path, params: &TrainParams) -> Result<(), RunError> {
+    let path = dir.join("params.yaml");
+    let text = params_yaml(params)?;
+    write_atomic(&path, text.as_bytes()).map_err(|e| io_err(&path, e))
+}
+
+/// The name the original gives its pickle files' prefix.
+pub fn exp_name(params: &TrainParams) -> String {
+    params.scenario.as_str().to_string()
+}
+
+/// Writes the curve files (CSV, pickles, PNG) of what the trainer has done so far.
+pub fn write_curves(dir: &Path, params: &TrainParams, trainer: &Trainer) -> Result<(), RunError> {
+    let scenario = params.scenario.as_str();
+    let log = trainer.log();
+    let csv = dir.join("curve.csv");
+    write_curve_csv(&csv, scenario, log).map_err(|e| io_err(&csv, e))?;
+    if let Some(shaped) = trainer.shaped_log() {
+        let p = dir.join("shaped_curve.csv");
+        write_curve_csv(&p, scenario, shaped).map_err(|e| io_err(&p, e))?;
+    }
+    let exp = exp_name(params);
+    let p = dir.join(format!("{exp}_rewards.pkl"));
+    write_pickle_list(&p, &log.pickle_rewards()).map_err(|e| io_err(&p, e))?;
+    let p = dir.join(format!("{exp}_agrewards.pkl"));
+    write_pickle_list(&p, &log.pickle_agent_rewards()).map_err(|e| io_err(&p, e))?;
+    if !log.blocks().is_empty() {
+        let p = dir.join("curve.png");
+        let title = format!(
+            "{scenario}: mean episode reward over the last {} episodes",
+            log.save_rate()
+        );
+        plot_png(
+            &p,
+            &PlotSpec {
+                title: &title,
+                x_label: "episodes",
+                y_label: "mean episode reward",
+                size: (900, 560),
+            },
+            &agent_series(params, log),
+        )
+        .map_err(|e| io_err(&p, e))?;
+    }
+    Ok(())
+}
+
+/// One line per agent of a learning curve.
+pub fn agent_series(params: &TrainParams, log: &RewardLog) -> Vec<Series> {
+    let names = agent_names(params.scenario);
+    (0..names.len())
+        .map(|i| Series {
+            label: names[i].to_string(),
+            color: AGENT_COLORS[i.min(AGENT_COLORS.len() - 1)],
+            points: log
+                .blocks()
+                .iter()
+                .map(|b| [b.episode as f64, b.agents[i]])
+                .collect(),
+            // The UAV shares the ranger's reward: dashed, so the line under it stays visible.
+            dashed: i == 2,
+            ..Default::default()
+        })
+        .collect()
+}
+
+/// The agents' names, in id order.
+pub fn agent_names(game: maddpg_world::GameName) -> &'static [&'static str] {
+    match game {
+        maddpg_world::GameName::Simple => &["agent 0"],
+        maddpg_world::GameName::RangerPoacherUav => &["poacher", "ranger", "uav"],
+    }
+}
+
+/// Writes `checkpoint.json` atomically.
+pub fn write_checkpoint(
+    dir: &Path,
+    params: &TrainParams,
+    trainer: &Trainer,
+) -> Result<(), RunError> {
+    let path = dir.join("checkpoint.json");
+    let ck = CheckpointRef {
+        format: CHECKPOINT_FORMAT,
+        params,
+        obs_dims: params.scenario.obs_dims(),
+        train_step: trainer.train_step(),
+        log: trainer.log(),
+        shaped_log: trainer.shaped_log(),
+        learner: trainer.learner(),
+    };
+    let bytes = serde_json::to_vec(&ck).map_err(|e| io_err(&path, e))?;
+    write_atomic(&path, &bytes).map_err(|e| io_err(&path, e))
+}
+
+#[derive(Serialize)]
+struct CheckpointRef<'a> {
+    format: u32,
+    params: &'a TrainParams,
+    obs_dims: &'a [usize],
+    train_step: u64,
+    log: &'a RewardLog,
+    shaped_log: Option<&'a RewardLog>,
+    learner: &'a Maddpg,
+}
+
+/// Reads a checkpoint (a file, or a run folder holding `checkpoint.json`) and checks it
+/// against its own game.
+pub fn read_checkpoint(path: &Path) -> Result<Checkpoint, RunError> {
+    let file = if path.is_dir() {
+        path.join("checkpoint.json")
+    } else {
+        path.to_path_buf()
+    };
+    let bad = |m: String| RunError::Checkpoint {
+        path: file.clone(),
+        message: m,
+    };
+    let bytes = std::fs::read(&file).map_err(|e| {
+        io_err(
+            &file,
+            format!("cannot read checkpoint: {e}; give a run folder or its checkpoint.json"),
+        )
+    })?;
+    let ck: Checkpoint = serde_json::from_slice(&bytes).map_err(|e| {
+        bad(format!(
+            "not a checkpoint of this program (format {CHECKPOINT_FORMAT}): {e}"
+        ))
+    })?;
+    if ck.format != CHECKPOINT_FORMAT {
+        return Err(bad(format!(
+            "checkpoint format {} is not the supported format {CHECKPOINT_FORMAT}",
+            ck.format
+        )));
+    }
+    let want = ck.params.scenario.obs_dims();
+    if ck.obs_dims != want || ck.learner.obs_dims() != want {
+        return Err(bad(format!(
+            "checkpoint observation sizes {:?} do not match game '{}' (needs {:?})",
+            ck.learner.obs_dims(),
+            ck.params.scenario,
+            want
+        )));
+    }
+    Ok(ck)
+}
+
+/// Checks that a checkpoint can continue a run of `params` (same game and network sizes).
+pub fn check_compatible(
+    ck: &Checkpoint,
+    params: &TrainParams,
+    path: &Path,
+) -> Result<(), RunError> {
+    let bad = |m: String| RunError::Checkpoint {
+        path: path.to_path_buf(),
+        message: m,
+    };
+    if ck.params.scenario != params.scenario {
+        return Err(bad(format!(
+            "checkpoint is of game '{}' (observation sizes {:?}), the run asks for '{}' ({:?})",
+            ck.params.scenario,
+            ck.obs_dims,
+            params.scenario,
+            params.scenario.obs_dims()
+        )));
+    }
+    if ck.params.hidden != params.hidden {
+        return Err(bad(format!(
+            "checkpoint networks have hidden sizes {:?}, the run asks for {:?}",
+            ck.params.hidden, params.hidden
+        )));
+    }
+    Ok(())
+}
+
+/// What a finished (or resumed and finished) run reports.
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    /// The run folder.
+    pub dir: PathBuf,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Environment steps taken.
+    pub train_step: u64,
+    /// Wall-clock seconds of this invocation.
+    pub seconds: f64,
+    /// The last block of the curve, if any closed.
+    pub last_block: Option<crate::curve::Block>,
+}
+
+/// Trains `params` into `dir` (continuing `resume` when given): writes `params.yaml` first,
+/// curves and a checkpoint at every block, and the policy file at the end.
+pub fn execute(
+    params: &TrainParams,
+    dir: &Path,
+    resume: Option<Checkpoint>,
+    observer: &mut dyn crate::train::TrainObserver,
+) -> Result<RunSummary, RunError> {
+    let start = std::time::Instant::now();
+    let settings = params
+        .to_settings()
+        .map_err(|e| io_err(&dir.join("params.yaml"), e))?;
+    let learn_err = |e: crate::LearnError| io_err(dir, e);
+    let mut trainer = match resume {
+        Some(ck) => {
+            check_compatible(&ck, params, &dir.join("checkpoint.json"))?;
+            Trainer::resume(settings, ck.learner, ck.log, ck.shaped_log, ck.train_step)
+                .map_err(learn_err)?
+        }
+        None => Trainer::new(settings).map_err(learn_err)?,
+    };
+    write_params(dir, params)?;
+    let mut blocks = trainer.log().blocks().len();
+    while trainer.episodes_done() < params.episodes {
+        trainer.step(observer).map_err(learn_err)?;
+        if trainer.log().blocks().len() != blocks {
+            blocks = trainer.log().blocks().len();
+            write_curves(dir, params, &trainer)?;
+            write_checkpoint(dir, params, &trainer)?;
+        }
+    }
+    write_curves(dir, params, &trainer)?;
+    write_checkpoint(dir, params, &trainer)?;
+    let policy = dir.join("policy.safetensors");
+    crate::policy_file::write_policy_file(&policy, params.scenario, trainer.learner())
+        .map_err(|e| io_err(&policy, e))?;
+    Ok(RunSummary {
+        dir: dir.to_path_buf(),
+        episodes: trainer.episodes_done(),
+        train_step: trainer.train_step(),
+        seconds: start.elapsed().as_secs_f64(),
+        last_block: trainer.log().blocks().last().cloned(),
+    })
+}

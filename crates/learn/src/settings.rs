@@ -1,0 +1,368 @@
+//! Training parameters: one flat table, as ROS 2 parameters are, with the original's
+//! defaults; read from `params/*.yaml` (`node: ros__parameters:` format) and overridden
+//! by name from the command line.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use maddpg_world::GameName;
+
+use crate::maddpg::{ActorHead, Algorithm, Config, CriticAction};
+use crate::train::TrainSettings;
+
+/// Which reward the learner is trained on; reports always use the original.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardChoice {
+    /// The game's own reward.
+    #[default]
+    Original,
+    /// The game's shaped reward (see the world crate's shaping module).
+    Shaped,
+}
+
+/// The actor head by name.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HeadChoice {
+    /// 5-way Gumbel-softmax movement (the original).
+    #[default]
+    Gumbel,
+    /// Two tanh outputs with Gaussian exploration noise.
+    Tanh,
+}
+
+/// Every training parameter, flat, with its ROS 2 parameter name.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainParams {
+    /// Game: `simple` or `ranger_poacher_uav`.
+    pub scenario: GameName,
+    /// Episodes to train.
+    pub episodes: u64,
+    /// Time limit of an episode.
+    pub max_episode_len: u32,
+    /// Episodes per learning-curve block and checkpoint.
+    pub save_rate: usize,
+    /// Seed of resets and learner.
+    pub seed: u64,
+    /// Agents (from id 0) that form the adversary team.
+    pub num_adversaries: usize,
+    /// `maddpg` or `ddpg` for the good team.
+    pub good_policy: Algorithm,
+    /// `maddpg` or `ddpg` for the adversaries.
+    pub adv_policy: Algorithm,
+    /// `original` or `shaped`: the reward the learner is trained on.
+    pub reward: RewardChoice,
+    /// Adam learning rate.
+    pub lr: f32,
+    /// Adam beta1.
+    pub adam_beta1: f32,
+    /// Adam beta2.
+    pub adam_beta2: f32,
+    /// Adam epsilon.
+    pub adam_eps: f32,
+    /// Discount.
+    pub gamma: f32,
+    /// Soft target update rate.
+    pub tau: f32,
+    /// Mini-batch size.
+    pub batch_size: usize,
+    /// Replay capacity in transitions.
+    pub buffer_capacity: usize,
+    /// Train steps between update rounds.
+    pub update_every: u64,
+    /// Per-tensor gradient-norm clip.
+    pub grad_clip: f32,
+    /// Units of each hidden layer (the original's `--num-units`, twice).
+    pub hidden: Vec<usize>,
+    /// Weight of the actor's `mean(logits^2)` penalty.
+    pub policy_reg: f32,
+    /// `control` (u, 2 values) or `movement` (the 5-way sample) as the critic's action input.
+    pub critic_action: CriticAction,
+    /// `gumbel` or `tanh` actor head.
+    pub actor_head: HeadChoice,
+    /// Exploration noise of the tanh head.
+    pub tanh_noise_std: f32,
+}
+
+impl TrainParams {
+    /// The original's defaults for `game`.
+    pub fn for_game(game: GameName) -> Self {
+        let s = TrainSettings::for_game(game);
+        let c = &s.learner;
+        Self {
+            scenario: game,
+            episodes: s.episodes,
+            max_episode_len: s.max_episode_len,
+            save_rate: s.save_rate,
+            seed: s.seed,
+            num_adversaries: s.num_adversaries,
+            good_policy: s.good_policy,
+            adv_policy: s.adv_policy,
+            reward: RewardChoice::Original,
+            lr: c.lr,
+            adam_beta1: c.adam_beta1,
+            adam_beta2: c.adam_beta2,
+            adam_eps: c.adam_eps,
+            gamma: c.gamma,
+            tau: c.tau,
+            batch_size: c.batch_size,
+            buffer_capacity: c.buffer_capacity,
+            update_every: c.update_every,
+            grad_clip: c.grad_clip,
+            hidden: c.hidden.clone(),
+            policy_reg: c.policy_reg,
+            critic_action: c.critic_action,
+            actor_head: HeadChoice::Gumbel,
+            tanh_noise_std: 0.1,
+        }
+    }
+
+    /// The names of every parameter, in order.
+    pub fn names() -> Vec<String> {
+        match serde_json::to_value(Self::for_game(GameName::Simple)) {
+            Ok(Value::Object(m)) => m.keys().cloned().collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// These parameters with `overrides` applied one by one; each is checked by name and type.
+    pub fn with_overrides(
+        &self,
+        overrides: &BTreeMap<String, Value>,
+        origin: &str,
+    ) -> Result<Self, ParamError> {
+        let mut current =
+            serde_json::to_value(self).map_err(|e| ParamError::internal(e.to_string()))?;
+        for (name, value) in overrides {
+            let Value::Object(map) = &mut current else {
+                return Err(ParamError::internal("parameters are not a table".into()));
+            };
+            if !map.contains_key(name) {
+                return Err(ParamError::Unknown {
+                    origin: origin.to_string(),
+                    name: name.clone(),
+                    known: Self::names().join(", "),
+                });
+            }
+            let previous = map.insert(name.clone(), value.clone());
+            if let Err(e) = serde_json::from_value::<Self>(current.clone()) {
+                let _ = previous;
+                return Err(ParamError::BadValue {
+                    origin: origin.to_string(),
+                    name: name.clone(),
+                    value: value.to_string(),
+                    message: e.to_string(),
+                });
+            }
+        }
+        serde_json::from_value(current).map_err(|e| ParamError::internal(e.to_string()))
+    }
+
+    /// The run settings these parameters describe, checked for range.
+    pub fn to_settings(&self) -> Result<TrainSettings, ParamError> {
+        let learner = Config {
+            lr: self.lr,
+            adam_beta1: self.adam_beta1,
+            adam_beta2: self.adam_beta2,
+            adam_eps: self.adam_eps,
+            gamma: self.gamma,
+            tau: self.tau,
+            batch_size: self.batch_size,
+            buffer_capacity: self.buffer_capacity,
+            update_every: self.update_every,
+            grad_clip: self.grad_clip,
+            hidden: self.hidden.clone(),
+            policy_reg: self.policy_reg,
+            max_episode_len: self.max_episode_len as usize,
+            critic_action: self.critic_action,
+            actor_head: match self.actor_head {
+                HeadChoice::Gumbel => ActorHead::Gumbel,
+                HeadChoice::Tanh => ActorHead::Tanh {
+                    noise_std: self.tanh_noise_std,
+                },
+            },
+            ..Config::default()
+        };
+        let settings = TrainSettings {
+            scenario: self.scenario,
+            episodes: self.episodes,
+            max_episode_len: self.max_episode_len,
+            save_rate: self.save_rate,
+            seed: self.seed,
+            num_adversaries: self.num_adversaries,
+            good_policy: self.good_policy,
+            adv_policy: self.adv_policy,
+            reward: self.reward,
+            learner,
+        };
+        settings
+            .validate()
+            .map_err(|e| ParamError::Range(e.to_string()))?;
+        Ok(settings)
+    }
+}
+
+/// A parameter that could not be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    /// The file could not be read or is not ROS 2 parameter YAML.
+    #[error("{path}: {message}")]
+    File {
+        /// The file.
+        path: String,
+        /// What is wrong and what is expected.
+        message: String,
+    },
+    /// A name that is not a parameter.
+    #[error("{origin}: unknown parameter '{name}'; known parameters: {known}")]
+    Unknown {
+        /// File or command line.
+        origin: String,
+        /// The name given.
+        name: String,
+        /// Every known name.
+        known: String,
+    },
+    /// A value of the wrong type.
+    #[error("{origin}: parameter '{name}' cannot be {value}: {message}")]
+    BadValue {
+        /// File or command line.
+        origin: String,
+        /// The parameter.
+        name: String,
+        /// The value given.
+        value: String,
+        /// What was expected.
+        message: String,
+    },
+    /// Values of the right type but out of range or inconsistent.
+    #[error("{0}")]
+    Range(String),
+    /// `name=value` on the command line without `=`.
+    #[error("parameter override '{0}' must look like name=value")]
+    Syntax(String),
+    /// A bug: the parameter table could not be converted.
+    #[error("internal parameter error: {0}")]
+    Internal(String),
+}
+
+impl ParamError {
+    fn internal(m: String) -> Self {
+        ParamError::Internal(m)
+    }
+}
+
+/// The parameters of `node` in a ROS 2 parameter file (`node: ros__parameters: {...}`;
+/// a `/**` entry applies to every node and is read first).
+pub fn read_ros_params(path: &Path, node: &str) -> Result<BTreeMap<String, Value>, ParamError> {
+    let file_err = |message: String| ParamError::File {
+        path: path.display().to_string(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| file_err(format!("cannot read: {e}")))?;
+    let doc: Value =
+        serde_norway::from_str(&text).map_err(|e| file_err(format!("not valid YAML: {e}")))?;
+    let Value::Object(nodes) = doc else {
+        return Err(file_err(format!(
+            "expected a table of nodes like `{node}: {{ros__parameters: {{...}}}}`"
+        )));
+    };
+    let mut out = BTreeMap::new();
+    let mut found = false;
+    for key in ["/**", node, &format!("/{node}")] {
+        let Some(entry) = nodes.get(key) else {
+            continue;
+        };
+        let params = entry
+            .get("ros__parameters")
+            .ok_or_else(|| file_err(format!("entry '{key}' has no 'ros__parameters' table")))?;
+        let Value::Object(params) = params else {
+            return Err(file_err(format!("'{key}.ros__parameters' must be a table")));
+        };
+        flatten("", params, &mut out);
+        found = true;
+    }
+    if !found {
+        let present: Vec<&String> = nodes.keys().collect();
+        return Err(file_err(format!(
+            "no parameters for node '{node}' (entries present: {present:?}); expected `{node}: {{ros__parameters: {{...}}}}`"
+        )));
+    }
+    Ok(out)
+}
+
+fn flatten(
+    prefix: &str,
+    table: &serde_json::Map<String, Value>,
+    out: &mut BTreeMap<String, Value>,
+) {
+    for (k, v) in table {
+        let name = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            Value::Object(inner) => flatten(&name, inner, out),
+            other => {
+                out.insert(name, other.clone());
+            }
+        }
+    }
+}
+
+/// Parses `name=value` (the value as YAML: `0.01`, `ddpg`, `[64, 64]`).
+pub fn parse_override(text: &str) -> Result<(String, Value), ParamError> {
+    let (name, value) = text
+        .split_once('=')
+        .or_else(|| text.split_once(":="))
+        .ok_or_else(|| ParamError::Syntax(text.to_string()))?;
+    let name = name.trim().trim_end_matches(':').to_string();
+    if name.is_empty() {
+        return Err(ParamError::Syntax(text.to_string()));
+    }
+    let value: Value =
+        serde_norway::from_str(value).unwrap_or_else(|_| Value::String(value.to_string()));
+    Ok((name, value))
+}
+
+/// The parameters of a run: game defaults, then a parameter file, then command-line overrides.
+pub fn resolve(
+    file: Option<&Path>,
+    node: &str,
+    overrides: &BTreeMap<String, Value>,
+) -> Result<TrainParams, ParamError> {
+    let from_file = match file {
+        Some(p) => read_ros_params(p, node)?,
+        None => BTreeMap::new(),
+    };
+    let scenario_value = overrides
+        .get("scenario")
+        .or_else(|| from_file.get("scenario"))
+        .cloned();
+    let game = match scenario_value {
+        Some(v) => {
+            let origin = if overrides.contains_key("scenario") {
+                "command line"
+            } else {
+                "parameter file"
+            };
+            serde_json::from_value::<GameName>(v.clone()).map_err(|e| ParamError::BadValue {
+                origin: origin.into(),
+                name: "scenario".into(),
+                value: v.to_string(),
+                message: e.to_string(),
+            })?
+        }
+        None => GameName::RangerPoacherUav,
+    };
+    let origin = file.map(|p| p.display().to_string()).unwrap_or_default();
+    TrainParams::for_game(game)
+        .with_overrides(&from_file, &origin)?
+        .with_overrides(overrides, "command line")
+}

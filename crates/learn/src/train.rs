@@ -1,0 +1,341 @@
+//! The in-process trainer: the game and the learner in one loop, as the original `train.py`.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use maddpg_world::{AgentId, Control, Env, EpisodeOutcome, GameName, Vec2};
+
+use crate::LearnError;
+use crate::curve::{Block, RewardLog};
+use crate::maddpg::{Action, Algorithm, Config, Maddpg, UpdateStats};
+use crate::settings::RewardChoice;
+use maddpg_world::shaping::ShapingWeights;
+
+/// Everything a training run needs besides the learner's own numbers.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainSettings {
+    /// The game.
+    pub scenario: GameName,
+    /// Episodes to train.
+    pub episodes: u64,
+    /// Time limit of an episode in steps.
+    pub max_episode_len: u32,
+    /// Episodes per learning-curve block (and per checkpoint).
+    pub save_rate: usize,
+    /// Seed of the game's resets and of the learner.
+    pub seed: u64,
+    /// How many agents, counted from agent 0, form the adversary team.
+    pub num_adversaries: usize,
+    /// Algorithm of the good agents (the original's `--good-policy`).
+    pub good_policy: Algorithm,
+    /// Algorithm of the adversaries (the original's `--adv-policy`).
+    pub adv_policy: Algorithm,
+    /// The reward the learner is trained on (reports always use the original).
+    pub reward: RewardChoice,
+    /// The learner's numbers.
+    pub learner: Config,
+}
+
+impl Default for TrainSettings {
+    fn default() -> Self {
+        Self::for_game(GameName::RangerPoacherUav)
+    }
+}
+
+impl TrainSettings {
+    /// The original's defaults for `game`: 25 steps and 1000-episode blocks for `simple`,
+    /// 50 steps and 500-episode blocks for `ranger_poacher_uav` (whose poacher is the adversary).
+    pub fn for_game(game: GameName) -> Self {
+        let (episodes, max_len, save_rate, adversaries) = match game {
+            GameName::Simple => (5000, 25, 1000, 0),
+            GameName::RangerPoacherUav => (3000, 50, 500, 1),
+        };
+        Self {
+            scenario: game,
+            episodes,
+            max_episode_len: max_len,
+            save_rate,
+            seed: 0,
+            num_adversaries: adversaries,
+            good_policy: Algorithm::Maddpg,
+            adv_policy: Algorithm::Maddpg,
+            reward: RewardChoice::Original,
+            learner: Config {
+                max_episode_len: max_len as usize,
+                ..Config::default()
+            },
+        }
+    }
+
+    /// Each agent's algorithm.
+    pub fn algorithms(&self) -> Vec<Algorithm> {
+        (0..self.scenario.obs_dims().len())
+            .map(|i| {
+                if i < self.num_adversaries {
+                    self.adv_policy
+                } else {
+                    self.good_policy
+                }
+            })
+            .collect()
+    }
+
+    /// Checks the settings; the learner's warm-up follows the episode length.
+    pub fn validate(&self) -> Result<(), LearnError> {
+        let bad = |m: String| Err(LearnError::Config(m));
+        if self.max_episode_len == 0 {
+            return bad("max_episode_len must be at least 1".into());
+        }
+        if self.save_rate == 0 {
+            return bad("save_rate must be at least 1".into());
+        }
+        if self.reward == RewardChoice::Shaped
+            && Env::new(self.scenario, 0, 1)
+                .with_shaping(ShapingWeights::default(), 0.95)
+                .is_err()
+        {
+            return bad(format!(
+                "reward 'shaped' is defined for ranger_poacher_uav only, not '{}'; use reward 'original'",
+                self.scenario
+            ));
+        }
+        if self.learner.max_episode_len != self.max_episode_len as usize {
+            return bad(format!(
+                "learner.max_episode_len ({}) must equal max_episode_len ({})",
+                self.learner.max_episode_len, self.max_episode_len
+            ));
+        }
+        self.learner.validate()
+    }
+}
+
+/// What the trainer reports while it runs.
+pub trait TrainObserver {
+    /// An episode ended.
+    fn episode(&mut self, _outcome: &EpisodeOutcome, _train_step: u64) {}
+    /// A learning-curve block closed.
+    fn block(&mut self, _block: &Block, _learner: &Maddpg) {}
+    /// An update round ran.
+    fn update(&mut self, _stats: &UpdateStats) {}
+}
+
+impl TrainObserver for () {}
+
+/// The game, the learner and the bookkeeping of one training run.
+pub struct Trainer {
+    settings: TrainSettings,
+    env: Env,
+    learner: Maddpg,
+    log: RewardLog,
+    shaped_log: Option<RewardLog>,
+    train_step: u64,
+    obs: Vec<Vec<f32>>,
+    next_obs: Vec<Vec<f32>>,
+    obs64: Vec<f64>,
+    actions: Vec<Action>,
+    controls: Vec<Control>,
+    rewards: Vec<f32>,
+    block_start: Instant,
+}
+
+impl Trainer {
+    /// A fresh run.
+    pub fn new(settings: TrainSettings) -> Result<Self, LearnError> {
+        settings.validate()?;
+        let dims = settings.scenario.obs_dims();
+        let learner = Maddpg::new(
+            dims,
+            &settings.algorithms(),
+            settings.learner.clone(),
+            settings.seed,
+        )?;
+        let log = RewardLog::new(dims.len(), settings.save_rate);
+        let shaped = (settings.reward == RewardChoice::Shaped).then(|| log.clone());
+        Ok(Self::assemble(settings, learner, log, shaped, 0))
+    }
+
+    /// Continues a run from its learner, curves and step count (a checkpoint's contents).
+    /// The replay buffer starts empty and warms up again.
+    pub fn resume(
+        settings: TrainSettings,
+        learner: Maddpg,
+        log: RewardLog,
+        shaped_log: Option<RewardLog>,
+        train_step: u64,
+    ) -> Result<Self, LearnError> {
+        settings.validate()?;
+        if learner.obs_dims() != settings.scenario.obs_dims() {
+            return Err(LearnError::Checkpoint(format!(
+                "learner observation sizes {:?} do not fit game '{}' ({:?})",
+                learner.obs_dims(),
+                settings.scenario,
+                settings.scenario.obs_dims()
+            )));
+        }
+        let shaped_log = match settings.reward {
+            RewardChoice::Shaped => Some(shaped_log.unwrap_or_else(|| log.clone())),
+            RewardChoice::Original => None,
+        };
+        Ok(Self::assemble(
+            settings, learner, log, shaped_log, train_step,
+        ))
+    }
+
+    fn assemble(
+        settings: TrainSettings,
+        learner: Maddpg,
+        log: RewardLog,
+        shaped_log: Option<RewardLog>,
+        train_step: u64,
+    ) -> Self {
+        let dims = settings.scenario.obs_dims();
+        let n = dims.len();
+        let env = Env::starting_at(
+            settings.scenario,
+            settings.seed,
+            settings.max_episode_len,
+            log.episodes_done(),
+        );
+        let env = match settings.reward {
+            RewardChoice::Original => env,
+            // validate() has checked that the game has a shaped reward.
+            RewardChoice::Shaped => {
+                let episode = env.episode();
+                env.with_shaping(ShapingWeights::default(), f64::from(settings.learner.gamma))
+                    .unwrap_or_else(|_| {
+                        Env::starting_at(
+                            settings.scenario,
+                            settings.seed,
+                            settings.max_episode_len,
+                            episode,
+                        )
+                    })
+            }
+        };
+        let mut t = Self {
+            env,
+            learner,
+            log,
+            shaped_log,
+            train_step,
+            obs: dims.iter().map(|&d| vec![0.0; d]).collect(),
+            next_obs: dims.iter().map(|&d| vec![0.0; d]).collect(),
+            obs64: vec![0.0; dims.iter().copied().max().unwrap_or(0)],
+            actions: Vec::with_capacity(n),
+            controls: vec![Control::ZERO; n],
+            rewards: vec![0.0; n],
+            block_start: Instant::now(),
+            settings,
+        };
+        t.observe_into_obs();
+        t
+    }
+
+    /// The settings of this run.
+    pub fn settings(&self) -> &TrainSettings {
+        &self.settings
+    }
+
+    /// The learner.
+    pub fn learner(&self) -> &Maddpg {
+        &self.learner
+    }
+
+    /// The learning curve so far.
+    pub fn log(&self) -> &RewardLog {
+        &self.log
+    }
+
+    /// The learning curve of the shaped reward, when training on it.
+    pub fn shaped_log(&self) -> Option<&RewardLog> {
+        self.shaped_log.as_ref()
+    }
+
+    /// Environment steps taken.
+    pub fn train_step(&self) -> u64 {
+        self.train_step
+    }
+
+    /// Finished episodes.
+    pub fn episodes_done(&self) -> u64 {
+        self.log.episodes_done()
+    }
+
+    fn observe_into(env: &Env, obs64: &mut [f64], out: &mut [Vec<f32>]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            let buf = &mut obs64[..o.len()];
+            env.observe(AgentId(i), buf);
+            for (d, s) in o.iter_mut().zip(buf.iter()) {
+                *d = *s as f32;
+            }
+        }
+    }
+
+    fn observe_into_obs(&mut self) {
+        Self::observe_into(&self.env, &mut self.obs64, &mut self.obs);
+    }
+
+    /// One environment step with exploration, storage and (when due) an update round.
+    /// Returns the episode's outcome when one ended.
+    pub fn step(
+        &mut self,
+        observer: &mut dyn TrainObserver,
+    ) -> Result<Option<EpisodeOutcome>, LearnError> {
+        self.actions.clear();
+        for i in 0..self.obs.len() {
+            let a = self.learner.act(i, &self.obs[i], true)?;
+            let u = a.control();
+            self.controls[i] = Control(Vec2::new(f64::from(u[0]), f64::from(u[1])));
+            self.actions.push(a);
+        }
+        let result = self.env.step(&self.controls);
+        for (r, &r64) in self.rewards.iter_mut().zip(result.train_rewards) {
+            *r = r64 as f32;
+        }
+        self.log.add_step(result.rewards);
+        if let Some(l) = &mut self.shaped_log {
+            l.add_step(result.train_rewards);
+        }
+        let done = result.done;
+        let outcome = result.outcome;
+        Self::observe_into(&self.env, &mut self.obs64, &mut self.next_obs);
+        {
+            let obs: Vec<&[f32]> = self.obs.iter().map(Vec::as_slice).collect();
+            let next: Vec<&[f32]> = self.next_obs.iter().map(Vec::as_slice).collect();
+            self.learner
+                .store(&obs, &self.actions, &self.rewards, &next, done)?;
+        }
+        if outcome.is_some() {
+            self.env.reset();
+            self.observe_into_obs();
+        } else {
+            std::mem::swap(&mut self.obs, &mut self.next_obs);
+        }
+        self.train_step += 1;
+        if let Some(stats) = self.learner.update(self.train_step) {
+            observer.update(&stats);
+        }
+        if let Some(o) = &outcome {
+            observer.episode(o, self.train_step);
+            let secs = self.block_start.elapsed().as_secs_f64();
+            if let Some(l) = &mut self.shaped_log {
+                l.end_episode(self.train_step, secs);
+            }
+            if let Some(block) = self.log.end_episode(self.train_step, secs) {
+                self.block_start = Instant::now();
+                observer.block(block, &self.learner);
+            }
+        }
+        Ok(outcome)
+    }
+
+    /// Trains until `settings.episodes` episodes are done.
+    pub fn run(&mut self, observer: &mut dyn TrainObserver) -> Result<(), LearnError> {
+        while self.episodes_done() < self.settings.episodes {
+            self.step(observer)?;
+        }
+        Ok(())
+    }
+}
