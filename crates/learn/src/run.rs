@@ -101,7 +101,39 @@ pub fn params_yaml(params: &TrainParams) -> Result<String, RunError> {
     let mut inner = BTreeMap::new();
     inner.insert("ros__parameters", params);
     node.insert(TRAINER_NODE, inner);
-    serde_norway::to_string(&node).map_err(|e| io_err(Path::new("params.yaml"), e))
+    let text = serde_norway::to_string(&node).map_err(|e| io_err(Path::new("params.yaml"), e))?;
+    Ok(yaml11_floats(&text))
+}
+
+/// Writes exponent floats as `1.0e-8`: YAML 1.1 readers (PyYAML, so rclpy and ROS 2 launch)
+/// take `1e-8` for a string.
+fn yaml11_floats(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for line in text.lines() {
+        match line.rsplit_once(": ") {
+            Some((key, value)) if is_bare_exponent(value) => {
+                let (mantissa, exp) = value.split_once(['e', 'E']).unwrap_or((value, "0"));
+                out.push_str(&format!("{key}: {mantissa}.0e{exp}"));
+            }
+            _ => out.push_str(line),
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn is_bare_exponent(v: &str) -> bool {
+    match v.split_once(['e', 'E']) {
+        Some((m, e)) => {
+            let m = m.strip_prefix('-').unwrap_or(m);
+            let e = e.strip_prefix(['-', '+']).unwrap_or(e);
+            !m.is_empty()
+                && m.bytes().all(|b| b.is_ascii_digit())
+                && !e.is_empty()
+                && e.bytes().all(|b| b.is_ascii_digit())
+        }
+        None => false,
+    }
 }
 
 /// Writes `params.yaml`.
