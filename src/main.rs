@@ -7,6 +7,9 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use maddpg_learn::curve::Block;
+use maddpg_learn::eval::{EvalSpec, PolicySource, evaluate};
+use maddpg_learn::policy_file::read_policy_file;
+use maddpg_learn::settings::TrainParams;
 use maddpg_learn::train::TrainObserver;
 use maddpg_learn::{Maddpg, run, settings};
 use maddpg_world::EpisodeOutcome;
@@ -33,8 +36,121 @@ struct Cli {
 enum Command {
     /// Train MADDPG in process (game and learner in one loop) and write a run folder.
     Train(TrainArgs),
+    /// Play episodes with trained or built-in teams: outcome rates and returns with 95% intervals.
+    Eval(EvalArgs),
     /// Play episodes with built-in policies and write them as an animated GIF.
     Render(RenderArgs),
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    /// Game (default: the game of --run, else ranger_poacher_uav).
+    #[arg(long)]
+    scenario: Option<GameName>,
+    /// Run folder or policy file whose policies play every agent not named below.
+    #[arg(long)]
+    run: Option<PolicySource>,
+    /// Poacher: scripted, random, idle, or a run folder / policy file.
+    #[arg(long)]
+    poacher: Option<PolicySource>,
+    /// Ranger and UAV together (the team), like --ranger X --uav X.
+    #[arg(long)]
+    rangers: Option<PolicySource>,
+    /// Ranger alone.
+    #[arg(long)]
+    ranger: Option<PolicySource>,
+    /// UAV alone.
+    #[arg(long)]
+    uav: Option<PolicySource>,
+    /// Episodes to play.
+    #[arg(long, default_value_t = 1000)]
+    episodes: usize,
+    /// Seed of the episodes.
+    #[arg(long, default_value_t = 12345)]
+    seed: u64,
+    /// Time limit (default 50 for ranger_poacher_uav, 25 for simple).
+    #[arg(long)]
+    max_episode_len: Option<u32>,
+    /// Sample actions with exploration noise, as in training.
+    #[arg(long)]
+    explore: bool,
+    /// Also write the first episodes as a GIF here.
+    #[arg(long)]
+    gif: Option<PathBuf>,
+    /// Episodes in the GIF.
+    #[arg(long, default_value_t = 5)]
+    gif_episodes: usize,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+fn eval(args: &EvalArgs) -> Result<()> {
+    let scenario = match (args.scenario, &args.run) {
+        (Some(g), _) => g,
+        (None, Some(PolicySource::Run(p))) => read_policy_file(p)?.scenario,
+        (None, _) => GameName::RangerPoacherUav,
+    };
+    let fallback = args
+        .run
+        .clone()
+        .unwrap_or(PolicySource::Builtin(BuiltinPolicy::Scripted));
+    let pick = |x: &Option<PolicySource>| x.clone().unwrap_or_else(|| fallback.clone());
+    let sources = match scenario {
+        GameName::Simple => vec![fallback.clone()],
+        GameName::RangerPoacherUav => vec![
+            pick(&args.poacher),
+            pick(&args.ranger.clone().or(args.rangers.clone())),
+            pick(&args.uav.clone().or(args.rangers.clone())),
+        ],
+    };
+    let spec = EvalSpec {
+        scenario,
+        sources: sources.clone(),
+        episodes: args.episodes,
+        seed: args.seed,
+        max_episode_len: args
+            .max_episode_len
+            .unwrap_or(TrainParams::for_game(scenario).max_episode_len),
+        explore: args.explore,
+        gif: args.gif.clone(),
+        gif_episodes: args.gif_episodes,
+    };
+    let report = evaluate(&spec)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    let names = run::agent_names(scenario);
+    for (n, s) in names.iter().zip(&sources) {
+        println!("{n:>8}: {s}");
+    }
+    println!(
+        "{} episodes of {scenario} (seed {}, {}), mean length {:.1} steps; 95% intervals in brackets",
+        report.episodes,
+        args.seed,
+        if args.explore {
+            "exploring"
+        } else {
+            "deterministic"
+        },
+        report.mean_steps
+    );
+    if scenario == GameName::RangerPoacherUav {
+        println!("  poacher caught   {}", report.caught);
+        println!("  animal captured  {}", report.captured);
+        println!("  time-out         {}", report.timeout);
+    }
+    for (n, r) in names.iter().zip(&report.returns) {
+        println!("  return {n:<9} {r}");
+    }
+    if let Some(d) = report.final_distance {
+        println!("  final distance   {d}");
+    }
+    if let Some(g) = &args.gif {
+        println!("wrote {}", g.display());
+    }
+    Ok(())
 }
 
 #[derive(Args)]
@@ -387,6 +503,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Render(args) => render(args),
         Command::Train(args) => train(args),
+        Command::Eval(args) => eval(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -4,6 +4,7 @@
 //! so every sample is contiguous and a replay row copies straight into a column.
 
 pub mod curve;
+pub mod eval;
 pub mod files;
 pub mod gumbel;
 pub mod linalg;

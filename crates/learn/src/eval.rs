@@ -1,0 +1,365 @@
+//! Evaluation: teams of learned or built-in policies play episodes; outcome rates and mean
+//! returns with 95% intervals.
+
+use std::path::PathBuf;
+use std::str::FromStr;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use maddpg_world::play::{play_episode, record_gif};
+use maddpg_world::policy::{BuiltinPolicy, Policy as WorldPolicy};
+use maddpg_world::render::{Camera, DEFAULT_FRAME_DELAY_CS, RenderError};
+use maddpg_world::{AgentId, Control, Ending, Env, EpisodeOutcome, GameName, Observation, Vec2};
+
+use crate::maddpg::Policy;
+use crate::policy_file::{PolicyFileError, read_policy_file};
+
+/// Where an agent's policy comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PolicySource {
+    /// A built-in baseline.
+    Builtin(BuiltinPolicy),
+    /// The learned policy of a run folder or policy file.
+    Run(PathBuf),
+}
+
+impl FromStr for PolicySource {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if let Ok(b) = s.parse::<BuiltinPolicy>() {
+            return Ok(PolicySource::Builtin(b));
+        }
+        let p = PathBuf::from(s);
+        if p.exists() {
+            Ok(PolicySource::Run(p))
+        } else {
+            Err(format!(
+                "unknown policy '{s}': not a built-in (scripted, random, idle) and no run folder or policy file there"
+            ))
+        }
+    }
+}
+
+impl std::fmt::Display for PolicySource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PolicySource::Builtin(b) => write!(f, "{b}"),
+            PolicySource::Run(p) => write!(f, "{}", p.display()),
+        }
+    }
+}
+
+/// A learned actor acting as a world policy: the observation is encoded by the world's
+/// one encoder, then the actor picks the control (sampled when exploring, else its mode).
+pub struct LearnedPolicy {
+    policy: Policy,
+    explore: bool,
+    rng: ChaCha8Rng,
+    obs64: Vec<f64>,
+    obs32: Vec<f32>,
+}
+
+impl LearnedPolicy {
+    /// Wraps `policy`; `seed` feeds its exploration noise.
+    pub fn new(policy: Policy, explore: bool, seed: u64) -> Self {
+        let d = policy.obs_dim();
+        Self {
+            policy,
+            explore,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            obs64: vec![0.0; d],
+            obs32: vec![0.0; d],
+        }
+    }
+}
+
+impl WorldPolicy for LearnedPolicy {
+    fn act(&mut self, obs: &Observation) -> Control {
+        if obs.len() != self.obs64.len() {
+            return Control::ZERO;
+        }
+        obs.encode(&mut self.obs64);
+        for (d, s) in self.obs32.iter_mut().zip(&self.obs64) {
+            *d = *s as f32;
+        }
+        match self.policy.act(&self.obs32, self.explore, &mut self.rng) {
+            Ok(a) => {
+                let u = a.control();
+                Control(Vec2::new(f64::from(u[0]), f64::from(u[1])))
+            }
+            Err(_) => Control::ZERO,
+        }
+    }
+}
+
+/// Something that went wrong setting up or running an evaluation.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// A policy file could not be used.
+    #[error(transparent)]
+    PolicyFile(#[from] PolicyFileError),
+    /// A policy file of another game.
+    #[error("{path}: the policies were trained on '{trained}', not '{asked}'")]
+    WrongGame {
+        /// The file.
+        path: String,
+        /// Its game.
+        trained: GameName,
+        /// The game asked for.
+        asked: GameName,
+    },
+    /// Writing the GIF failed.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+}
+
+/// Builds agent `agent`'s policy from `source`.
+pub fn build_policy(
+    source: &PolicySource,
+    game: GameName,
+    agent: AgentId,
+    explore: bool,
+    seed: u64,
+) -> Result<Box<dyn WorldPolicy>, EvalError> {
+    match source {
+        PolicySource::Builtin(b) => Ok(b.build(game, agent, seed)),
+        PolicySource::Run(path) => {
+            let set = read_policy_file(path)?;
+            if set.scenario != game {
+                return Err(EvalError::WrongGame {
+                    path: path.display().to_string(),
+                    trained: set.scenario,
+                    asked: game,
+                });
+            }
+            let policy =
+                set.policies
+                    .into_iter()
+                    .nth(agent.0)
+                    .ok_or_else(|| EvalError::WrongGame {
+                        path: path.display().to_string(),
+                        trained: set.scenario,
+                        asked: game,
+                    })?;
+            Ok(Box::new(LearnedPolicy::new(policy, explore, seed)))
+        }
+    }
+}
+
+/// A mean with its 95% interval.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Estimate {
+    /// The mean (or rate).
+    pub mean: f64,
+    /// Lower end of the 95% interval.
+    pub low: f64,
+    /// Upper end of the 95% interval.
+    pub high: f64,
+}
+
+impl Estimate {
+    /// Mean with a normal-approximation interval (1.96 standard errors).
+    pub fn of_mean(values: &[f64]) -> Self {
+        let n = values.len().max(1) as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let var = if values.len() > 1 {
+            values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)
+        } else {
+            0.0
+        };
+        let half = 1.96 * (var / n).sqrt();
+        Self {
+            mean,
+            low: mean - half,
+            high: mean + half,
+        }
+    }
+
+    /// A rate with its Wilson score interval (sound near 0 and 1).
+    pub fn of_rate(hits: usize, n: usize) -> Self {
+        if n == 0 {
+            return Self {
+                mean: 0.0,
+                low: 0.0,
+                high: 1.0,
+            };
+        }
+        let (k, n) = (hits as f64, n as f64);
+        let z = 1.96f64;
+        let p = k / n;
+        let denom = 1.0 + z * z / n;
+        let centre = (p + z * z / (2.0 * n)) / denom;
+        let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / denom;
+        Self {
+            mean: p,
+            low: (centre - half).max(0.0),
+            high: (centre + half).min(1.0),
+        }
+    }
+}
+
+impl std::fmt::Display for Estimate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:.3} [{:.3}, {:.3}]", self.mean, self.low, self.high)
+    }
+}
+
+/// The results of an evaluation.
+#[derive(Clone, Debug, Serialize)]
+pub struct EvalReport {
+    /// The game.
+    pub scenario: GameName,
+    /// Episodes played.
+    pub episodes: usize,
+    /// Poacher caught (ranger_poacher_uav).
+    pub caught: Estimate,
+    /// Animal captured (ranger_poacher_uav).
+    pub captured: Estimate,
+    /// Time-outs.
+    pub timeout: Estimate,
+    /// Each agent's mean return.
+    pub returns: Vec<Estimate>,
+    /// `simple`: mean final distance to the landmark.
+    pub final_distance: Option<Estimate>,
+    /// Mean episode length in steps.
+    pub mean_steps: f64,
+}
+
+impl EvalReport {
+    /// Summarises finished episodes.
+    pub fn from_outcomes(scenario: GameName, outcomes: &[EpisodeOutcome]) -> Self {
+        let n = outcomes.len();
+        let count = |f: fn(&Ending) -> bool| outcomes.iter().filter(|o| f(&o.ending)).count();
+        let agents = outcomes.first().map_or(0, |o| o.returns.len());
+        let returns = (0..agents)
+            .map(|i| Estimate::of_mean(&outcomes.iter().map(|o| o.returns[i]).collect::<Vec<_>>()))
+            .collect();
+        let distances: Vec<f64> = outcomes.iter().filter_map(|o| o.final_distance).collect();
+        Self {
+            scenario,
+            episodes: n,
+            caught: Estimate::of_rate(count(|e| matches!(e, Ending::PoacherCaught { .. })), n),
+            captured: Estimate::of_rate(count(|e| matches!(e, Ending::AnimalCaptured { .. })), n),
+            timeout: Estimate::of_rate(count(|e| matches!(e, Ending::TimeOut { .. })), n),
+            returns,
+            final_distance: (!distances.is_empty()).then(|| Estimate::of_mean(&distances)),
+            mean_steps: outcomes
+                .iter()
+                .map(|o| f64::from(o.ending.steps()))
+                .sum::<f64>()
+                / n.max(1) as f64,
+        }
+    }
+}
+
+/// What to play and how.
+#[derive(Clone, Debug)]
+pub struct EvalSpec {
+    /// The game.
+    pub scenario: GameName,
+    /// One source per agent.
+    pub sources: Vec<PolicySource>,
+    /// Episodes to play.
+    pub episodes: usize,
+    /// Seed of the episodes (and of the policies' noise).
+    pub seed: u64,
+    /// Time limit.
+    pub max_episode_len: u32,
+    /// Sample actions (training behaviour) instead of taking the policy's mode.
+    pub explore: bool,
+    /// Also write the first `gif_episodes` episodes here.
+    pub gif: Option<PathBuf>,
+    /// Episodes in the GIF.
+    pub gif_episodes: usize,
+}
+
+/// Plays the evaluation. Episodes come from their own seeded streams, so two teams
+/// evaluated with the same seed face the same starting positions.
+pub fn evaluate(spec: &EvalSpec) -> Result<EvalReport, EvalError> {
+    let mut policies = spec
+        .sources
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            build_policy(
+                s,
+                spec.scenario,
+                AgentId(i),
+                spec.explore,
+                spec.seed.wrapping_add(1 + i as u64),
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut env = Env::new(spec.scenario, spec.seed, spec.max_episode_len);
+    let mut outcomes = Vec::with_capacity(spec.episodes);
+    if let Some(path) = &spec.gif {
+        let n = spec.gif_episodes.min(spec.episodes);
+        outcomes.extend(record_gif(
+            &mut env,
+            &mut policies,
+            n,
+            path,
+            Camera::default(),
+            DEFAULT_FRAME_DELAY_CS,
+        )?);
+    }
+    while outcomes.len() < spec.episodes {
+        outcomes.push(play_episode(&mut env, &mut policies, |_, _| {}));
+    }
+    Ok(EvalReport::from_outcomes(spec.scenario, &outcomes))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_interval_brackets_the_rate() {
+        let e = Estimate::of_rate(5, 100);
+        assert!(e.low < 0.05 && e.high > 0.05 && e.low > 0.0);
+        let z = Estimate::of_rate(0, 50);
+        assert_eq!(z.mean, 0.0);
+        assert_eq!(z.low, 0.0);
+        assert!(z.high > 0.0 && z.high < 0.1);
+        let m = Estimate::of_mean(&[1.0, 2.0, 3.0]);
+        assert_eq!(m.mean, 2.0);
+        assert!(m.low < 2.0 && m.high > 2.0);
+    }
+
+    #[test]
+    fn scripted_rangers_catch_more_than_idle_ones() {
+        let spec = |ranger| EvalSpec {
+            scenario: GameName::RangerPoacherUav,
+            sources: vec![
+                PolicySource::Builtin(BuiltinPolicy::Scripted),
+                PolicySource::Builtin(ranger),
+                PolicySource::Builtin(ranger),
+            ],
+            episodes: 60,
+            seed: 3,
+            max_episode_len: 50,
+            explore: false,
+            gif: None,
+            gif_episodes: 0,
+        };
+        let scripted = evaluate(&spec(BuiltinPolicy::Scripted)).unwrap();
+        let idle = evaluate(&spec(BuiltinPolicy::Idle)).unwrap();
+        assert!(
+            scripted.caught.mean > idle.caught.mean + 0.2,
+            "{scripted:?} vs {idle:?}"
+        );
+        assert!(idle.captured.mean > scripted.captured.mean);
+        assert_eq!(scripted.episodes, 60);
+    }
+
+    #[test]
+    fn unknown_policy_names_both_readings() {
+        let e = "nope-no-such-run".parse::<PolicySource>().unwrap_err();
+        assert!(
+            e.contains("not a built-in") && e.contains("nope-no-such-run"),
+            "{e}"
+        );
+    }
+}
