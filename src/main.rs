@@ -203,7 +203,7 @@ struct TrainArgs {
     /// Any parameter by name, as name=value (repeatable); `maddpg train --list-params` lists them.
     #[arg(short = 'p', long = "param", value_name = "NAME=VALUE")]
     params: Vec<String>,
-    /// List every parameter with its default and exit.
+    /// Print every parameter with the value this command would use (ROS 2 YAML) and exit.
     #[arg(long)]
     list_params: bool,
     /// Run folder (default: a new folder under ./runs).
@@ -322,12 +322,12 @@ impl TrainObserver for Progress {
 }
 
 fn train(args: &TrainArgs) -> Result<()> {
+    let overrides = args.overrides()?;
     if args.list_params {
-        let defaults = settings::TrainParams::for_game(GameName::RangerPoacherUav);
-        print!("{}", run::params_yaml(&defaults)?);
+        let params = settings::resolve(args.config.as_deref(), run::TRAINER_NODE, &overrides)?;
+        print!("{}", run::params_yaml(&params)?);
         return Ok(());
     }
-    let overrides = args.overrides()?;
     let (params, dir, resume) = match &args.resume {
         Some(dir) => {
             let ck = run::read_checkpoint(dir)?;

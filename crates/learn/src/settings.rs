@@ -366,3 +366,95 @@ pub fn resolve(
         .with_overrides(&from_file, &origin)?
         .with_overrides(overrides, "command line")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn repo_file(name: &str) -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
+            .join(name)
+    }
+
+    #[test]
+    fn shipped_parameter_files_hold_exactly_the_defaults() {
+        let cases = [
+            (
+                "params/trainer.yaml",
+                TrainParams::for_game(GameName::RangerPoacherUav),
+            ),
+            (
+                "params/trainer_simple.yaml",
+                TrainParams::for_game(GameName::Simple),
+            ),
+            (
+                "params/trainer_shaped.yaml",
+                TrainParams {
+                    reward: RewardChoice::Shaped,
+                    ..TrainParams::for_game(GameName::RangerPoacherUav)
+                },
+            ),
+        ];
+        for (file, want) in cases {
+            let path = repo_file(file);
+            let got = resolve(Some(&path), "trainer", &BTreeMap::new()).unwrap();
+            assert_eq!(got, want, "{file} has drifted from the defaults");
+            let listed = read_ros_params(&path, "trainer").unwrap();
+            assert_eq!(
+                listed.len(),
+                TrainParams::names().len(),
+                "{file} lists every parameter"
+            );
+        }
+    }
+
+    #[test]
+    fn ros_format_wildcard_nesting_and_overrides() {
+        let dir = std::env::temp_dir().join(format!("params-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("p.yaml");
+        std::fs::write(
+            &p,
+            "/**:\n  ros__parameters:\n    seed: 4\ntrainer:\n  ros__parameters:\n    scenario: simple\n    lr: 1.0e-3\n    hidden: [32, 32]\n",
+        )
+        .unwrap();
+        let mut o = BTreeMap::new();
+        let (k, v) = parse_override("episodes:=7").unwrap();
+        o.insert(k, v);
+        let got = resolve(Some(&p), "trainer", &o).unwrap();
+        assert_eq!(got.scenario, GameName::Simple);
+        assert_eq!(got.max_episode_len, 25, "the game's defaults apply");
+        assert_eq!((got.seed, got.lr, got.episodes), (4, 1e-3, 7));
+        assert_eq!(got.hidden, vec![32, 32]);
+        assert!(matches!(
+            parse_override("novalue"),
+            Err(ParamError::Syntax(_))
+        ));
+        // `/**` applies to every node; a node without its own entry gets just that.
+        let other = resolve(Some(&p), "policy", &BTreeMap::new()).unwrap();
+        assert_eq!(
+            (other.seed, other.scenario),
+            (4, GameName::RangerPoacherUav)
+        );
+        std::fs::write(&p, "simulator:\n  ros__parameters:\n    seed: 1\n").unwrap();
+        let e = resolve(Some(&p), "trainer", &BTreeMap::new())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("p.yaml") && e.contains("no parameters for node 'trainer'"),
+            "{e}"
+        );
+        std::fs::write(&p, "trainer:\n  ros__parameters:\n    batch_size: -3\n").unwrap();
+        let e = resolve(Some(&p), "trainer", &BTreeMap::new())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("batch_size") && e.contains("p.yaml"), "{e}");
+        std::fs::write(&p, "trainer: [oops\n").unwrap();
+        let e = resolve(Some(&p), "trainer", &BTreeMap::new())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("not valid YAML"), "{e}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}

@@ -1,0 +1,283 @@
+//! End-to-end tests of the `maddpg` program, run as a user runs it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn maddpg(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_maddpg"))
+        .args(args)
+        .output()
+        .expect("the maddpg binary runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("maddpg-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Curve rows as (episode, agent rewards).
+fn curve(dir: &Path) -> Vec<(u64, Vec<f64>)> {
+    let csv = std::fs::read_to_string(dir.join("curve.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let agents: Vec<usize> = (0..header.len())
+        .filter(|&i| header[i].starts_with("agent"))
+        .collect();
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (
+                f[1].parse().unwrap(),
+                agents.iter().map(|&i| f[i].parse().unwrap()).collect(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn render_writes_a_gif_and_reports_each_episode() {
+    let d = scratch("render");
+    let gif = d.join("ep.gif");
+    let o = maddpg(&[
+        "render",
+        "--scenario",
+        "ranger_poacher_uav",
+        "--poacher",
+        "scripted",
+        "--episodes",
+        "2",
+        "--size",
+        "200",
+        "--out",
+        path(&gif),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let bytes = std::fs::read(&gif).unwrap();
+    assert_eq!(&bytes[..6], b"GIF89a");
+    assert_eq!(u16::from_le_bytes([bytes[6], bytes[7]]), 200);
+    assert_eq!(text(&o).matches("episode ").count(), 2, "{}", text(&o));
+}
+
+#[test]
+fn bad_input_is_an_error_that_names_it_with_status_2() {
+    let d = scratch("bad");
+    for (args, want) in [
+        (
+            vec!["render", "--poacher", "greedy"],
+            "unknown policy 'greedy'",
+        ),
+        (
+            vec!["render", "--scenario", "tag"],
+            "known games: simple, ranger_poacher_uav",
+        ),
+        (
+            vec!["render", "--out", "/nonexistent-dir/x.gif"],
+            "/nonexistent-dir/x.gif",
+        ),
+        (
+            vec!["train", "-p", "nosuch=1"],
+            "unknown parameter 'nosuch'",
+        ),
+        (vec!["train", "--gamma", "3"], "gamma must be in [0, 1]"),
+        (
+            vec!["train", "--scenario", "simple", "--reward", "shaped"],
+            "shaped",
+        ),
+        (
+            vec!["train", "--config", "/nonexistent.yaml"],
+            "/nonexistent.yaml",
+        ),
+        (
+            vec!["eval", "--run", path(&d.join("none"))],
+            "not a built-in",
+        ),
+    ] {
+        let o = maddpg(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains(want), "{args:?}: {}", text(&o));
+        assert!(!text(&o).contains("panicked"), "{args:?}: {}", text(&o));
+    }
+}
+
+#[test]
+fn a_short_run_writes_its_folder_and_resumes_without_gap_or_duplicate() {
+    let d = scratch("run");
+    let run = d.join("run");
+    let common = [
+        "--scenario",
+        "simple",
+        "--save-rate",
+        "50",
+        "--batch-size",
+        "64",
+        "--quiet",
+    ];
+    let mut first = vec!["train", "--episodes", "150", "--out", path(&run)];
+    first.extend(common);
+    let o = maddpg(&first);
+    assert!(o.status.success(), "{}", text(&o));
+    for f in [
+        "params.yaml",
+        "curve.csv",
+        "curve.png",
+        "simple_rewards.pkl",
+        "simple_agrewards.pkl",
+        "checkpoint.json",
+        "policy.safetensors",
+    ] {
+        assert!(run.join(f).is_file(), "missing {f}");
+    }
+    let before = curve(&run);
+    assert_eq!(
+        before.iter().map(|b| b.0).collect::<Vec<_>>(),
+        vec![50, 100, 150]
+    );
+
+    let o = maddpg(&[
+        "train",
+        "--resume",
+        path(&run),
+        "--episodes",
+        "250",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let after = curve(&run);
+    assert_eq!(
+        after.iter().map(|b| b.0).collect::<Vec<_>>(),
+        vec![50, 100, 150, 200, 250]
+    );
+    assert_eq!(after[..3], before[..], "resuming keeps the earlier blocks");
+
+    // The run's own parameter file trains the same way.
+    let o = maddpg(&[
+        "train",
+        "--config",
+        path(&run.join("params.yaml")),
+        "--episodes",
+        "50",
+        "--out",
+        path(&d.join("again")),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(
+        curve(&d.join("again"))[0],
+        before[0],
+        "same parameters, same seed, same curve"
+    );
+
+    // A checkpoint cannot continue another game.
+    let o = maddpg(&[
+        "train",
+        "--resume",
+        path(&run),
+        "--scenario",
+        "ranger_poacher_uav",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("simple") && text(&o).contains("ranger_poacher_uav"),
+        "{}",
+        text(&o)
+    );
+
+    // Its policies play.
+    let o = maddpg(&["eval", "--run", path(&run), "--episodes", "20"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("final distance"), "{}", text(&o));
+}
+
+#[test]
+fn pickles_load_in_python_as_lists_of_floats() {
+    let d = scratch("pickle");
+    let o = maddpg(&[
+        "train",
+        "--scenario",
+        "simple",
+        "--episodes",
+        "40",
+        "--save-rate",
+        "20",
+        "--out",
+        path(&d),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let Ok(py) = Command::new("python3")
+        .arg("-c")
+        .arg(format!(
+            "import pickle; r = pickle.load(open('{}', 'rb')); a = pickle.load(open('{}', 'rb')); \
+             assert isinstance(r, list) and len(r) == 2 and all(isinstance(x, float) for x in r), r; \
+             assert len(a) == 2; print(r)",
+            d.join("simple_rewards.pkl").display(),
+            d.join("simple_agrewards.pkl").display()
+        ))
+        .output()
+    else {
+        panic!("python3 is needed to check the pickle files");
+    };
+    assert!(py.status.success(), "{}", text(&py));
+}
+
+/// The CI learning smoke test: a fixed-seed `simple` run must clearly beat random play.
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "needs a release build: cargo test --release"
+)]
+fn smoke_training_on_simple_beats_random_play() {
+    let d = scratch("smoke");
+    let start = std::time::Instant::now();
+    let o = maddpg(&[
+        "train",
+        "--scenario",
+        "simple",
+        "--episodes",
+        "3000",
+        "--seed",
+        "1",
+        "--out",
+        path(&d),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let learned = curve(&d).last().unwrap().1[0];
+    let o = maddpg(&[
+        "eval",
+        "--scenario",
+        "simple",
+        "--run",
+        "random",
+        "--episodes",
+        "1000",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let random = report["returns"][0]["mean"].as_f64().unwrap();
+    eprintln!(
+        "learned {learned:.2} vs random {random:.2} in {:?}",
+        start.elapsed()
+    );
+    assert!(
+        learned > random + 10.0,
+        "learned {learned} vs random {random}"
+    );
+    assert!(learned > -10.0, "learned {learned}");
+    assert!(start.elapsed().as_secs() < 60);
+}
