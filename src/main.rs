@@ -1,5 +1,7 @@
 //! `maddpg`: the one command-line program. Subcommands only; the work is in the crates.
 
+mod reproduce_cmd;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -7,11 +9,11 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use maddpg_learn::curve::Block;
-use maddpg_learn::eval::{EvalSpec, PolicySource, evaluate};
+use maddpg_learn::eval::{EvalSpec, PolicySource, baseline_matchups, crossplay, evaluate};
 use maddpg_learn::policy_file::read_policy_file;
 use maddpg_learn::settings::TrainParams;
 use maddpg_learn::train::TrainObserver;
-use maddpg_learn::{Maddpg, run, settings};
+use maddpg_learn::{Maddpg, run, settings, study};
 use maddpg_world::EpisodeOutcome;
 
 use anyhow::{Context, Result};
@@ -40,6 +42,96 @@ enum Command {
     Eval(EvalArgs),
     /// Play episodes with built-in policies and write them as an animated GIF.
     Render(RenderArgs),
+    /// The learning benchmark: both games over several seeds, curves, times, and
+    /// ranger_poacher_uav against the scripted baselines.
+    Benchmark(BenchmarkArgs),
+    /// The whole assignment: every experiment over several seeds, plots, GIFs and report.md.
+    Reproduce(reproduce_cmd::ReproduceArgs),
+}
+
+#[derive(Args)]
+struct BenchmarkArgs {
+    /// Seeds, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [0u64, 1, 2])]
+    seeds: Vec<u64>,
+    /// Games, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [GameName::Simple, GameName::RangerPoacherUav])]
+    games: Vec<GameName>,
+    /// Folder for the runs.
+    #[arg(long, default_value = "runs/benchmark")]
+    out: PathBuf,
+    /// Episodes per evaluation of each matchup.
+    #[arg(long, default_value_t = 1000)]
+    eval_episodes: usize,
+}
+
+/// The original code's curves measured on this machine (shared/reference/original-curves.csv).
+fn reference_line(game: GameName) -> &'static str {
+    match game {
+        GameName::Simple => "-35.96, -27.96, -6.49, -6.24, -6.39 in 86 s",
+        GameName::RangerPoacherUav => {
+            "poacher -0.038, -0.046, -0.072, -0.088, -0.072, -0.072 (ranger, uav the negation) in 562 s"
+        }
+    }
+}
+
+fn fmt_agents(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|a| format!("{a:.3}")).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+fn benchmark(args: &BenchmarkArgs) -> Result<()> {
+    for &game in &args.games {
+        let params = TrainParams::for_game(game);
+        println!(
+            "== {game}: {} episodes of at most {} steps, blocks of {}, seeds {:?} ==",
+            params.episodes, params.max_episode_len, params.save_rate, args.seeds
+        );
+        let runs = study::train_seeds(&params, game.as_str(), &args.seeds, &args.out, &mut |_| {
+            Box::new(())
+        })?;
+        for r in &runs {
+            let blocks: Vec<String> = r.blocks.iter().map(|b| fmt_agents(&b.agents)).collect();
+            println!(
+                "seed {}: {:.2} s  blocks {}",
+                r.seed,
+                r.summary.seconds,
+                blocks.join(" ")
+            );
+            if let Some(b) = r.blocks.last() {
+                println!("        final block {}", fmt_agents(&b.agents));
+            }
+        }
+        let secs: Vec<f64> = runs.iter().map(|r| r.summary.seconds).collect();
+        let total: f64 = secs.iter().sum();
+        println!(
+            "wall time: {total:.2} s for {} seeds ({:.2} s per run)",
+            runs.len(),
+            total / runs.len().max(1) as f64
+        );
+        println!("original code on this machine: {}", reference_line(game));
+        if game == GameName::RangerPoacherUav {
+            for r in &runs {
+                println!(
+                    "seed {} against the baselines ({} deterministic episodes each):",
+                    r.seed, args.eval_episodes
+                );
+                let rows = crossplay(
+                    &baseline_matchups(r.dir()),
+                    args.eval_episodes,
+                    777,
+                    params.max_episode_len,
+                )?;
+                for (m, rep) in rows {
+                    println!(
+                        "  {:<34} caught {:.3}  captured {:.3}  time-out {:.3}",
+                        m.label, rep.caught.mean, rep.captured.mean, rep.timeout.mean
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 #[derive(Args)]
@@ -504,6 +596,8 @@ fn main() -> ExitCode {
         Command::Render(args) => render(args),
         Command::Train(args) => train(args),
         Command::Eval(args) => eval(args),
+        Command::Benchmark(args) => benchmark(args),
+        Command::Reproduce(args) => reproduce_cmd::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -363,3 +363,67 @@ mod tests {
         );
     }
 }
+
+/// One pairing of a poacher with a ranger/UAV team, for cross-play tables.
+#[derive(Clone, Debug)]
+pub struct Matchup {
+    /// Row label, e.g. "learned poacher vs scripted team".
+    pub label: String,
+    /// The poacher.
+    pub poacher: PolicySource,
+    /// The ranger and the UAV.
+    pub team: PolicySource,
+}
+
+/// Evaluates each matchup of `ranger_poacher_uav` on the same seeded episodes.
+pub fn crossplay(
+    matchups: &[Matchup],
+    episodes: usize,
+    seed: u64,
+    max_episode_len: u32,
+) -> Result<Vec<(Matchup, EvalReport)>, EvalError> {
+    matchups
+        .iter()
+        .map(|m| {
+            let spec = EvalSpec {
+                scenario: GameName::RangerPoacherUav,
+                sources: vec![m.poacher.clone(), m.team.clone(), m.team.clone()],
+                episodes,
+                seed,
+                max_episode_len,
+                explore: false,
+                gif: None,
+                gif_episodes: 0,
+            };
+            evaluate(&spec).map(|r| (m.clone(), r))
+        })
+        .collect()
+}
+
+/// The standard matchups of a trained run against itself and the scripted baselines.
+pub fn baseline_matchups(run: &std::path::Path) -> Vec<Matchup> {
+    let learned = || PolicySource::Run(run.to_path_buf());
+    let scripted = || PolicySource::Builtin(BuiltinPolicy::Scripted);
+    vec![
+        Matchup {
+            label: "learned poacher vs learned team".into(),
+            poacher: learned(),
+            team: learned(),
+        },
+        Matchup {
+            label: "scripted poacher vs learned team".into(),
+            poacher: scripted(),
+            team: learned(),
+        },
+        Matchup {
+            label: "learned poacher vs scripted team".into(),
+            poacher: learned(),
+            team: scripted(),
+        },
+        Matchup {
+            label: "scripted poacher vs scripted team".into(),
+            poacher: scripted(),
+            team: scripted(),
+        },
+    ]
+}

@@ -17,6 +17,7 @@ pub mod replay;
 pub mod rng;
 pub mod run;
 pub mod settings;
+pub mod study;
 pub mod tanh_head;
 pub mod train;
 
