@@ -339,3 +339,58 @@ impl Trainer {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small(game: GameName, reward: RewardChoice) -> TrainSettings {
+        let mut s = TrainSettings::for_game(game);
+        s.episodes = 24;
+        s.save_rate = 8;
+        s.max_episode_len = 10;
+        s.learner.max_episode_len = 10;
+        s.reward = reward;
+        s.learner.batch_size = 16;
+        s.learner.hidden = vec![8, 8];
+        s.learner.update_every = 5;
+        s
+    }
+
+    fn curve(t: &Trainer) -> Vec<Vec<f64>> {
+        t.log().blocks().iter().map(|b| b.agents.clone()).collect()
+    }
+
+    #[test]
+    fn a_fixed_seed_reproduces_the_run_exactly() {
+        let mut a =
+            Trainer::new(small(GameName::RangerPoacherUav, RewardChoice::Original)).unwrap();
+        let mut b =
+            Trainer::new(small(GameName::RangerPoacherUav, RewardChoice::Original)).unwrap();
+        a.run(&mut ()).unwrap();
+        b.run(&mut ()).unwrap();
+        assert!(a.learner().warmed_up(), "updates ran");
+        assert_eq!(curve(&a), curve(&b));
+        assert_eq!(a.train_step(), b.train_step());
+        assert_eq!(a.log().blocks().len(), 3);
+        let mut s = small(GameName::RangerPoacherUav, RewardChoice::Original);
+        s.seed = 1;
+        let mut c = Trainer::new(s).unwrap();
+        c.run(&mut ()).unwrap();
+        assert_ne!(
+            a.train_step(),
+            c.train_step(),
+            "another seed, other episodes"
+        );
+    }
+
+    #[test]
+    fn shaping_trains_on_the_shaped_reward_and_reports_the_original() {
+        let mut t = Trainer::new(small(GameName::RangerPoacherUav, RewardChoice::Shaped)).unwrap();
+        t.run(&mut ()).unwrap();
+        let shaped = t.shaped_log().expect("a shaped curve");
+        assert_eq!(shaped.blocks().len(), t.log().blocks().len());
+        assert_ne!(shaped.finished_totals(), t.log().finished_totals());
+        assert!(Trainer::new(small(GameName::Simple, RewardChoice::Shaped)).is_err());
+    }
+}
