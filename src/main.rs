@@ -443,7 +443,7 @@ fn train(args: &TrainArgs) -> Result<()> {
             (params, dir, None)
         }
     };
-    params.to_settings()?;
+    params.validate()?;
     let done = resume.as_ref().map_or(0, |c| c.log.episodes_done());
     println!(
         "training {} for {} episodes (seed {}, reward {:?}) into {}",

@@ -68,7 +68,7 @@ impl RewardLog {
         for a in &mut self.agents {
             a.push(0.0);
         }
-        if self.totals.len() % self.save_rate != 0 {
+        if !self.totals.len().is_multiple_of(self.save_rate) {
             return None;
         }
         let mean = |v: &[f64]| {

@@ -335,9 +335,10 @@ pub fn execute(
     observer: &mut dyn crate::train::TrainObserver,
 ) -> Result<RunSummary, RunError> {
     let start = std::time::Instant::now();
-    let settings = params
-        .to_settings()
+    params
+        .validate()
         .map_err(|e| io_err(&dir.join("params.yaml"), e))?;
+    let settings = params.clone();
     let learn_err = |e: crate::LearnError| io_err(dir, e);
     let mut trainer = match resume {
         Some(ck) => {

@@ -11,7 +11,8 @@ use serde_json::Value;
 use maddpg_world::GameName;
 
 use crate::maddpg::{ActorHead, Algorithm, Config, CriticAction};
-use crate::train::TrainSettings;
+use maddpg_world::Env;
+use maddpg_world::shaping::ShapingWeights;
 
 /// Which reward the learner is trained on; reports always use the original.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -90,19 +91,23 @@ pub struct TrainParams {
 }
 
 impl TrainParams {
-    /// The original's defaults for `game`.
+    /// The original's defaults for `game`: 25 steps and 1000-episode blocks for `simple`,
+    /// 50 steps and 500-episode blocks for `ranger_poacher_uav` (whose poacher is the adversary).
     pub fn for_game(game: GameName) -> Self {
-        let s = TrainSettings::for_game(game);
-        let c = &s.learner;
+        let (episodes, max_episode_len, save_rate, num_adversaries) = match game {
+            GameName::Simple => (5000, 25, 1000, 0),
+            GameName::RangerPoacherUav => (3000, 50, 500, 1),
+        };
+        let c = Config::default();
         Self {
             scenario: game,
-            episodes: s.episodes,
-            max_episode_len: s.max_episode_len,
-            save_rate: s.save_rate,
-            seed: s.seed,
-            num_adversaries: s.num_adversaries,
-            good_policy: s.good_policy,
-            adv_policy: s.adv_policy,
+            episodes,
+            max_episode_len,
+            save_rate,
+            seed: 0,
+            num_adversaries,
+            good_policy: Algorithm::Maddpg,
+            adv_policy: Algorithm::Maddpg,
             reward: RewardChoice::Original,
             lr: c.lr,
             adam_beta1: c.adam_beta1,
@@ -114,12 +119,25 @@ impl TrainParams {
             buffer_capacity: c.buffer_capacity,
             update_every: c.update_every,
             grad_clip: c.grad_clip,
-            hidden: c.hidden.clone(),
+            hidden: c.hidden,
             policy_reg: c.policy_reg,
             critic_action: c.critic_action,
             actor_head: HeadChoice::Gumbel,
             tanh_noise_std: 0.1,
         }
+    }
+
+    /// Each agent's algorithm: adversaries first.
+    pub fn algorithms(&self) -> Vec<Algorithm> {
+        (0..self.scenario.obs_dims().len())
+            .map(|i| {
+                if i < self.num_adversaries {
+                    self.adv_policy
+                } else {
+                    self.good_policy
+                }
+            })
+            .collect()
     }
 
     /// The names of every parameter, in order.
@@ -163,9 +181,9 @@ impl TrainParams {
         serde_json::from_value(current).map_err(|e| ParamError::internal(e.to_string()))
     }
 
-    /// The run settings these parameters describe, checked for range.
-    pub fn to_settings(&self) -> Result<TrainSettings, ParamError> {
-        let learner = Config {
+    /// The learner's configuration these parameters describe.
+    pub fn learner_config(&self) -> Config {
+        Config {
             lr: self.lr,
             adam_beta1: self.adam_beta1,
             adam_beta2: self.adam_beta2,
@@ -187,23 +205,31 @@ impl TrainParams {
                 },
             },
             ..Config::default()
-        };
-        let settings = TrainSettings {
-            scenario: self.scenario,
-            episodes: self.episodes,
-            max_episode_len: self.max_episode_len,
-            save_rate: self.save_rate,
-            seed: self.seed,
-            num_adversaries: self.num_adversaries,
-            good_policy: self.good_policy,
-            adv_policy: self.adv_policy,
-            reward: self.reward,
-            learner,
-        };
-        settings
+        }
+    }
+
+    /// Checks every value for range and consistency; the error names the parameter.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let bad = |m: String| Err(ParamError::Range(m));
+        if self.max_episode_len == 0 {
+            return bad("max_episode_len must be at least 1".into());
+        }
+        if self.save_rate == 0 {
+            return bad("save_rate must be at least 1".into());
+        }
+        if self.reward == RewardChoice::Shaped
+            && Env::new(self.scenario, 0, 1)
+                .with_shaping(ShapingWeights::default(), 0.95)
+                .is_err()
+        {
+            return bad(format!(
+                "reward 'shaped' is defined for ranger_poacher_uav only, not '{}'; use reward 'original'",
+                self.scenario
+            ));
+        }
+        self.learner_config()
             .validate()
-            .map_err(|e| ParamError::Range(e.to_string()))?;
-        Ok(settings)
+            .map_err(|e| ParamError::Range(e.to_string()))
     }
 }
 

@@ -2,114 +2,13 @@
 
 use std::time::Instant;
 
-use serde::{Deserialize, Serialize};
-
-use maddpg_world::{AgentId, Control, Env, EpisodeOutcome, GameName, Vec2};
+use maddpg_world::{AgentId, Control, Env, EpisodeOutcome, Vec2};
 
 use crate::LearnError;
 use crate::curve::{Block, RewardLog};
-use crate::maddpg::{Action, Algorithm, Config, Maddpg, UpdateStats};
-use crate::settings::RewardChoice;
+use crate::maddpg::{Action, Maddpg, UpdateStats};
+use crate::settings::{RewardChoice, TrainParams};
 use maddpg_world::shaping::ShapingWeights;
-
-/// Everything a training run needs besides the learner's own numbers.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TrainSettings {
-    /// The game.
-    pub scenario: GameName,
-    /// Episodes to train.
-    pub episodes: u64,
-    /// Time limit of an episode in steps.
-    pub max_episode_len: u32,
-    /// Episodes per learning-curve block (and per checkpoint).
-    pub save_rate: usize,
-    /// Seed of the game's resets and of the learner.
-    pub seed: u64,
-    /// How many agents, counted from agent 0, form the adversary team.
-    pub num_adversaries: usize,
-    /// Algorithm of the good agents (the original's `--good-policy`).
-    pub good_policy: Algorithm,
-    /// Algorithm of the adversaries (the original's `--adv-policy`).
-    pub adv_policy: Algorithm,
-    /// The reward the learner is trained on (reports always use the original).
-    pub reward: RewardChoice,
-    /// The learner's numbers.
-    pub learner: Config,
-}
-
-impl Default for TrainSettings {
-    fn default() -> Self {
-        Self::for_game(GameName::RangerPoacherUav)
-    }
-}
-
-impl TrainSettings {
-    /// The original's defaults for `game`: 25 steps and 1000-episode blocks for `simple`,
-    /// 50 steps and 500-episode blocks for `ranger_poacher_uav` (whose poacher is the adversary).
-    pub fn for_game(game: GameName) -> Self {
-        let (episodes, max_len, save_rate, adversaries) = match game {
-            GameName::Simple => (5000, 25, 1000, 0),
-            GameName::RangerPoacherUav => (3000, 50, 500, 1),
-        };
-        Self {
-            scenario: game,
-            episodes,
-            max_episode_len: max_len,
-            save_rate,
-            seed: 0,
-            num_adversaries: adversaries,
-            good_policy: Algorithm::Maddpg,
-            adv_policy: Algorithm::Maddpg,
-            reward: RewardChoice::Original,
-            learner: Config {
-                max_episode_len: max_len as usize,
-                ..Config::default()
-            },
-        }
-    }
-
-    /// Each agent's algorithm.
-    pub fn algorithms(&self) -> Vec<Algorithm> {
-        (0..self.scenario.obs_dims().len())
-            .map(|i| {
-                if i < self.num_adversaries {
-                    self.adv_policy
-                } else {
-                    self.good_policy
-                }
-            })
-            .collect()
-    }
-
-    /// Checks the settings; the learner's warm-up follows the episode length.
-    pub fn validate(&self) -> Result<(), LearnError> {
-        let bad = |m: String| Err(LearnError::Config(m));
-        if self.max_episode_len == 0 {
-            return bad("max_episode_len must be at least 1".into());
-        }
-        if self.save_rate == 0 {
-            return bad("save_rate must be at least 1".into());
-        }
-        if self.reward == RewardChoice::Shaped
-            && Env::new(self.scenario, 0, 1)
-                .with_shaping(ShapingWeights::default(), 0.95)
-                .is_err()
-        {
-            return bad(format!(
-                "reward 'shaped' is defined for ranger_poacher_uav only, not '{}'; use reward 'original'",
-                self.scenario
-            ));
-        }
-        if self.learner.max_episode_len != self.max_episode_len as usize {
-            return bad(format!(
-                "learner.max_episode_len ({}) must equal max_episode_len ({})",
-                self.learner.max_episode_len, self.max_episode_len
-            ));
-        }
-        self.learner.validate()
-    }
-}
 
 /// What the trainer reports while it runs.
 pub trait TrainObserver {
@@ -123,9 +22,15 @@ pub trait TrainObserver {
 
 impl TrainObserver for () {}
 
+fn check(params: &TrainParams) -> Result<(), LearnError> {
+    params
+        .validate()
+        .map_err(|e| LearnError::Config(e.to_string()))
+}
+
 /// The game, the learner and the bookkeeping of one training run.
 pub struct Trainer {
-    settings: TrainSettings,
+    settings: TrainParams,
     env: Env,
     learner: Maddpg,
     log: RewardLog,
@@ -142,13 +47,13 @@ pub struct Trainer {
 
 impl Trainer {
     /// A fresh run.
-    pub fn new(settings: TrainSettings) -> Result<Self, LearnError> {
-        settings.validate()?;
+    pub fn new(settings: TrainParams) -> Result<Self, LearnError> {
+        check(&settings)?;
         let dims = settings.scenario.obs_dims();
         let learner = Maddpg::new(
             dims,
             &settings.algorithms(),
-            settings.learner.clone(),
+            settings.learner_config(),
             settings.seed,
         )?;
         let log = RewardLog::new(dims.len(), settings.save_rate);
@@ -159,13 +64,13 @@ impl Trainer {
     /// Continues a run from its learner, curves and step count (a checkpoint's contents).
     /// The replay buffer starts empty and warms up again.
     pub fn resume(
-        settings: TrainSettings,
+        settings: TrainParams,
         learner: Maddpg,
         log: RewardLog,
         shaped_log: Option<RewardLog>,
         train_step: u64,
     ) -> Result<Self, LearnError> {
-        settings.validate()?;
+        check(&settings)?;
         if learner.obs_dims() != settings.scenario.obs_dims() {
             return Err(LearnError::Checkpoint(format!(
                 "learner observation sizes {:?} do not fit game '{}' ({:?})",
@@ -184,7 +89,7 @@ impl Trainer {
     }
 
     fn assemble(
-        settings: TrainSettings,
+        settings: TrainParams,
         learner: Maddpg,
         log: RewardLog,
         shaped_log: Option<RewardLog>,
@@ -203,7 +108,7 @@ impl Trainer {
             // validate() has checked that the game has a shaped reward.
             RewardChoice::Shaped => {
                 let episode = env.episode();
-                env.with_shaping(ShapingWeights::default(), f64::from(settings.learner.gamma))
+                env.with_shaping(ShapingWeights::default(), f64::from(settings.gamma))
                     .unwrap_or_else(|_| {
                         Env::starting_at(
                             settings.scenario,
@@ -233,8 +138,8 @@ impl Trainer {
         t
     }
 
-    /// The settings of this run.
-    pub fn settings(&self) -> &TrainSettings {
+    /// The parameters of this run.
+    pub fn settings(&self) -> &TrainParams {
         &self.settings
     }
 
@@ -343,18 +248,19 @@ impl Trainer {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use maddpg_world::GameName;
 
-    fn small(game: GameName, reward: RewardChoice) -> TrainSettings {
-        let mut s = TrainSettings::for_game(game);
-        s.episodes = 24;
-        s.save_rate = 8;
-        s.max_episode_len = 10;
-        s.learner.max_episode_len = 10;
-        s.reward = reward;
-        s.learner.batch_size = 16;
-        s.learner.hidden = vec![8, 8];
-        s.learner.update_every = 5;
-        s
+    fn small(game: GameName, reward: RewardChoice) -> TrainParams {
+        TrainParams {
+            episodes: 24,
+            save_rate: 8,
+            max_episode_len: 10,
+            reward,
+            batch_size: 16,
+            hidden: vec![8, 8],
+            update_every: 5,
+            ..TrainParams::for_game(game)
+        }
     }
 
     fn curve(t: &Trainer) -> Vec<Vec<f64>> {
