@@ -287,19 +287,9 @@ mod tests {
         None
     }
 
-    fn placed(poacher: Vec2, ranger: Vec2, uav: Vec2) -> RangerPoacherUav {
-        let mut g = RangerPoacherUav::new();
-        g.reset(&mut || 0.5);
-        let w = g.world_mut();
-        w.bodies[0].pos = poacher;
-        w.bodies[1].pos = ranger;
-        w.bodies[2].pos = uav;
-        g
-    }
-
     #[test]
     fn chasing_ranger_catches_a_standing_poacher() {
-        let mut g = placed(
+        let mut g = RangerPoacherUav::with_agents_at(
             Vec2::new(0.0, 0.0),
             Vec2::new(0.2, 0.1),
             Vec2::new(-0.8, -0.8),
@@ -317,7 +307,7 @@ mod tests {
     #[test]
     fn ranger_finds_an_unseen_poacher_with_the_uav() {
         // Poacher out of the ranger's sight; the UAV's search brings it into the team's view.
-        let mut g = placed(
+        let mut g = RangerPoacherUav::with_agents_at(
             Vec2::new(0.6, 0.0),
             Vec2::new(-0.6, 0.0),
             Vec2::new(0.0, -0.6),
@@ -334,7 +324,7 @@ mod tests {
 
     #[test]
     fn lone_poacher_captures_an_animal_about_twenty_steps_after_arriving() {
-        let mut g = placed(
+        let mut g = RangerPoacherUav::with_agents_at(
             Vec2::new(0.3, 0.1),
             Vec2::new(-0.8, -0.8),
             Vec2::new(-0.8, 0.8),

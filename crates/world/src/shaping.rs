@@ -142,20 +142,10 @@ mod tests {
     use crate::game::Game;
     use crate::physics::{Control, Vec2};
 
-    fn placed(poacher: Vec2, ranger: Vec2, uav: Vec2) -> RangerPoacherUav {
-        let mut g = RangerPoacherUav::new();
-        g.reset(&mut || 0.5);
-        let w = g.world_mut();
-        w.bodies[0].pos = poacher;
-        w.bodies[1].pos = ranger;
-        w.bodies[2].pos = uav;
-        g
-    }
-
     #[test]
     fn closing_in_pays_and_drifting_away_costs() {
         let w = ShapingWeights::default();
-        let mut g = placed(
+        let mut g = RangerPoacherUav::with_agents_at(
             Vec2::new(0.0, 0.0),
             Vec2::new(0.25, 0.0),
             Vec2::new(0.0, 0.4),
@@ -199,7 +189,7 @@ mod tests {
     #[test]
     fn leaving_the_field_is_penalised() {
         let w = ShapingWeights::default();
-        let g = placed(
+        let g = RangerPoacherUav::with_agents_at(
             Vec2::new(1.2, 0.0),
             Vec2::new(0.0, 0.0),
             Vec2::new(0.0, -1.1),

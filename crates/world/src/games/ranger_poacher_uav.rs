@@ -188,6 +188,15 @@ impl RangerPoacherUav {
         &self.world
     }
 
+    /// A game at rest with the agents at the given positions (for scripted set-ups and tests).
+    pub fn with_agents_at(poacher: Vec2, ranger: Vec2, uav: Vec2) -> Self {
+        let mut g = Self::new();
+        for (body, p) in g.world.bodies.iter_mut().zip([poacher, ranger, uav]) {
+            body.pos = p;
+        }
+        g
+    }
+
     /// How far each agent sees (poacher, ranger, UAV).
     pub fn sight(&self, agent: AgentId) -> f64 {
         self.sight[agent.0]
