@@ -1,0 +1,157 @@
+//! This package's messages (`maddpg_msgs/msg/*`), field for field as in `msg/*.msg`, whose
+//! comments document every field (units, frames, sizes).
+
+use crate::geometry_msgs::{Point, Vector3};
+use crate::std_msgs::Header;
+
+ros_message! {
+    /// Another agent as the observer of an [`AgentObservation`] perceives it.
+    #[derive(Default)]
+    pub struct OtherAgent: "maddpg_msgs" / "OtherAgent" {
+        /// Its index in the game's agent order.
+        pub id: u8 => "uint8",
+        /// Its name (its namespace).
+        pub name: String => "string",
+        /// Whether the observer sees it now.
+        pub visible: bool => "bool",
+        /// Absolute position, world frame, m (z = 0); meaningful only when visible.
+        pub position: Point => "geometry_msgs/Point",
+        /// Absolute velocity, world frame, m/s (z = 0); meaningful only when visible.
+        pub velocity: Vector3 => "geometry_msgs/Vector3",
+    }
+}
+
+ros_message! {
+    /// What one agent perceives at one step, structured (`/<agent>/observation`).
+    #[derive(Default)]
+    pub struct AgentObservation: "maddpg_msgs" / "AgentObservation" {
+        /// Stamp: simulation time of the step; frame: `world`.
+        pub header: Header => "std_msgs/Header",
+        /// The game: `simple` or `ranger_poacher_uav`.
+        pub scenario: String => "string",
+        /// The observer's index in the game's agent order.
+        pub agent_id: u8 => "uint8",
+        /// The observer's name.
+        pub agent_name: String => "string",
+        /// Own absolute position, world frame, m (z = 0).
+        pub position: Point => "geometry_msgs/Point",
+        /// Own absolute velocity, world frame, m/s (z = 0).
+        pub velocity: Vector3 => "geometry_msgs/Vector3",
+        /// Every other agent, in id order skipping the observer.
+        pub others: Vec<OtherAgent> => "maddpg_msgs/OtherAgent[]",
+        /// The animals' (landmarks') absolute positions, world frame, m.
+        pub animals: Vec<Point> => "geometry_msgs/Point[]",
+        /// Per animal: consecutive steps the poacher has been on it (capture at 20).
+        pub capture_steps: Vec<u32> => "uint32[]",
+        /// Episode index in the simulator's stream.
+        pub episode: u64 => "uint64",
+        /// Steps taken in the episode (0 after a reset).
+        pub step: u32 => "uint32",
+        /// Which simulator produced it.
+        pub stream_id: String => "string",
+    }
+}
+
+ros_message! {
+    /// One environment step for the trainer's replay buffer (`/maddpg/transitions`).
+    #[derive(Default)]
+    pub struct Transition: "maddpg_msgs" / "Transition" {
+        /// Which simulator produced it.
+        pub stream_id: String => "string",
+        /// Episode index in that simulator's stream.
+        pub episode: u64 => "uint64",
+        /// 1-based step of the episode (`next_obs` was seen after `step` steps).
+        pub step: u32 => "uint32",
+        /// Per agent, its observation length.
+        pub obs_dims: Vec<u32> => "uint32[]",
+        /// Every agent's observation before the step, concatenated.
+        pub obs: Vec<f32> => "float32[]",
+        /// Every agent's observation after the step, concatenated.
+        pub next_obs: Vec<f32> => "float32[]",
+        /// Every agent's control `u`, 2 per agent.
+        pub actions: Vec<f32> => "float32[]",
+        /// Per agent, the reward to train on.
+        pub rewards: Vec<f32> => "float32[]",
+        /// Per agent, the game's original reward.
+        pub original_rewards: Vec<f32> => "float32[]",
+        /// The game reached a terminal state (not the time limit).
+        pub done: bool => "bool",
+        /// The episode is over after this step (done or the time limit).
+        pub episode_over: bool => "bool",
+    }
+}
+
+ros_message! {
+    /// A finished episode (`/maddpg/episodes`).
+    #[derive(Default)]
+    pub struct Episode: "maddpg_msgs" / "Episode" {
+        /// Which simulator ran it.
+        pub stream_id: String => "string",
+        /// Episode index in that simulator's stream.
+        pub episode: u64 => "uint64",
+        /// [`Episode::TIMEOUT`], [`Episode::POACHER_CAUGHT`] or [`Episode::ANIMAL_CAPTURED`].
+        pub outcome: u8 => "uint8",
+        /// The captured animal, or -1.
+        pub animal: i32 => "int32",
+        /// Steps the episode lasted.
+        pub steps: u32 => "uint32",
+        /// Per agent, the sum of the original rewards.
+        pub returns: Vec<f64> => "float64[]",
+        /// `simple` only: final distance to the landmark, m; NaN otherwise.
+        pub final_distance: f64 => "float64",
+    }
+    constants {
+        /// The time limit ran out.
+        TIMEOUT: u8 => "uint8" = 0;
+        /// The ranger caught the poacher.
+        POACHER_CAUGHT: u8 => "uint8" = 1;
+        /// The poacher captured an animal.
+        ANIMAL_CAPTURED: u8 => "uint8" = 2;
+    }
+}
+
+ros_message! {
+    /// One agent's actor network (`/<agent>/policy_weights`).
+    #[derive(Default)]
+    pub struct PolicyWeights: "maddpg_msgs" / "PolicyWeights" {
+        /// The agent's index.
+        pub agent_id: u8 => "uint8",
+        /// The agent's name.
+        pub agent_name: String => "string",
+        /// Increases with every message for this agent.
+        pub version: u64 => "uint64",
+        /// The trainer's step count when the weights were taken.
+        pub train_step: u64 => "uint64",
+        /// `[input, hidden.., output]`.
+        pub layer_sizes: Vec<u32> => "uint32[]",
+        /// `gumbel` or `tanh`.
+        pub actor_head: String => "string",
+        /// Per layer: weight (`fan_in x fan_out`, row-major), then bias; as `Mlp::params()`.
+        pub params: Vec<f32> => "float32[]",
+    }
+}
+
+ros_message! {
+    /// How training is going (`/maddpg/training_status`).
+    #[derive(Default)]
+    pub struct TrainingStatus: "maddpg_msgs" / "TrainingStatus" {
+        /// Episodes finished.
+        pub episodes: u64 => "uint64",
+        /// Environment steps seen.
+        pub train_step: u64 => "uint64",
+        /// Update rounds done.
+        pub updates: u64 => "uint64",
+        /// Transitions in the replay buffer.
+        pub buffer_len: u64 => "uint64",
+        /// Per agent: mean original return of the recent episodes.
+        pub mean_recent_returns: Vec<f64> => "float64[]",
+        /// Per agent: critic loss of the last update round.
+        pub q_loss: Vec<f32> => "float32[]",
+        /// Per agent: actor loss of the last update round.
+        pub p_loss: Vec<f32> => "float32[]",
+        /// Messages dropped for not fitting the game.
+        pub rejected_messages: u64 => "uint64",
+        /// What the trainer is doing (`waiting`, `warming_up`, `training`, ...).
+        pub state: String => "string",
+    }
+}
