@@ -382,7 +382,7 @@ impl TrainObserver for Progress {
                 r.remove(0);
             }
         }
-        if outcome.episode % 20 == 0 {
+        if outcome.episode.is_multiple_of(20) {
             let parts: Vec<String> = self
                 .names
                 .iter()

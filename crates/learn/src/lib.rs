@@ -14,6 +14,7 @@ pub mod optim;
 pub mod plot;
 pub mod policy_file;
 pub mod replay;
+pub mod reproduce;
 pub mod rng;
 pub mod run;
 pub mod settings;

@@ -59,6 +59,28 @@ fn register_font() {
 
 /// Draws `series` into a PNG at `path`.
 pub fn plot_png(path: &Path, spec: &PlotSpec<'_>, series: &[Series]) -> Result<(), PlotError> {
+    plot_png_with_legend(path, spec, series, LegendPosition::LowerRight)
+}
+
+/// Where the legend box sits inside the plot area.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LegendPosition {
+    /// Top right corner.
+    UpperRight,
+    /// Right edge, half way up.
+    MiddleRight,
+    /// Bottom right corner.
+    #[default]
+    LowerRight,
+}
+
+/// [`plot_png`] with the legend at `legend`, for plots whose lower right corner holds data.
+pub fn plot_png_with_legend(
+    path: &Path,
+    spec: &PlotSpec<'_>,
+    series: &[Series],
+    legend: LegendPosition,
+) -> Result<(), PlotError> {
     let err = |m: String| PlotError {
         path: path.display().to_string(),
         message: m,
@@ -131,7 +153,11 @@ pub fn plot_png(path: &Path, spec: &PlotSpec<'_>, series: &[Series]) -> Result<(
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::LowerRight)
+            .position(match legend {
+                LegendPosition::UpperRight => SeriesLabelPosition::UpperRight,
+                LegendPosition::MiddleRight => SeriesLabelPosition::MiddleRight,
+                LegendPosition::LowerRight => SeriesLabelPosition::LowerRight,
+            })
             .draw()
             .map_err(|e| err(e.to_string()))?;
         root.present().map_err(|e| err(e.to_string()))?;

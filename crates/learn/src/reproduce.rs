@@ -1,0 +1,1092 @@
+//! The assignment reproduced in one call: its three experiments over several seeds, the
+//! learning-curve plots with the original code's curves overlaid, the two GIFs, a cross-play
+//! table of every trained team against every other and the scripted baselines, and a report
+//! whose every number and claim comes from those measurements.
+//!
+//! ```text
+//! <out>/simple.png, ranger_poacher_uav.png, ranger_poacher_uav_shaped.png   the curves
+//! <out>/simple.csv, ranger_poacher_uav.csv, ranger_poacher_uav_shaped.csv   their data
+//! <out>/ranger_poacher_uav.gif, ranger_poacher_uav_shaped.gif               evaluation episodes
+//! <out>/crossplay.csv     outcome rates and behaviour, per seed and pooled
+//! <out>/summary.csv       final rewards per agent beside the original's
+//! <out>/times.csv         wall time of each stage
+//! <out>/report.md         the write-up
+//! <out>/runs/<experiment>-seed<k>/   each training run's folder
+//! ```
+
+pub mod measure;
+pub mod reference;
+pub mod report;
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc;
+use std::time::Instant;
+
+use maddpg_world::play::{play_episode, record_gif};
+use maddpg_world::policy::BuiltinPolicy;
+use maddpg_world::render::{Camera, DEFAULT_FRAME_DELAY_CS};
+use maddpg_world::{AgentId, Env, GameName};
+
+use crate::eval::{EvalError, EvalReport, PolicySource, build_policy};
+use crate::files::write_atomic;
+use crate::plot::{
+    AGENT_COLORS, LegendPosition, PlotError, PlotSpec, Series, plot_png_with_legend,
+};
+use crate::run::RunError;
+use crate::settings::{RewardChoice, TrainParams};
+use crate::study::{SeedRun, across_seeds, train_seeds};
+use crate::train::TrainObserver;
+
+use measure::{EpisodeRecord, Measured, Metric, play_measured};
+use reference::{RefBlock, original_curve};
+
+/// Size of the learning-curve PNGs in pixels.
+pub const PLOT_SIZE: (u32, u32) = (1000, 600);
+
+/// Per block: episode and, per agent, `[mean, min, max]` over seeds.
+pub type SeedCurve = Vec<(u64, Vec<[f64; 3]>)>;
+
+/// The assignment's three experiments.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ExperimentId {
+    /// Task 2.1: `simple`.
+    Simple,
+    /// Task 2.2: `ranger_poacher_uav` on the original reward.
+    Rpu,
+    /// Task 3.3: `ranger_poacher_uav` trained on the shaped reward.
+    RpuShaped,
+}
+
+impl ExperimentId {
+    /// All three, in the assignment's order.
+    pub const ALL: [ExperimentId; 3] = [
+        ExperimentId::Simple,
+        ExperimentId::Rpu,
+        ExperimentId::RpuShaped,
+    ];
+
+    /// File stem of its plot, CSV and run folders.
+    pub fn name(self) -> &'static str {
+        match self {
+            ExperimentId::Simple => "simple",
+            ExperimentId::Rpu => "ranger_poacher_uav",
+            ExperimentId::RpuShaped => "ranger_poacher_uav_shaped",
+        }
+    }
+
+    /// The assignment task it answers.
+    pub fn task(self) -> &'static str {
+        match self {
+            ExperimentId::Simple => "Task 2.1",
+            ExperimentId::Rpu => "Task 2.2",
+            ExperimentId::RpuShaped => "Task 3.3",
+        }
+    }
+
+    /// The game.
+    pub fn game(self) -> GameName {
+        match self {
+            ExperimentId::Simple => GameName::Simple,
+            _ => GameName::RangerPoacherUav,
+        }
+    }
+
+    /// The reward trained on.
+    pub fn reward(self) -> RewardChoice {
+        match self {
+            ExperimentId::RpuShaped => RewardChoice::Shaped,
+            _ => RewardChoice::Original,
+        }
+    }
+}
+
+/// One experiment: what it is and its training parameters (the seed is set per run).
+#[derive(Clone, Debug)]
+pub struct Experiment {
+    /// Which experiment.
+    pub id: ExperimentId,
+    /// Training parameters.
+    pub params: TrainParams,
+}
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// `full` or `quick`, for the report.
+    pub variant: &'static str,
+    /// Training seeds of every experiment.
+    pub seeds: Vec<u64>,
+    /// The three experiments.
+    pub experiments: Vec<Experiment>,
+    /// Evaluation episodes per matchup and seed.
+    pub eval_episodes: usize,
+    /// The evaluation episodes of training seed `s` are stream `eval_seed + s`.
+    pub eval_seed: u64,
+    /// Episodes in each GIF.
+    pub gif_episodes: usize,
+    /// Threads for the evaluation.
+    pub threads: usize,
+}
+
+fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+impl Plan {
+    /// The assignment as it asks: 5000 episodes of `simple`, 3000 of `ranger_poacher_uav` with
+    /// and without shaping, the original's parameters otherwise, seeds 0, 1, 2.
+    pub fn full() -> Self {
+        let rpu = TrainParams::for_game(GameName::RangerPoacherUav);
+        Self {
+            variant: "full",
+            seeds: vec![0, 1, 2],
+            experiments: vec![
+                Experiment {
+                    id: ExperimentId::Simple,
+                    params: TrainParams::for_game(GameName::Simple),
+                },
+                Experiment {
+                    id: ExperimentId::Rpu,
+                    params: rpu.clone(),
+                },
+                Experiment {
+                    id: ExperimentId::RpuShaped,
+                    params: TrainParams {
+                        reward: RewardChoice::Shaped,
+                        ..rpu
+                    },
+                },
+            ],
+            eval_episodes: 1000,
+            eval_seed: 777,
+            gif_episodes: 5,
+            threads: default_threads(),
+        }
+    }
+
+    /// A few-second smoke version: 2 seeds, short runs with small blocks and batches, few
+    /// evaluation episodes. Its numbers mean nothing; its files have the full run's shape.
+    pub fn quick() -> Self {
+        let mut plan = Self::full();
+        plan.variant = "quick";
+        plan.seeds = vec![0, 1];
+        for e in &mut plan.experiments {
+            let p = &mut e.params;
+            p.episodes = match e.id {
+                ExperimentId::Simple => 300,
+                _ => 200,
+            };
+            p.save_rate = 50;
+            p.batch_size = 64;
+        }
+        plan.eval_episodes = 40;
+        plan.gif_episodes = 2;
+        plan
+    }
+
+    /// The experiment `id`.
+    pub fn experiment(&self, id: ExperimentId) -> Option<&Experiment> {
+        self.experiments.iter().find(|e| e.id == id)
+    }
+
+    /// Checks the plan before anything runs.
+    pub fn validate(&self) -> Result<(), ReproduceError> {
+        let bad = |m: String| Err(ReproduceError::Plan(m));
+        if self.seeds.is_empty() {
+            return bad("give at least one seed (e.g. --seeds 0,1,2)".into());
+        }
+        let mut sorted = self.seeds.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        if sorted.len() != self.seeds.len() {
+            return bad(format!(
+                "seeds {:?} repeat a seed; give each once",
+                self.seeds
+            ));
+        }
+        if self.eval_episodes == 0 {
+            return bad(
+                "evaluation needs at least 1 episode per matchup (e.g. --eval-episodes 1000)"
+                    .into(),
+            );
+        }
+        if self.gif_episodes == 0 {
+            return bad("each GIF needs at least 1 episode (e.g. --gif-episodes 5)".into());
+        }
+        for id in ExperimentId::ALL {
+            let Some(e) = self.experiment(id) else {
+                return bad(format!("the plan has no experiment '{}'", id.name()));
+            };
+            if e.params.scenario != id.game() || e.params.reward != id.reward() {
+                return bad(format!(
+                    "experiment '{}' must train {} on reward {:?}",
+                    id.name(),
+                    id.game(),
+                    id.reward()
+                ));
+            }
+            e.params.validate().map_err(|err| {
+                ReproduceError::Plan(format!("experiment '{}': {err}", id.name()))
+            })?;
+        }
+        Ok(())
+    }
+}
+
+/// Who plays a side of a cross-play matchup.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Side {
+    /// The policies trained on the original reward.
+    Unshaped,
+    /// The policies trained on the shaped reward.
+    Shaped,
+    /// The scripted baseline.
+    Scripted,
+}
+
+impl Side {
+    /// All three, in table order.
+    pub const ALL: [Side; 3] = [Side::Unshaped, Side::Shaped, Side::Scripted];
+
+    /// Name in tables and CSV.
+    pub fn label(self) -> &'static str {
+        match self {
+            Side::Unshaped => "unshaped",
+            Side::Shaped => "shaped",
+            Side::Scripted => "scripted",
+        }
+    }
+
+    fn source(self, unshaped: &Path, shaped: &Path) -> PolicySource {
+        match self {
+            Side::Unshaped => PolicySource::Run(unshaped.to_path_buf()),
+            Side::Shaped => PolicySource::Run(shaped.to_path_buf()),
+            Side::Scripted => PolicySource::Builtin(BuiltinPolicy::Scripted),
+        }
+    }
+}
+
+/// A finished experiment.
+#[derive(Clone, Debug)]
+pub struct ExperimentResult {
+    /// What ran.
+    pub experiment: Experiment,
+    /// Each seed's run.
+    pub runs: Vec<SeedRun>,
+    /// Wall-clock seconds of all its seeds.
+    pub wall_seconds: f64,
+    /// Learning curve on the original reward, over seeds.
+    pub curve: SeedCurve,
+    /// Learning curve of the reward trained on, when it is the shaped one.
+    pub trained_curve: Option<SeedCurve>,
+    /// The original code's curve.
+    pub reference: Vec<RefBlock>,
+}
+
+impl ExperimentResult {
+    /// The last block of the curve: per agent `[mean, min, max]` over seeds.
+    pub fn final_rewards(&self) -> Option<&[[f64; 3]]> {
+        self.curve.last().map(|(_, a)| a.as_slice())
+    }
+}
+
+/// One poacher against one ranger/UAV team.
+#[derive(Clone, Debug)]
+pub struct CrossCell {
+    /// The poacher.
+    pub poacher: Side,
+    /// The ranger and UAV.
+    pub team: Side,
+    /// Per training seed (whose runs play the learned sides).
+    pub per_seed: Vec<(u64, Measured)>,
+    /// The episodes of every seed together.
+    pub pooled: Measured,
+}
+
+/// A GIF of evaluation episodes.
+#[derive(Clone, Debug)]
+pub struct GifResult {
+    /// The experiment whose policies play.
+    pub id: ExperimentId,
+    /// The file, relative to the output folder.
+    pub file: String,
+    /// The training seed of the policies.
+    pub seed: u64,
+    /// Its episodes' outcomes.
+    pub report: EvalReport,
+    /// The camera shows `[-half_extent, half_extent]^2`.
+    pub half_extent: f64,
+    /// The largest `|x|` or `|y|` any agent reached in these episodes.
+    pub furthest: f64,
+}
+
+/// Everything measured.
+#[derive(Clone, Debug)]
+pub struct Reproduction {
+    /// What was run.
+    pub plan: Plan,
+    /// The output folder.
+    pub out: PathBuf,
+    /// The experiments, in the plan's order.
+    pub experiments: Vec<ExperimentResult>,
+    /// Every poacher against every team.
+    pub crossplay: Vec<CrossCell>,
+    /// The two GIFs.
+    pub gifs: Vec<GifResult>,
+    /// Seconds of evaluation (cross-play and GIFs).
+    pub eval_seconds: f64,
+    /// Seconds from start to the report.
+    pub total_seconds: f64,
+}
+
+impl Reproduction {
+    /// The result of experiment `id`.
+    pub fn experiment(&self, id: ExperimentId) -> Option<&ExperimentResult> {
+        self.experiments.iter().find(|e| e.experiment.id == id)
+    }
+
+    /// The cross-play cell of `poacher` against `team`.
+    pub fn cell(&self, poacher: Side, team: Side) -> Option<&CrossCell> {
+        self.crossplay
+            .iter()
+            .find(|c| c.poacher == poacher && c.team == team)
+    }
+}
+
+/// What went wrong; each names the file or setting and what to do.
+#[derive(Debug, thiserror::Error)]
+pub enum ReproduceError {
+    /// The plan is inconsistent.
+    #[error("{0}")]
+    Plan(String),
+    /// Training or a run folder failed.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// Evaluation failed.
+    #[error(transparent)]
+    Eval(#[from] EvalError),
+    /// A plot could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    /// A file could not be written.
+    #[error("{path}: {message}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong and what to do.
+        message: String,
+    },
+    /// The built-in reference curves are unreadable (a broken build).
+    #[error("{source_file}: {message}")]
+    Reference {
+        /// The reference file it was built from.
+        source_file: &'static str,
+        /// What is wrong with it.
+        message: String,
+    },
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> ReproduceError {
+    ReproduceError::Io {
+        path: path.to_path_buf(),
+        message: format!("{e}; check that the folder is writable and the disk is not full"),
+    }
+}
+
+/// What the reproduction reports while it runs.
+pub trait Progress {
+    /// Training of `experiment` with `seed` starts; the returned observer sees it.
+    fn training(&mut self, _experiment: &Experiment, _seed: u64) -> Box<dyn TrainObserver> {
+        Box::new(())
+    }
+    /// A seed of `experiment` finished.
+    fn trained(&mut self, _experiment: &Experiment, _run: &SeedRun) {}
+    /// An experiment finished (all seeds) after `seconds`.
+    fn experiment_done(&mut self, _experiment: &Experiment, _seconds: f64) {}
+    /// A new stage starts.
+    fn stage(&mut self, _message: &str) {}
+    /// `done` of `total` evaluation jobs have finished.
+    fn evaluated(&mut self, _done: usize, _total: usize) {}
+}
+
+impl Progress for () {}
+
+/// Runs `plan` into `out` and writes every file; returns what was measured.
+pub fn reproduce(
+    plan: &Plan,
+    out: &Path,
+    progress: &mut dyn Progress,
+) -> Result<Reproduction, ReproduceError> {
+    let start = Instant::now();
+    plan.validate()?;
+    std::fs::create_dir_all(out).map_err(|e| io_err(out, format!("cannot create folder: {e}")))?;
+    let runs_dir = out.join("runs");
+
+    let mut experiments = Vec::new();
+    for id in ExperimentId::ALL {
+        let Some(exp) = plan.experiment(id) else {
+            continue;
+        };
+        experiments.push(train_experiment(exp, &plan.seeds, &runs_dir, progress)?);
+    }
+
+    progress.stage("writing learning curves");
+    for r in &experiments {
+        write_curve_files(r, out)?;
+    }
+
+    let eval_start = Instant::now();
+    let dirs = |id: ExperimentId| -> Vec<PathBuf> {
+        experiments
+            .iter()
+            .find(|e| e.experiment.id == id)
+            .map(|e| e.runs.iter().map(|r| r.dir().to_path_buf()).collect())
+            .unwrap_or_default()
+    };
+    let (unshaped, shaped) = (dirs(ExperimentId::Rpu), dirs(ExperimentId::RpuShaped));
+    let max_len = plan
+        .experiment(ExperimentId::Rpu)
+        .map_or(50, |e| e.params.max_episode_len);
+
+    progress.stage("recording GIFs");
+    let mut gifs = Vec::new();
+    for (id, runs) in [
+        (ExperimentId::Rpu, &unshaped),
+        (ExperimentId::RpuShaped, &shaped),
+    ] {
+        let Some(dir) = runs.first() else { continue };
+        gifs.push(record_gif_of(plan, id, dir, max_len, out)?);
+    }
+
+    progress.stage("cross-play: every poacher against every team");
+    let crossplay = crossplay_table(plan, &unshaped, &shaped, max_len, progress)?;
+    let eval_seconds = eval_start.elapsed().as_secs_f64();
+
+    write_crossplay_csv(&crossplay, &out.join("crossplay.csv"))?;
+    write_summary_csv(&experiments, &out.join("summary.csv"))?;
+    let mut result = Reproduction {
+        plan: plan.clone(),
+        out: out.to_path_buf(),
+        experiments,
+        crossplay,
+        gifs,
+        eval_seconds,
+        total_seconds: 0.0,
+    };
+    result.total_seconds = start.elapsed().as_secs_f64();
+    write_times_csv(&result, &out.join("times.csv"))?;
+    let md = report::render(&result);
+    let path = out.join("report.md");
+    write_atomic(&path, md.as_bytes()).map_err(|e| io_err(&path, e))?;
+    Ok(result)
+}
+
+/// The widest view a GIF gets; agents beyond it leave the picture.
+pub const GIF_MAX_HALF_EXTENT: f64 = 3.0;
+
+/// Plays the first `plan.gif_episodes` evaluation episodes of seed `plan.seeds[0]` with the
+/// policies in `dir` for every agent and writes them as a GIF. The episodes are played once
+/// to size the camera: the original's view is [-1, 1]^2, and learned agents may leave it.
+fn record_gif_of(
+    plan: &Plan,
+    id: ExperimentId,
+    dir: &Path,
+    max_len: u32,
+    out: &Path,
+) -> Result<GifResult, ReproduceError> {
+    let game = GameName::RangerPoacherUav;
+    let seed = plan.eval_seed.wrapping_add(plan.seeds[0]);
+    let policies = || {
+        (0..3)
+            .map(|i| {
+                build_policy(
+                    &PolicySource::Run(dir.to_path_buf()),
+                    game,
+                    AgentId(i),
+                    false,
+                    seed.wrapping_add(1 + i as u64),
+                )
+            })
+            .collect::<Result<Vec<_>, _>>()
+    };
+    // How far from the centre each agent is at each state, on the worse axis.
+    let mut reach: Vec<f64> = Vec::new();
+    {
+        let mut pols = policies()?;
+        let mut env = Env::new(game, seed, max_len);
+        for _ in 0..plan.gif_episodes {
+            play_episode(&mut env, &mut pols, |g, _| {
+                for b in g.world().agents() {
+                    reach.push(b.pos.x.abs().max(b.pos.y.abs()));
+                }
+            });
+        }
+    }
+    reach.retain(|v| v.is_finite());
+    reach.sort_by(f64::total_cmp);
+    let furthest = reach.last().copied().unwrap_or(1.0);
+    // Fit 95% of the agents' positions: one agent far away for a moment would otherwise
+    // shrink everything else to a few pixels.
+    let p95 = reach
+        .get((reach.len() as f64 * 0.95) as usize)
+        .copied()
+        .unwrap_or(furthest);
+    let half_extent = if p95 <= 1.0 {
+        1.0
+    } else {
+        (((p95 + 0.1) * 4.0).ceil() / 4.0).clamp(1.0, GIF_MAX_HALF_EXTENT)
+    };
+    // Keep the field near its usual size in pixels as the view widens.
+    let side = ((500.0 * half_extent) as u32).clamp(700, 1000);
+    let camera = Camera {
+        width: side,
+        height: side,
+        half_extent,
+    };
+    let file = format!("{}.gif", id.name());
+    let mut pols = policies()?;
+    let mut env = Env::new(game, seed, max_len);
+    let outcomes = record_gif(
+        &mut env,
+        &mut pols,
+        plan.gif_episodes,
+        &out.join(&file),
+        camera,
+        DEFAULT_FRAME_DELAY_CS,
+    )
+    .map_err(EvalError::from)?;
+    Ok(GifResult {
+        id,
+        file,
+        seed: plan.seeds[0],
+        report: EvalReport::from_outcomes(game, &outcomes),
+        half_extent,
+        furthest,
+    })
+}
+
+fn train_experiment(
+    exp: &Experiment,
+    seeds: &[u64],
+    runs_dir: &Path,
+    progress: &mut dyn Progress,
+) -> Result<ExperimentResult, ReproduceError> {
+    let start = Instant::now();
+    let mut runs = Vec::with_capacity(seeds.len());
+    // One seed per call, so progress can report each seed as it finishes.
+    for &seed in seeds {
+        let mut observer = |s: u64| progress.training(exp, s);
+        let mut done = train_seeds(&exp.params, exp.id.name(), &[seed], runs_dir, &mut observer)?;
+        if let Some(run) = done.pop() {
+            progress.trained(exp, &run);
+            runs.push(run);
+        }
+    }
+    let wall_seconds = start.elapsed().as_secs_f64();
+    progress.experiment_done(exp, wall_seconds);
+    let trained_curve = if exp.params.reward == RewardChoice::Shaped {
+        let mut shaped_runs = Vec::with_capacity(runs.len());
+        for r in &runs {
+            let ck = crate::run::read_checkpoint(r.dir())?;
+            let blocks = ck
+                .shaped_log
+                .map(|l| l.blocks().to_vec())
+                .unwrap_or_default();
+            shaped_runs.push(SeedRun {
+                blocks,
+                ..r.clone()
+            });
+        }
+        Some(across_seeds(&shaped_runs))
+    } else {
+        None
+    };
+    Ok(ExperimentResult {
+        curve: across_seeds(&runs),
+        trained_curve,
+        reference: original_curve(exp.params.scenario).map_err(|message| {
+            ReproduceError::Reference {
+                source_file: reference::ORIGINAL_CURVES_SOURCE,
+                message,
+            }
+        })?,
+        experiment: exp.clone(),
+        runs,
+        wall_seconds,
+    })
+}
+
+/// CSV column stems of each agent of `game`.
+pub fn agent_keys(game: GameName) -> &'static [&'static str] {
+    match game {
+        GameName::Simple => &["agent0"],
+        GameName::RangerPoacherUav => &["poacher", "ranger", "uav"],
+    }
+}
+
+/// The header of an experiment's curve CSV.
+pub fn curve_csv_header(game: GameName) -> Vec<String> {
+    let keys = agent_keys(game);
+    let mut cols = vec!["episode".to_string()];
+    for k in keys {
+        for s in ["mean", "min", "max"] {
+            cols.push(format!("{k}_{s}"));
+        }
+    }
+    for k in keys {
+        cols.push(format!("original_{k}"));
+    }
+    cols
+}
+
+/// The curve over seeds and the reference curve, one row per episode count of either
+/// (empty cells where one has no block).
+pub fn curve_csv(game: GameName, curve: &SeedCurve, reference: &[RefBlock]) -> String {
+    let n = agent_keys(game).len();
+    let mut episodes: Vec<u64> = curve
+        .iter()
+        .map(|(e, _)| *e)
+        .chain(reference.iter().map(|r| r.episode))
+        .collect();
+    episodes.sort_unstable();
+    episodes.dedup();
+    let mut s = curve_csv_header(game).join(",");
+    s.push('\n');
+    for ep in episodes {
+        let _ = write!(s, "{ep}");
+        let ours = curve.iter().find(|(e, _)| *e == ep);
+        for a in 0..n {
+            for k in 0..3 {
+                match ours.and_then(|(_, v)| v.get(a)) {
+                    Some(v) => {
+                        let _ = write!(s, ",{}", v[k]);
+                    }
+                    None => s.push(','),
+                }
+            }
+        }
+        let theirs = reference.iter().find(|r| r.episode == ep);
+        for a in 0..n {
+            match theirs.and_then(|r| r.agents.get(a)) {
+                Some(v) => {
+                    let _ = write!(s, ",{v}");
+                }
+                None => s.push(','),
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Whether agents `a` and `b` have the same curve (the UAV shares the ranger's reward).
+fn same_curve(curve: &SeedCurve, a: usize, b: usize) -> bool {
+    curve.iter().all(|(_, v)| match (v.get(a), v.get(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => false,
+    })
+}
+
+fn darker(c: [u8; 3]) -> [u8; 3] {
+    c.map(|v| v / 2)
+}
+
+fn curve_series(r: &ExperimentResult, n_seeds: usize) -> Vec<Series> {
+    let game = r.experiment.params.scenario;
+    let names = crate::run::agent_names(game);
+    let shared = game == GameName::RangerPoacherUav && same_curve(&r.curve, 1, 2);
+    let ref_shared = game == GameName::RangerPoacherUav
+        && r.reference
+            .iter()
+            .all(|b| b.agents.get(1) == b.agents.get(2));
+    let mut series = Vec::new();
+    for (i, name) in names.iter().enumerate() {
+        let color = match game {
+            GameName::Simple => AGENT_COLORS[1],
+            GameName::RangerPoacherUav => AGENT_COLORS[i.min(AGENT_COLORS.len() - 1)],
+        };
+        let label = match (game, i) {
+            (GameName::Simple, _) => format!("this port: mean of {n_seeds} seeds, band min-max"),
+            (_, 2) if shared => format!("{name}, dashed: same as ranger (shared reward)"),
+            _ => format!("{name}: mean of {n_seeds} seeds, band min-max"),
+        };
+        let points = r.curve.iter().map(|(e, v)| [*e as f64, v[i][0]]).collect();
+        // One curve for two agents: the UAV is drawn dashed and without its band on top of
+        // the ranger, so both stay visible.
+        let on_top = i == 2 && shared;
+        let band = if on_top {
+            Vec::new()
+        } else {
+            r.curve
+                .iter()
+                .map(|(e, v)| [*e as f64, v[i][1], v[i][2]])
+                .collect()
+        };
+        series.push(Series {
+            label,
+            color,
+            points,
+            band,
+            dashed: on_top,
+        });
+    }
+    for (i, name) in names.iter().enumerate() {
+        if i == 2 && ref_shared {
+            continue;
+        }
+        let label = match (game, i) {
+            (GameName::Simple, _) => "original code (one run)".to_string(),
+            (_, 1) if ref_shared => "original code: ranger = uav".to_string(),
+            _ => format!("original code: {name}"),
+        };
+        let color = match game {
+            GameName::Simple => [0, 0, 0],
+            GameName::RangerPoacherUav => darker(AGENT_COLORS[i.min(AGENT_COLORS.len() - 1)]),
+        };
+        series.push(Series {
+            label,
+            color,
+            points: r
+                .reference
+                .iter()
+                .filter_map(|b| b.agents.get(i).map(|v| [b.episode as f64, *v]))
+                .collect(),
+            band: Vec::new(),
+            dashed: true,
+        });
+    }
+    series
+}
+
+fn write_curve_files(r: &ExperimentResult, out: &Path) -> Result<(), ReproduceError> {
+    let id = r.experiment.id;
+    let p = &r.experiment.params;
+    let csv = out.join(format!("{}.csv", id.name()));
+    write_atomic(
+        &csv,
+        curve_csv(p.scenario, &r.curve, &r.reference).as_bytes(),
+    )
+    .map_err(|e| io_err(&csv, e))?;
+    let title = match id {
+        ExperimentId::Simple => "simple".to_string(),
+        ExperimentId::Rpu => "ranger_poacher_uav, trained on the original reward".to_string(),
+        ExperimentId::RpuShaped => {
+            "ranger_poacher_uav, trained on the shaped reward (plotted: original reward)"
+                .to_string()
+        }
+    };
+    let y_label = format!("mean episode reward, last {} episodes", p.save_rate);
+    let png = out.join(format!("{}.png", id.name()));
+    let series = curve_series(r, r.runs.len());
+    plot_png_with_legend(
+        &png,
+        &PlotSpec {
+            title: &title,
+            x_label: "episodes trained",
+            y_label: &y_label,
+            size: PLOT_SIZE,
+        },
+        &series,
+        legend_position(&series),
+    )?;
+    Ok(())
+}
+
+/// The right-hand legend spot (top, middle, bottom) that covers the fewest curve points:
+/// the box takes about the right third of the width and 20 px of height per entry.
+fn legend_position(series: &[Series]) -> LegendPosition {
+    let mut pts: Vec<[f64; 2]> = Vec::new();
+    for s in series {
+        // Sample along each segment, so a line crossing the box counts too.
+        for w in s.points.windows(2) {
+            for k in 0..=20 {
+                let t = f64::from(k) / 20.0;
+                pts.push([
+                    w[0][0] + t * (w[1][0] - w[0][0]),
+                    w[0][1] + t * (w[1][1] - w[0][1]),
+                ]);
+            }
+        }
+        pts.extend(s.points.iter().copied());
+        for b in &s.band {
+            for k in 0..=10 {
+                let t = f64::from(k) / 10.0;
+                pts.push([b[0], b[1] + t * (b[2] - b[1])]);
+            }
+        }
+    }
+    let finite = |v: &f64| v.is_finite();
+    let xs: Vec<f64> = pts.iter().map(|p| p[0]).filter(finite).collect();
+    let ys: Vec<f64> = pts.iter().map(|p| p[1]).filter(finite).collect();
+    let range = |v: &[f64]| {
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        (lo, (hi - lo).max(1e-9))
+    };
+    let ((x0, xw), (y0, yw)) = (range(&xs), range(&ys));
+    // The plot pads y by 8% on each side; the drawing area is about 480 px high.
+    let (y0, yw) = (y0 - 0.08 * yw, yw * 1.16);
+    let h = ((series.len() as f64 * 20.0 + 16.0) / 480.0).min(0.9);
+    let boxes = [
+        (LegendPosition::LowerRight, 0.0, h + 0.03),
+        (LegendPosition::UpperRight, 0.97 - h, 1.0),
+        (
+            LegendPosition::MiddleRight,
+            0.5 - h / 2.0 - 0.02,
+            0.5 + h / 2.0 + 0.02,
+        ),
+    ];
+    let cost = |lo: f64, hi: f64| {
+        pts.iter()
+            .filter(|p| {
+                let x = (p[0] - x0) / xw;
+                let y = (p[1] - y0) / yw;
+                x >= 0.62 && y >= lo && y <= hi
+            })
+            .count()
+    };
+    boxes
+        .iter()
+        .min_by_key(|(_, lo, hi)| cost(*lo, *hi))
+        .map_or(LegendPosition::LowerRight, |b| b.0)
+}
+
+fn crossplay_table(
+    plan: &Plan,
+    unshaped: &[PathBuf],
+    shaped: &[PathBuf],
+    max_len: u32,
+    progress: &mut dyn Progress,
+) -> Result<Vec<CrossCell>, ReproduceError> {
+    struct Job {
+        seed: u64,
+        poacher: Side,
+        team: Side,
+        sources: [PolicySource; 3],
+        eval_seed: u64,
+    }
+    let mut jobs = Vec::new();
+    for (k, &seed) in plan.seeds.iter().enumerate() {
+        let (Some(u), Some(s)) = (unshaped.get(k), shaped.get(k)) else {
+            continue;
+        };
+        for poacher in Side::ALL {
+            for team in Side::ALL {
+                let t = team.source(u, s);
+                jobs.push(Job {
+                    seed,
+                    poacher,
+                    team,
+                    sources: [poacher.source(u, s), t.clone(), t],
+                    eval_seed: plan.eval_seed.wrapping_add(seed),
+                });
+            }
+        }
+    }
+    let total = jobs.len();
+    let next = AtomicUsize::new(0);
+    let (tx, rx) = mpsc::channel::<(usize, Result<Vec<EpisodeRecord>, EvalError>)>();
+    let mut results: Vec<Option<Vec<EpisodeRecord>>> = (0..total).map(|_| None).collect();
+    let mut first_error = None;
+    std::thread::scope(|scope| {
+        for _ in 0..plan.threads.clamp(1, total.max(1)) {
+            let tx = tx.clone();
+            let (jobs, next) = (&jobs, &next);
+            scope.spawn(move || {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(job) = jobs.get(i) else { break };
+                    let r = play_measured(&job.sources, plan.eval_episodes, job.eval_seed, max_len);
+                    if tx.send((i, r)).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        let mut done = 0;
+        for (i, r) in rx {
+            done += 1;
+            progress.evaluated(done, total);
+            match r {
+                Ok(recs) => results[i] = Some(recs),
+                Err(e) => {
+                    // Stop handing out jobs; the running ones finish and are dropped.
+                    next.store(total, Ordering::Relaxed);
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+    });
+    if let Some(e) = first_error {
+        return Err(e.into());
+    }
+    let mut cells = Vec::new();
+    for poacher in Side::ALL {
+        for team in Side::ALL {
+            let mut per_seed = Vec::new();
+            let mut pooled = Vec::new();
+            for (job, recs) in jobs.iter().zip(&results) {
+                if job.poacher != poacher || job.team != team {
+                    continue;
+                }
+                let Some(recs) = recs else { continue };
+                per_seed.push((job.seed, Measured::of(recs)));
+                pooled.extend(recs.iter().cloned());
+            }
+            if per_seed.is_empty() {
+                continue;
+            }
+            cells.push(CrossCell {
+                poacher,
+                team,
+                per_seed,
+                pooled: Measured::of(&pooled),
+            });
+        }
+    }
+    Ok(cells)
+}
+
+/// The header of `crossplay.csv`.
+pub fn crossplay_csv_header() -> Vec<String> {
+    let mut cols: Vec<String> = ["seed", "poacher", "team", "episodes"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    for k in ["caught", "captured", "timeout", "steps"] {
+        cols.extend([k.to_string(), format!("{k}_low"), format!("{k}_high")]);
+    }
+    for k in ["poacher_return", "ranger_return", "uav_return"] {
+        cols.push(k.to_string());
+    }
+    for m in Metric::ALL {
+        cols.extend([
+            m.key().to_string(),
+            format!("{}_low", m.key()),
+            format!("{}_high", m.key()),
+        ]);
+    }
+    cols
+}
+
+fn crossplay_row(s: &mut String, seed: &str, c: &CrossCell, m: &Measured) {
+    let r = &m.report;
+    let _ = write!(
+        s,
+        "{seed},{},{},{}",
+        c.poacher.label(),
+        c.team.label(),
+        r.episodes
+    );
+    for e in [r.caught, r.captured, r.timeout, m.steps] {
+        let _ = write!(s, ",{},{},{}", e.mean, e.low, e.high);
+    }
+    for a in 0..3 {
+        let _ = write!(s, ",{}", r.returns.get(a).map_or(f64::NAN, |e| e.mean));
+    }
+    for e in &m.metrics {
+        let _ = write!(s, ",{},{},{}", e.mean, e.low, e.high);
+    }
+    s.push('\n');
+}
+
+fn write_crossplay_csv(cells: &[CrossCell], path: &Path) -> Result<(), ReproduceError> {
+    let mut s = crossplay_csv_header().join(",");
+    s.push('\n');
+    for c in cells {
+        for (seed, m) in &c.per_seed {
+            crossplay_row(&mut s, &seed.to_string(), c, m);
+        }
+    }
+    for c in cells {
+        crossplay_row(&mut s, "pooled", c, &c.pooled);
+    }
+    write_atomic(path, s.as_bytes()).map_err(|e| io_err(path, e))
+}
+
+/// The header of `summary.csv`.
+pub const SUMMARY_HEADER: &str = "experiment,agent,final_episode,final_mean,final_min,final_max,original_final,assignment_final,seeds,episodes,wall_seconds";
+
+fn write_summary_csv(results: &[ExperimentResult], path: &Path) -> Result<(), ReproduceError> {
+    let mut s = format!("{SUMMARY_HEADER}\n");
+    for r in results {
+        let game = r.experiment.params.scenario;
+        let assignment = reference::assignment_final(game);
+        let original = r.reference.last();
+        let Some((episode, finals)) = r.curve.last() else {
+            continue;
+        };
+        for (a, key) in agent_keys(game).iter().enumerate() {
+            let f = finals[a];
+            let orig = original
+                .and_then(|b| b.agents.get(a))
+                .map_or(String::new(), |v| v.to_string());
+            let assign = match r.experiment.id {
+                ExperimentId::RpuShaped => String::new(),
+                _ => assignment.get(a).map_or(String::new(), |v| v.to_string()),
+            };
+            let _ = writeln!(
+                s,
+                "{},{key},{episode},{},{},{},{orig},{assign},{},{},{:.3}",
+                r.experiment.id.name(),
+                f[0],
+                f[1],
+                f[2],
+                r.runs.len(),
+                r.experiment.params.episodes,
+                r.wall_seconds
+            );
+        }
+    }
+    write_atomic(path, s.as_bytes()).map_err(|e| io_err(path, e))
+}
+
+fn write_times_csv(r: &Reproduction, path: &Path) -> Result<(), ReproduceError> {
+    let mut s = String::from("stage,seconds\n");
+    for e in &r.experiments {
+        let _ = writeln!(s, "train_{},{:.3}", e.experiment.id.name(), e.wall_seconds);
+    }
+    let _ = writeln!(s, "evaluation,{:.3}", r.eval_seconds);
+    let _ = writeln!(s, "total,{:.3}", r.total_seconds);
+    write_atomic(path, s.as_bytes()).map_err(|e| io_err(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plans_are_valid_and_quick_is_small() {
+        Plan::full().validate().unwrap();
+        let q = Plan::quick();
+        q.validate().unwrap();
+        assert!(q.experiments.iter().all(|e| e.params.episodes <= 300));
+        let mut bad = Plan::full();
+        bad.seeds = vec![1, 1];
+        assert!(bad.validate().unwrap_err().to_string().contains("repeat"));
+        bad.seeds.clear();
+        assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn curve_csv_joins_measured_and_reference_rows() {
+        let curve: SeedCurve = vec![(500, vec![[1.0, 0.5, 1.5]]), (1000, vec![[2.0, 1.0, 3.0]])];
+        let reference = vec![RefBlock {
+            episode: 1000,
+            agents: vec![-6.0],
+            seconds: 1.0,
+        }];
+        let s = curve_csv(GameName::Simple, &curve, &reference);
+        let lines: Vec<&str> = s.lines().collect();
+        assert_eq!(
+            lines[0],
+            "episode,agent0_mean,agent0_min,agent0_max,original_agent0"
+        );
+        assert_eq!(lines[1], "500,1,0.5,1.5,");
+        assert_eq!(lines[2], "1000,2,1,3,-6");
+        assert_eq!(lines.len(), 3);
+    }
+}
