@@ -1,0 +1,145 @@
+//! The ROS 2 side of every node, before any DDS is opened: the node's name and
+//! namespace from `--ros-args` remaps, its domain and discovery range from the
+//! environment, and its declared ROS 2 parameters loaded from `--params-file` and `-p`.
+//! ros2-client parses none of this.
+//!
+//! ```text
+//! let mut params = ParamTable::new();            // use_sim_time
+//! params.declare(ParamDecl::new("rate", ParameterValue::Double(20.0)).double_range(1.0, 100.0, 0.0))?;
+//! let startup = NodeStartup::from_process("simulator", "/", params)?;   // or exit with the error
+//! ```
+
+pub mod env;
+pub mod names;
+pub mod params;
+pub mod ros_args;
+
+pub use env::{DdsSettings, DiscoveryRange, EnvError, RosEnv};
+pub use names::{NameError, NodeIdentity};
+pub use params::{
+    Constraint, DeclareError, FloatingPointRange, IntegerRange, ListResult, ParamDecl, ParamTable,
+    ParameterDescriptor, ParameterType, ParameterValue, ParamsError,
+};
+pub use ros_args::{RosArgs, RosArgsError};
+
+use std::ffi::OsString;
+
+/// Why a node cannot start.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StartupError {
+    /// A bad command line.
+    #[error(transparent)]
+    Args(#[from] RosArgsError),
+    /// A bad node name or namespace.
+    #[error(transparent)]
+    Name(#[from] NameError),
+    /// A bad ROS environment variable.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// A bad parameter file or value.
+    #[error(transparent)]
+    Params(#[from] ParamsError),
+}
+
+/// Everything a node knows before it opens DDS.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeStartup {
+    /// The parsed command line (user arguments, remaps, logging flags...).
+    pub args: RosArgs,
+    /// The final name and namespace.
+    pub identity: NodeIdentity,
+    /// Domain and discovery range.
+    pub env: RosEnv,
+    /// The parameters, loaded.
+    pub params: ParamTable,
+}
+
+impl NodeStartup {
+    /// Reads this process's arguments and environment for a node the code calls
+    /// `default_name` in `default_namespace`, and loads `params`.
+    pub fn from_process(
+        default_name: &str,
+        default_namespace: &str,
+        params: ParamTable,
+    ) -> Result<Self, StartupError> {
+        Self::new(
+            std::env::args_os().skip(1),
+            RosEnv::from_env()?,
+            default_name,
+            default_namespace,
+            params,
+        )
+    }
+
+    /// The same from explicit arguments (without the program name) and environment.
+    pub fn new(
+        args: impl IntoIterator<Item = OsString>,
+        env: RosEnv,
+        default_name: &str,
+        default_namespace: &str,
+        mut params: ParamTable,
+    ) -> Result<Self, StartupError> {
+        let args = RosArgs::from_os_args(args)?;
+        let identity = args.node_identity(default_name, default_namespace)?;
+        params.load(&args, &identity)?;
+        Ok(Self {
+            args,
+            identity,
+            env,
+            params,
+        })
+    }
+
+    /// The RustDDS participant settings (see [`env`] for the builder calls).
+    pub fn dds_settings(&self) -> DdsSettings {
+        self.env.dds_settings()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn startup_combines_remaps_environment_and_parameters() {
+        let table = ParamTable::new()
+            .with(
+                ParamDecl::new("rate", ParameterValue::Double(20.0)).double_range(1.0, 100.0, 0.0),
+            )
+            .unwrap();
+        let args = [
+            "--real-time",
+            "--ros-args",
+            "-r",
+            "__ns:=/arena",
+            "-p",
+            "rate:=50",
+            "-p",
+            "use_sim_time:=true",
+        ]
+        .map(OsString::from);
+        let env = RosEnv {
+            domain_id: 7,
+            discovery_range: DiscoveryRange::Localhost,
+            localhost_only_deprecated: false,
+        };
+        let s = NodeStartup::new(args, env, "simulator", "/", table).unwrap();
+        assert_eq!(s.identity.fully_qualified_name(), "/arena/simulator");
+        assert_eq!(s.args.user_args, ["--real-time"]);
+        assert_eq!(s.params.get_double("rate"), Some(50.0));
+        assert_eq!(s.params.get_bool("use_sim_time"), Some(true));
+        assert_eq!(s.dds_settings().domain_id, 7);
+
+        let bad = ["--ros-args", "-p", "rate:=500"].map(OsString::from);
+        let e = NodeStartup::new(bad, env, "simulator", "/", s.params.clone()).unwrap_err();
+        assert!(
+            matches!(e, StartupError::Params(ParamsError::OutOfRange { .. })),
+            "{e}"
+        );
+        assert!(
+            e.to_string()
+                .starts_with("command line: parameter 'rate' = 500"),
+            "{e}"
+        );
+    }
+}
