@@ -28,3 +28,4 @@ trainer:
     critic_action: control
     actor_head: gumbel
     tanh_noise_std: 0.1
+    update_threads: 2

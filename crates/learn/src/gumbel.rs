@@ -103,16 +103,18 @@ pub(crate) fn sample_batch(
 }
 
 /// Batched backward from the critic's action gradient `d_act` (2 or 5 rows)
-/// to the logits, plus the regulariser `reg * mean(logits²)`; writes `d_logits`.
+/// to the logits, plus the regulariser `reg * mean(logits²)` with the mean
+/// over `batch` samples (the columns given may be part of them); writes `d_logits`.
 pub(crate) fn backward_batch(
     logits: MatRef<'_>,
     probs: &[f32],
     d_act: MatRef<'_>,
     reg: f32,
+    batch: usize,
     mut d_logits: MatMut<'_>,
 ) {
     let n = logits.cols();
-    let reg_scale = 2.0 * reg / (MOVEMENT_DIM * n) as f32;
+    let reg_scale = 2.0 * reg / (MOVEMENT_DIM * batch) as f32;
     let movement = d_act.rows() == MOVEMENT_DIM;
     for j in 0..n {
         let da = d_act.col(j);

@@ -456,8 +456,53 @@ mod avx2_kernels {
                     oj[r] = bias[r] + (0..K).map(|c| w.get(r, c) * xj[c]).sum::<f32>();
                 }
             },
-            super::affine_few_inputs_body::<W>(w, bias, x, out)
+            // Any number of inputs (a batch too small for sgemm, e.g. one
+            // observation when acting): per column, blocks of output rows
+            // accumulate in registers over all inputs.
+            for j in 0..x.cols {
+                let xj = x.col(j);
+                let oj = out.col_mut(j);
+                let mut r = 0;
+                while r + 8 * W <= m {
+                    affine_rows::<8>(w, bias, xj, oj, r);
+                    r += 8 * W;
+                }
+                while r + 2 * W <= m {
+                    affine_rows::<2>(w, bias, xj, oj, r);
+                    r += 2 * W;
+                }
+                while r + W <= m {
+                    affine_rows::<1>(w, bias, xj, oj, r);
+                    r += W;
+                }
+                for r in r..m {
+                    oj[r] = bias[r] + (0..k).map(|c| w.get(r, c) * xj[c]).sum::<f32>();
+                }
+            }
         )
+    }
+
+    /// Rows `r..r + NB * 8` of `w · xj + bias` into `oj`.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn affine_rows<const NB: usize>(
+        w: MatRef<'_>,
+        bias: &[f32],
+        xj: &[f32],
+        oj: &mut [f32],
+        r: usize,
+    ) {
+        let mut acc: [__m256; NB] = std::array::from_fn(|q| load(bias, r + q * W));
+        for (c, &xc) in xj.iter().enumerate() {
+            let xb = _mm256_set1_ps(xc);
+            let col = w.col(c);
+            for q in 0..NB {
+                acc[q] = _mm256_fmadd_ps(load(col, r + q * W), xb, acc[q]);
+            }
+        }
+        for q in 0..NB {
+            store(oj, r + q * W, acc[q]);
+        }
     }
 
     #[target_feature(enable = "avx2,fma")]
@@ -1129,6 +1174,9 @@ mod tests {
             (6, 10, 4),
             (2, 3, 2),
             (9, 11, 1),
+            (64, 34, 1),
+            (64, 64, 1),
+            (91, 7, 2),
             (4, 21, 7),
             (21, 4, 7),
             (40, 3, 6),

@@ -6,6 +6,15 @@
 //! `mean((Q_i - y)²)`; actor step on `-mean(Q_i(o, a | a_i = fresh sample)) +
 //! policy_reg mean(logits²)` through the just-updated critic; then Polyak
 //! updates of `i`'s targets, which agent `i + 1` already sees.
+//!
+//! Each phase of a step runs on two fixed halves of the batch's columns,
+//! each with its own workspace, at once on two threads when
+//! `Config::update_threads` is 2 (the agents' chain leaves no coarser
+//! parallelism). The halves' parameter gradients are summed, half 0 plus
+//! half 1, before clipping and the one Adam step; losses and means are over
+//! the whole batch; each half draws its Gumbel noise at its own columns'
+//! place in the agent's stream. So a step is the single-pass step up to
+//! summation order, and bit-identical for one thread or two.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -15,7 +24,7 @@ use crate::LearnError;
 use crate::gumbel::{self, MOVEMENT_DIM};
 use crate::linalg::{MatMut, MatRef};
 use crate::mlp::{Mlp, MlpWorkspace};
-use crate::optim::{Adam, AdamConfig, clip_by_norm, soft_update_unchecked};
+use crate::optim::{Adam, AdamConfig, sum_and_clip_tensors};
 use crate::replay::{self, Field, ReplayBuffer, TransitionLayout};
 use crate::tanh_head::{self, CONTROL_DIM};
 
@@ -128,6 +137,10 @@ pub struct Config {
     pub actor_head: ActorHead,
     /// Start targets as copies of their networks; the original (false) initialises them independently.
     pub init_targets_from_source: bool,
+    /// Threads an update round runs on, 1 or 2. The batch is always split
+    /// into the same two halves whose gradients are summed in a fixed order,
+    /// so both settings give bit-identical results; 2 runs the halves at once.
+    pub update_threads: usize,
 }
 
 impl Default for Config {
@@ -149,6 +162,7 @@ impl Default for Config {
             critic_action: CriticAction::Control,
             actor_head: ActorHead::Gumbel,
             init_targets_from_source: false,
+            update_threads: 2,
         }
     }
 }
@@ -208,6 +222,12 @@ impl Config {
         }
         if self.max_episode_len == 0 {
             return bad("max_episode_len must be at least 1".into());
+        }
+        if !(1..=2).contains(&self.update_threads) {
+            return bad(format!(
+                "update_threads must be 1 or 2, got {}",
+                self.update_threads
+            ));
         }
         if self.warmup_len() > self.buffer_capacity {
             return bad(format!(
@@ -553,10 +573,50 @@ impl Rows<'_> {
     }
 }
 
-/// Everything the update loop writes, allocated once per batch size.
+/// The two fixed parts of a batch of `b` columns: `(first column, count)`.
+/// Always the same split, whatever the thread count, so results do not depend on it.
+fn halves(b: usize) -> [(usize, usize); 2] {
+    let n0 = b.div_ceil(2);
+    [(0, n0), (n0, b - n0)]
+}
+
+/// Partial sums of one half of the batch; a statistic is the sum of both
+/// halves' values (half 0 + half 1) over the full batch size.
+#[derive(Clone, Copy, Debug, Default)]
+struct HalfSums {
+    q_next: f64,
+    reward: f64,
+    y: f64,
+    y2: f64,
+    sq_err: f64,
+    q: f64,
+    actor_q: f64,
+    logits2: f64,
+}
+
+impl std::ops::Add for HalfSums {
+    type Output = Self;
+    fn add(self, o: Self) -> Self {
+        Self {
+            q_next: self.q_next + o.q_next,
+            reward: self.reward + o.reward,
+            y: self.y + o.y,
+            y2: self.y2 + o.y2,
+            sq_err: self.sq_err + o.sq_err,
+            q: self.q + o.q,
+            actor_q: self.actor_q + o.actor_q,
+            logits2: self.logits2 + o.logits2,
+        }
+    }
+}
+
+/// Everything one half of the batch writes during a round, allocated once.
 #[derive(Clone, Debug)]
-struct Workspace {
-    idx: Vec<usize>,
+struct Half {
+    /// First batch column of this half.
+    off: usize,
+    /// Columns in this half (0 only for a batch of 1).
+    len: usize,
     x: Vec<f32>,
     x_next: Vec<f32>,
     rew: Vec<f32>,
@@ -569,6 +629,58 @@ struct Workspace {
     critic_ws: MlpWorkspace,
     actor_grads: Vec<f32>,
     critic_grads: Vec<f32>,
+    sums: HalfSums,
+}
+
+/// Everything the update loop writes, allocated once per batch size.
+#[derive(Clone, Debug)]
+struct Workspace {
+    idx: Vec<usize>,
+    halves: [Half; 2],
+}
+
+/// Where in agent `i`'s training stream each Gumbel noise block of one
+/// update lies, so each half draws its own columns' noise: the values are
+/// those of one sequential pass over the whole batch.
+#[derive(Clone, Copy, Debug)]
+struct NoisePlan {
+    /// Stream position (32-bit words) right after the index draws.
+    start: u128,
+    batch: usize,
+    /// Target actors whose actions this agent's critic sees.
+    targets: usize,
+    gumbel: bool,
+}
+
+impl NoisePlan {
+    /// Position of target actor `k`'s noise for batch column `col`.
+    fn target(&self, k: usize, col: usize) -> u128 {
+        self.start + (MOVEMENT_DIM * (k * self.batch + col)) as u128
+    }
+
+    /// Position of the actor loss's fresh noise for batch column `col`.
+    fn actor(&self, col: usize) -> u128 {
+        self.target(self.targets, col)
+    }
+
+    /// Position after this update's draws.
+    fn end(&self) -> u128 {
+        if self.gumbel {
+            self.actor(self.batch)
+        } else {
+            self.start
+        }
+    }
+}
+
+/// What both halves of one agent's update read.
+#[derive(Clone, Copy)]
+struct Round<'a> {
+    config: &'a Config,
+    obs_dims: &'a [usize],
+    replay: &'a ReplayBuffer,
+    idx: &'a [usize],
+    noise: NoisePlan,
 }
 
 /// The learner: every agent's actor, critic, targets, optimisers and RNG streams, and one shared replay buffer.
@@ -579,6 +691,7 @@ pub struct Maddpg {
     agents: Vec<Agent>,
     replay: ReplayBuffer,
     ws: Option<Box<Workspace>>,
+    pool: pool::Pair,
 }
 
 /// Format version of serialized learners.
@@ -654,6 +767,7 @@ impl Maddpg {
             agents,
             replay,
             ws: None,
+            pool: pool::Pair::default(),
         })
     }
 
@@ -805,7 +919,7 @@ impl Maddpg {
     /// One update round if due: needs `batch_size * max_episode_len`
     /// transitions and `train_step % update_every == 0`, else `None`.
     pub fn update(&mut self, train_step: u64) -> Option<UpdateStats> {
-        if !self.warmed_up() || train_step % self.config.update_every != 0 {
+        if !self.warmed_up() || !train_step.is_multiple_of(self.config.update_every) {
             return None;
         }
         if self.ws.is_none() {
@@ -835,23 +949,34 @@ impl Maddpg {
             .iter()
             .flat_map(|g| [&g.critic, &g.target_critic])
             .collect();
-        Workspace {
-            idx: vec![0; b],
-            x: vec![0.0; max_in * b],
-            x_next: vec![0.0; max_in * b],
-            rew: vec![0.0; b],
-            done: vec![0.0; b],
-            y: vec![0.0; b],
-            noise: vec![0.0; h * b],
-            probs: vec![0.0; h * b],
-            d_act: vec![0.0; a * b],
-            actor_ws: MlpWorkspace::for_nets(&actors, b),
-            critic_ws: MlpWorkspace::for_nets(&critics, b),
+        let half = |(off, n): (usize, usize)| Half {
+            off,
+            len: n,
+            x: vec![0.0; max_in * n],
+            x_next: vec![0.0; max_in * n],
+            rew: vec![0.0; n],
+            done: vec![0.0; n],
+            y: vec![0.0; n],
+            noise: vec![0.0; h * n],
+            probs: vec![0.0; h * n],
+            d_act: vec![0.0; a * n],
+            actor_ws: MlpWorkspace::for_nets(&actors, n),
+            critic_ws: MlpWorkspace::for_nets(&critics, n),
             actor_grads: vec![0.0; actors.iter().map(|n| n.num_params()).max().unwrap_or(0)],
             critic_grads: vec![0.0; critics.iter().map(|n| n.num_params()).max().unwrap_or(0)],
+            sums: HalfSums::default(),
+        };
+        Workspace {
+            idx: vec![0; b],
+            halves: halves(b).map(half),
         }
     }
 
+    /// Agent `i`'s step. The batch columns are split in two fixed halves
+    /// (`halves`); each phase runs on both, on two threads if configured,
+    /// and the parameter gradients are summed (half 0 + half 1) before
+    /// clipping and the single Adam step, so the thread count changes
+    /// nothing but the speed.
     fn update_agent(&mut self, i: usize) -> AgentStats {
         let Self {
             config,
@@ -859,146 +984,100 @@ impl Maddpg {
             agents,
             replay,
             ws,
+            pool,
         } = self;
         let ws = ws
             .as_deref_mut()
             .expect("workspace is built before the first agent update");
         let b = config.batch_size;
-        let a = config.critic_action.dim();
-        let head = config.actor_head;
         let rows = Rows {
             algorithm: agents[i].algorithm,
             obs_dims,
-            act_dim: a,
+            act_dim: config.critic_action.dim(),
             agent: i,
         };
-        let cin = rows.input();
-        let lay = replay.layout();
-        let range = |f| lay.range(f).expect("fields of existing agents");
-        let mut rng = agents[i].train_rng.clone();
 
+        let rng = &mut agents[i].train_rng;
         for slot in ws.idx.iter_mut() {
             *slot = rng.random_range(0..replay.len() as u64) as usize;
         }
-        let idx = &ws.idx[..];
-        let x = &mut ws.x[..cin * b];
-        let xn = &mut ws.x_next[..cin * b];
-        match rows.algorithm {
-            Algorithm::Maddpg => {
-                replay.gather_unchecked(idx, range(Field::CriticInput), x, 0, cin);
-                replay.gather_unchecked(idx, range(Field::AllNextObs), xn, 0, cin);
-            }
-            Algorithm::Ddpg => {
-                replay.gather_unchecked(idx, range(Field::Obs(i)), x, 0, cin);
-                replay.gather_unchecked(idx, range(Field::Act(i)), x, obs_dims[i], cin);
-                replay.gather_unchecked(idx, range(Field::NextObs(i)), xn, 0, cin);
-            }
-        }
-        replay.gather_unchecked(idx, range(Field::Reward(i)), &mut ws.rew, 0, 1);
-        replay.gather_unchecked(idx, range(Field::Done), &mut ws.done, 0, 1);
+        let noise = NoisePlan {
+            start: rng.get_word_pos(),
+            batch: b,
+            targets: (0..obs_dims.len())
+                .filter(|&j| rows.obs(j).is_some() && rows.act(j).is_some())
+                .count(),
+            gumbel: config.actor_head == ActorHead::Gumbel,
+        };
+        let round = Round {
+            config,
+            obs_dims,
+            replay,
+            idx: &ws.idx,
+            noise,
+        };
+        let [h0, h1] = &mut ws.halves;
+        let threads = config.update_threads;
 
-        // Target actions: every target actor's *sample*, as the original's target_act.
-        for (j, agent) in agents.iter().enumerate() {
-            let (Some(or), Some(ar)) = (rows.obs(j), rows.act(j)) else {
-                continue;
-            };
-            let input = MatRef::from_parts(&xn[or..], obs_dims[j], b, cin);
-            agent
-                .target_actor
-                .forward_unchecked(input, &mut ws.actor_ws);
-            let dst = MatMut::from_parts(&mut xn[ar..], a, b, cin);
-            let out = ws.actor_ws.output();
-            match head {
-                ActorHead::Gumbel => {
-                    gumbel::fill_noise(&mut ws.noise[..MOVEMENT_DIM * b], &mut rng);
-                    gumbel::sample_batch(out, &ws.noise, &mut ws.probs, dst);
-                }
-                ActorHead::Tanh { .. } => tanh_head::forward_batch(out, &mut ws.probs, dst),
-            }
+        {
+            let agents: &[Agent] = agents;
+            both(pool, threads, h0, h1, |h| critic_half(round, agents, h, i));
         }
-
+        // Critic step, and at once the target critic's Polyak step (nothing
+        // reads the target critic before the end of this agent's update).
         let agent = &mut agents[i];
-        agent
-            .target_critic
-            .forward_unchecked(MatRef::from_parts(xn, cin, b, cin), &mut ws.critic_ws);
-        let q_next = ws.critic_ws.output().data();
-        let (mut sum_qn, mut sum_r, mut sum_y, mut sum_y2) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-        for (((y_out, &r), &d), &qn) in ws.y.iter_mut().zip(&ws.rew).zip(&ws.done).zip(q_next) {
-            let y = r + config.gamma * (1.0 - d) * qn;
-            *y_out = y;
-            sum_qn += f64::from(qn);
-            sum_r += f64::from(r);
-            sum_y += f64::from(y);
-            sum_y2 += f64::from(y) * f64::from(y);
-        }
-        let nb = b as f64;
-        let mean_y = sum_y / nb;
-
         let np = agent.critic.num_params();
-        let (q_loss, mean_q) = critic_loss_and_grads(
-            &agent.critic,
-            MatRef::from_parts(x, cin, b, cin),
-            &ws.y,
-            &mut ws.critic_ws,
-            &mut ws.critic_grads[..np],
-        );
-        clip_tensors(&agent.critic, &mut ws.critic_grads[..np], config.grad_clip);
-        agent
-            .critic_opt
-            .step_unchecked(agent.critic.params_mut(), &ws.critic_grads[..np]);
-
-        if head == ActorHead::Gumbel {
-            gumbel::fill_noise(&mut ws.noise[..MOVEMENT_DIM * b], &mut rng);
-        }
-        let npa = agent.actor.net.num_params();
-        let p_loss = actor_loss_and_grads(
-            ActorPass {
-                head,
-                policy_reg: config.policy_reg,
-                actor: &agent.actor.net,
-                critic: &agent.critic,
-                cin,
-                obs_row: rows.obs(i).expect("own observation"),
-                act_row: rows.act(i).expect("own action"),
-                act_dim: a,
-            },
-            x,
-            &ws.noise,
-            &mut ws.probs,
-            &mut ws.d_act,
-            &mut ws.actor_ws,
-            &mut ws.critic_ws,
-            &mut ws.actor_grads[..npa],
-        );
-        clip_tensors(
-            &agent.actor.net,
-            &mut ws.actor_grads[..npa],
+        sum_and_clip_tensors(
+            &mut h0.critic_grads[..np],
+            (h1.len > 0).then(|| &h1.critic_grads[..np]),
+            agent.critic.tensor_ranges(),
             config.grad_clip,
         );
-        agent
-            .actor_opt
-            .step_unchecked(agent.actor.net.params_mut(), &ws.actor_grads[..npa]);
-
-        soft_update_unchecked(
-            agent.target_actor.params_mut(),
-            agent.actor.net.params(),
-            config.tau,
-        );
-        soft_update_unchecked(
+        agent.critic_opt.step_then_soft_update_unchecked(
+            agent.critic.params_mut(),
+            &h0.critic_grads[..np],
             agent.target_critic.params_mut(),
-            agent.critic.params(),
             config.tau,
         );
-        agent.train_rng = rng;
 
+        {
+            let agents: &[Agent] = agents;
+            both(pool, threads, h0, h1, |h| actor_half(round, agents, h, i));
+        }
+        let agent = &mut agents[i];
+        let npa = agent.actor.net.num_params();
+        sum_and_clip_tensors(
+            &mut h0.actor_grads[..npa],
+            (h1.len > 0).then(|| &h1.actor_grads[..npa]),
+            agent.actor.net.tensor_ranges(),
+            config.grad_clip,
+        );
+        agent.actor_opt.step_then_soft_update_unchecked(
+            agent.actor.net.params_mut(),
+            &h0.actor_grads[..npa],
+            agent.target_actor.params_mut(),
+            config.tau,
+        );
+        agent.train_rng.set_word_pos(noise.end());
+
+        let s = if h1.len > 0 {
+            h0.sums + h1.sums
+        } else {
+            h0.sums
+        };
+        let nb = b as f64;
+        let mean_y = s.y / nb;
+        let out_dim = config.actor_head.output_dim();
+        let p_loss =
+            -s.actor_q / nb + f64::from(config.policy_reg) * s.logits2 / (out_dim as f64 * nb);
         AgentStats {
-            q_loss,
-            p_loss,
-            mean_q,
+            q_loss: (s.sq_err / nb) as f32,
+            p_loss: p_loss as f32,
+            mean_q: (s.q / nb) as f32,
             mean_target_q: mean_y as f32,
-            std_target_q: (sum_y2 / nb - mean_y * mean_y).max(0.0).sqrt() as f32,
-            mean_target_q_next: (sum_qn / nb) as f32,
-            mean_reward: (sum_r / nb) as f32,
+            std_target_q: (s.y2 / nb - mean_y * mean_y).max(0.0).sqrt() as f32,
+            mean_target_q_next: (s.q_next / nb) as f32,
+            mean_reward: (s.reward / nb) as f32,
         }
     }
 
@@ -1077,25 +1156,189 @@ impl Maddpg {
     }
 }
 
-fn clip_tensors(net: &Mlp, grads: &mut [f32], clip: f32) {
-    for r in net.tensor_ranges() {
-        clip_by_norm(&mut grads[r], clip);
+/// Runs `f` on both halves: at once on two threads if `threads` is 2,
+/// else one after the other; an empty half (batch of 1) is skipped.
+fn both(
+    pool: &mut pool::Pair,
+    threads: usize,
+    h0: &mut Half,
+    h1: &mut Half,
+    f: impl Fn(&mut Half) + Sync,
+) {
+    if h1.len == 0 {
+        f(h0);
+    } else if threads >= 2 {
+        pool.join(|| f(h0), || f(h1));
+    } else {
+        f(h0);
+        f(h1);
     }
 }
 
-/// Critic loss `mean((Q - y)²)` and its parameter gradient; returns (loss, mean Q).
+/// One half of agent `i`'s critic phase: gather its columns, target
+/// actions (each target actor's Gumbel sample), `y`, and the critic loss's
+/// parameter gradient for these columns.
+fn critic_half(r: Round<'_>, agents: &[Agent], h: &mut Half, i: usize) {
+    let Round {
+        config,
+        obs_dims,
+        replay,
+        ..
+    } = r;
+    let (b, n, off) = (config.batch_size, h.len, h.off);
+    let a = config.critic_action.dim();
+    let head = config.actor_head;
+    let agent = &agents[i];
+    let rows = Rows {
+        algorithm: agent.algorithm,
+        obs_dims,
+        act_dim: a,
+        agent: i,
+    };
+    let cin = rows.input();
+    let lay = replay.layout();
+    let range = |f| lay.range(f).expect("fields of existing agents");
+    let idx = &r.idx[off..off + n];
+    let x = &mut h.x[..cin * n];
+    let xn = &mut h.x_next[..cin * n];
+    // (row range, first row in the column) of each part of x and x_next.
+    let (x_parts, xn_part) = match rows.algorithm {
+        Algorithm::Maddpg => (
+            [(range(Field::CriticInput), 0), (0..0, 0)],
+            range(Field::AllNextObs),
+        ),
+        Algorithm::Ddpg => (
+            [
+                (range(Field::Obs(i)), 0),
+                (range(Field::Act(i)), obs_dims[i]),
+            ],
+            range(Field::NextObs(i)),
+        ),
+    };
+    let (rew_at, done_at) = (range(Field::Reward(i)).start, range(Field::Done).start);
+    let (rew, done) = (&mut h.rew[..n], &mut h.done[..n]);
+    // One pass over the sampled rows, each row read once for all its parts.
+    replay.for_rows_unchecked(idx, |j, row| {
+        let col = &mut x[j * cin..(j + 1) * cin];
+        for (r, at) in &x_parts {
+            col[*at..*at + r.len()].copy_from_slice(&row[r.clone()]);
+        }
+        xn[j * cin..j * cin + xn_part.len()].copy_from_slice(&row[xn_part.clone()]);
+        rew[j] = row[rew_at];
+        done[j] = row[done_at];
+    });
+
+    // Target actions: every target actor's *sample*, as the original's target_act.
+    let mut rng = agent.train_rng.clone();
+    let mut k = 0;
+    for (j, other) in agents.iter().enumerate() {
+        let (Some(or), Some(ar)) = (rows.obs(j), rows.act(j)) else {
+            continue;
+        };
+        let input = MatRef::from_parts(&xn[or..], obs_dims[j], n, cin);
+        other.target_actor.forward_unchecked(input, &mut h.actor_ws);
+        let dst = MatMut::from_parts(&mut xn[ar..], a, n, cin);
+        let out = h.actor_ws.output();
+        match head {
+            ActorHead::Gumbel => {
+                rng.set_word_pos(r.noise.target(k, off));
+                gumbel::fill_noise(&mut h.noise[..MOVEMENT_DIM * n], &mut rng);
+                gumbel::sample_batch(out, &h.noise, &mut h.probs, dst);
+            }
+            ActorHead::Tanh { .. } => tanh_head::forward_batch(out, &mut h.probs, dst),
+        }
+        k += 1;
+    }
+
+    agent
+        .target_critic
+        .forward_unchecked(MatRef::from_parts(xn, cin, n, cin), &mut h.critic_ws);
+    let q_next = h.critic_ws.output().data();
+    let mut s = HalfSums::default();
+    for (((y_out, &r), &d), &qn) in h.y.iter_mut().zip(&h.rew).zip(&h.done).zip(q_next) {
+        let y = r + config.gamma * (1.0 - d) * qn;
+        *y_out = y;
+        s.q_next += f64::from(qn);
+        s.reward += f64::from(r);
+        s.y += f64::from(y);
+        s.y2 += f64::from(y) * f64::from(y);
+    }
+
+    let np = agent.critic.num_params();
+    (s.sq_err, s.q) = critic_loss_and_grads(
+        &agent.critic,
+        MatRef::from_parts(x, cin, n, cin),
+        &h.y,
+        b,
+        &mut h.critic_ws,
+        &mut h.critic_grads[..np],
+    );
+    h.sums = s;
+}
+
+/// One half of agent `i`'s actor phase: the actor loss's parameter
+/// gradient for these columns, through the just-updated critic, with the
+/// half's part of the fresh Gumbel noise.
+fn actor_half(r: Round<'_>, agents: &[Agent], h: &mut Half, i: usize) {
+    let Round {
+        config, obs_dims, ..
+    } = r;
+    let (n, off) = (h.len, h.off);
+    let a = config.critic_action.dim();
+    let head = config.actor_head;
+    let agent = &agents[i];
+    let rows = Rows {
+        algorithm: agent.algorithm,
+        obs_dims,
+        act_dim: a,
+        agent: i,
+    };
+    let cin = rows.input();
+    if head == ActorHead::Gumbel {
+        let mut rng = agent.train_rng.clone();
+        rng.set_word_pos(r.noise.actor(off));
+        gumbel::fill_noise(&mut h.noise[..MOVEMENT_DIM * n], &mut rng);
+    }
+    let npa = agent.actor.net.num_params();
+    (h.sums.actor_q, h.sums.logits2) = actor_loss_and_grads(
+        ActorPass {
+            head,
+            policy_reg: config.policy_reg,
+            actor: &agent.actor.net,
+            critic: &agent.critic,
+            cin,
+            obs_row: rows.obs(i).expect("own observation"),
+            act_row: rows.act(i).expect("own action"),
+            act_dim: a,
+            batch: config.batch_size,
+        },
+        &mut h.x[..cin * n],
+        &h.noise,
+        &mut h.probs,
+        &mut h.d_act,
+        &mut h.actor_ws,
+        &mut h.critic_ws,
+        &mut h.actor_grads[..npa],
+    );
+}
+
+/// Critic loss `mean((Q - y)²)` over a batch of `batch` samples, evaluated
+/// on the columns in `x` (the whole batch or a part of it): overwrites
+/// `grads` with those columns' share of the parameter gradient and returns
+/// their sums of `(Q - y)²` and of `Q`.
 fn critic_loss_and_grads(
     critic: &Mlp,
     x: MatRef<'_>,
     y: &[f32],
+    batch: usize,
     ws: &mut MlpWorkspace,
     grads: &mut [f32],
-) -> (f32, f32) {
+) -> (f64, f64) {
     critic.forward_unchecked(x, ws);
     let n = x.cols();
     let (q, mut dq) = ws.output_and_grad();
     let (mut loss, mut sum_q) = (0.0f64, 0.0f64);
-    let scale = 2.0 / n as f32;
+    let scale = 2.0 / batch as f32;
     let dq = dq.data_mut();
     for j in 0..n {
         let qj = q.get(0, j);
@@ -1105,7 +1348,7 @@ fn critic_loss_and_grads(
         dq[j] = scale * e;
     }
     critic.backward_unchecked(x, ws, Some(grads), None);
-    ((loss / n as f64) as f32, (sum_q / n as f64) as f32)
+    (loss, sum_q)
 }
 
 /// The networks and rows of one actor-loss evaluation.
@@ -1119,11 +1362,15 @@ struct ActorPass<'a> {
     obs_row: usize,
     act_row: usize,
     act_dim: usize,
+    /// Samples the loss's means are over (the columns given may be part of them).
+    batch: usize,
 }
 
 /// Actor loss `-mean(Q(o, a | a_i = head(actor(o_i), noise))) + reg mean(out²)`
-/// and its gradient for the actor's parameters. `x` is the critic input
-/// (cin x n) holding replay actions; agent i's action rows are overwritten.
+/// over `p.batch` samples, evaluated on the columns of `x` (the critic input,
+/// cin x n, holding replay actions; agent i's action rows are overwritten).
+/// Overwrites `grads` with those columns' share of the actor's parameter
+/// gradient and returns their sums of `Q` and of `out²`.
 #[allow(clippy::too_many_arguments)]
 fn actor_loss_and_grads(
     p: ActorPass<'_>,
@@ -1134,7 +1381,7 @@ fn actor_loss_and_grads(
     actor_ws: &mut MlpWorkspace,
     critic_ws: &mut MlpWorkspace,
     grads: &mut [f32],
-) -> f32 {
+) -> (f64, f64) {
     let cin = p.cin;
     let n = x.len() / cin;
     let d = p.actor.input_dim();
@@ -1157,15 +1404,17 @@ fn actor_loss_and_grads(
         .iter()
         .map(|&q| f64::from(q))
         .sum();
-    let out = actor_ws.output();
-    let sum_z2: f64 = out
+    let sum_z2: f64 = actor_ws
+        .output()
         .data()
         .iter()
         .map(|&z| f64::from(z) * f64::from(z))
         .sum();
-    let loss = -sum_q / n as f64 + f64::from(p.policy_reg) * sum_z2 / (out.rows() * n) as f64;
 
-    critic_ws.output_grad_mut().data_mut().fill(-1.0 / n as f32);
+    critic_ws
+        .output_grad_mut()
+        .data_mut()
+        .fill(-1.0 / p.batch as f32);
     let d_act = &mut d_act[..a * n];
     p.critic.backward_unchecked(
         xm,
@@ -1177,8 +1426,10 @@ fn actor_loss_and_grads(
         let (z, dz) = actor_ws.output_and_grad();
         let da = MatRef::from_parts(d_act, a, n, a);
         match p.head {
-            ActorHead::Gumbel => gumbel::backward_batch(z, probs, da, p.policy_reg, dz),
-            ActorHead::Tanh { .. } => tanh_head::backward_batch(z, probs, da, p.policy_reg, dz),
+            ActorHead::Gumbel => gumbel::backward_batch(z, probs, da, p.policy_reg, p.batch, dz),
+            ActorHead::Tanh { .. } => {
+                tanh_head::backward_batch(z, probs, da, p.policy_reg, p.batch, dz)
+            }
         }
     }
     p.actor.backward_unchecked(
@@ -1187,7 +1438,7 @@ fn actor_loss_and_grads(
         Some(grads),
         None,
     );
-    loss as f32
+    (sum_q, sum_z2)
 }
 
 #[derive(Serialize)]
@@ -1224,6 +1475,203 @@ impl<'de> Deserialize<'de> for Maddpg {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         let st = StateOwned::deserialize(d)?;
         Maddpg::from_state(st).map_err(serde::de::Error::custom)
+    }
+}
+
+/// The second core for an update round: one persistent helper thread that
+/// runs one closure while the caller runs another, as `rayon::join` does.
+mod pool {
+    use std::fmt;
+    use std::panic::{self, AssertUnwindSafe};
+    use std::sync::atomic::{AtomicU32, Ordering};
+    use std::sync::{Arc, Mutex, PoisonError};
+    use std::thread::{self, JoinHandle, Thread};
+    use std::time::{Duration, Instant};
+
+    /// How long a waiting thread spins before it sleeps: longer than the
+    /// serial steps between two phases of a round (gradient sum, Adam, soft
+    /// updates), far shorter than the environment steps between two rounds.
+    const SPIN: Duration = Duration::from_micros(100);
+
+    const IDLE: u32 = 0;
+    const POSTED: u32 = 1;
+    const DONE: u32 = 2;
+    const EXIT: u32 = 3;
+
+    /// A posted closure, its lifetime erased, and the thread to wake when it is done.
+    struct Job {
+        run: *mut (dyn FnMut() + Send + 'static),
+        caller: Thread,
+    }
+
+    // SAFETY: the closure is `Send` (the bound is part of the pointee type),
+    // and the pointer is dereferenced only by the helper, only while the
+    // `join` that posted it is waiting for it (see `join`).
+    unsafe impl Send for Job {}
+
+    struct Shared {
+        state: AtomicU32,
+        job: Mutex<Option<Job>>,
+    }
+
+    struct Worker {
+        shared: Arc<Shared>,
+        thread: Thread,
+        handle: Option<JoinHandle<()>>,
+    }
+
+    impl Drop for Worker {
+        fn drop(&mut self) {
+            // Only `join` posts, and it returns after DONE: the helper is idle here.
+            self.shared.state.store(EXIT, Ordering::Release);
+            self.thread.unpark();
+            if let Some(h) = self.handle.take() {
+                let _ = h.join();
+            }
+        }
+    }
+
+    #[derive(Default)]
+    enum State {
+        #[default]
+        NotStarted,
+        Running(Worker),
+        /// The helper could not be spawned: `join` runs both closures itself.
+        Unavailable,
+    }
+
+    /// The calling thread plus one helper thread, started at the first
+    /// `join` and ended when this is dropped. A clone starts its own.
+    #[derive(Default)]
+    pub(super) struct Pair {
+        state: State,
+    }
+
+    impl Clone for Pair {
+        fn clone(&self) -> Self {
+            Self::default()
+        }
+    }
+
+    impl fmt::Debug for Pair {
+        fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            f.debug_struct("Pair")
+                .field("running", &matches!(self.state, State::Running(_)))
+                .finish()
+        }
+    }
+
+    /// Waits until `state` is no longer `busy`: spins for `SPIN`, then
+    /// parks. With `helper`, panics if that thread has ended (it never
+    /// does while a job is posted: jobs catch their panics).
+    fn wait(state: &AtomicU32, busy: impl Fn(u32) -> bool, helper: Option<&JoinHandle<()>>) -> u32 {
+        let t0 = Instant::now();
+        loop {
+            for _ in 0..64 {
+                let s = state.load(Ordering::Acquire);
+                if !busy(s) {
+                    return s;
+                }
+                std::hint::spin_loop();
+            }
+            if t0.elapsed() >= SPIN {
+                match helper {
+                    Some(h) => {
+                        assert!(!h.is_finished(), "the update helper thread ended");
+                        thread::park_timeout(Duration::from_millis(10));
+                    }
+                    None => thread::park(),
+                }
+            }
+        }
+    }
+
+    fn work(shared: &Shared) {
+        loop {
+            if wait(&shared.state, |s| s == IDLE || s == DONE, None) == EXIT {
+                return;
+            }
+            let job = shared
+                .job
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .take()
+                .expect("a posted job");
+            // SAFETY: `join` posted a pointer to its live closure and does
+            // not return or unwind before it sees DONE, stored only below,
+            // after the call. The closure catches its own panics.
+            unsafe { (*job.run)() };
+            shared.state.store(DONE, Ordering::Release);
+            job.caller.unpark();
+        }
+    }
+
+    impl Pair {
+        fn worker(&mut self) -> Option<&Worker> {
+            if matches!(self.state, State::NotStarted) {
+                let shared = Arc::new(Shared {
+                    state: AtomicU32::new(IDLE),
+                    job: Mutex::new(None),
+                });
+                let theirs = Arc::clone(&shared);
+                self.state = match thread::Builder::new()
+                    .name("maddpg-update".into())
+                    .spawn(move || work(&theirs))
+                {
+                    Ok(handle) => State::Running(Worker {
+                        shared,
+                        thread: handle.thread().clone(),
+                        handle: Some(handle),
+                    }),
+                    Err(_) => State::Unavailable,
+                };
+            }
+            match &self.state {
+                State::Running(w) => Some(w),
+                _ => None,
+            }
+        }
+
+        /// Runs `a` on this thread and `b` on the helper at the same time;
+        /// returns when both are done, re-raising a panic of either.
+        pub(super) fn join(&mut self, a: impl FnOnce(), b: impl FnOnce() + Send) {
+            let Some(w) = self.worker() else {
+                a();
+                b();
+                return;
+            };
+            let mut b = Some(b);
+            let mut b_out = None;
+            let mut run = || {
+                if let Some(b) = b.take() {
+                    b_out = Some(panic::catch_unwind(AssertUnwindSafe(b)));
+                }
+            };
+            let run: *mut (dyn FnMut() + Send + '_) = &mut run;
+            // SAFETY: only the lifetime changes. The helper calls `run`
+            // only between POSTED and DONE, and this function waits for
+            // DONE before `run` goes out of scope, also if `a` panics
+            // (caught), and the helper cannot end without storing DONE
+            // while a job is posted.
+            let run: *mut (dyn FnMut() + Send + 'static) = unsafe { std::mem::transmute(run) };
+            *w.shared.job.lock().unwrap_or_else(PoisonError::into_inner) = Some(Job {
+                run,
+                caller: thread::current(),
+            });
+            w.shared.state.store(POSTED, Ordering::Release);
+            w.thread.unpark();
+            let a_out = panic::catch_unwind(AssertUnwindSafe(a));
+            wait(&w.shared.state, |s| s == POSTED, w.handle.as_ref());
+            w.shared.state.store(IDLE, Ordering::Relaxed);
+            if let Err(p) = a_out {
+                panic::resume_unwind(p);
+            }
+            match b_out {
+                Some(Ok(())) => {}
+                Some(Err(p)) => panic::resume_unwind(p),
+                None => unreachable!("the helper ran the job before DONE"),
+            }
+        }
     }
 }
 

@@ -127,13 +127,7 @@ impl Adam {
 
     pub(crate) fn step_unchecked(&mut self, params: &mut [f32], grads: &[f32]) {
         debug_assert!(params.len() == self.m.len() && grads.len() == self.m.len());
-        self.t += 1;
-        let c = self.config;
-        // Bias correction folded into the step size, as TF1 does, rather than into m and v.
-        let t = self.t.min(i32::MAX as u64) as i32;
-        let lr_t = (f64::from(c.lr) * (1.0 - f64::from(c.beta2).powi(t)).sqrt()
-            / (1.0 - f64::from(c.beta1).powi(t))) as f32;
-        let (b1, b2, eps) = (c.beta1, c.beta2, c.eps);
+        let (lr_t, b1, b2, eps) = self.next_step();
         let (ob1, ob2) = (1.0 - b1, 1.0 - b2);
         for (((p, &g), m), v) in params
             .iter_mut()
@@ -146,22 +140,101 @@ impl Adam {
             *p -= lr_t * *m / (v.sqrt() + eps);
         }
     }
+
+    /// One Adam step, then the Polyak update of `target` towards the new
+    /// `params`, in a single pass: the same values as `step` followed by
+    /// `soft_update`.
+    pub(crate) fn step_then_soft_update_unchecked(
+        &mut self,
+        params: &mut [f32],
+        grads: &[f32],
+        target: &mut [f32],
+        tau: f32,
+    ) {
+        debug_assert!(params.len() == self.m.len() && grads.len() == self.m.len());
+        debug_assert_eq!(target.len(), params.len());
+        let (lr_t, b1, b2, eps) = self.next_step();
+        let (ob1, ob2) = (1.0 - b1, 1.0 - b2);
+        let keep = 1.0 - tau;
+        for ((((p, &g), m), v), t) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+            .zip(target)
+        {
+            *m = b1 * *m + ob1 * g;
+            *v = b2 * *v + ob2 * g * g;
+            *p -= lr_t * *m / (v.sqrt() + eps);
+            *t = keep * *t + tau * *p;
+        }
+    }
+
+    /// Advances `t`; returns the step size and the decays.
+    fn next_step(&mut self) -> (f32, f32, f32, f32) {
+        self.t += 1;
+        let c = self.config;
+        // Bias correction folded into the step size, as TF1 does, rather than into m and v.
+        let t = self.t.min(i32::MAX as u64) as i32;
+        let lr_t = (f64::from(c.lr) * (1.0 - f64::from(c.beta2).powi(t)).sqrt()
+            / (1.0 - f64::from(c.beta1).powi(t))) as f32;
+        (lr_t, c.beta1, c.beta2, c.eps)
+    }
 }
 
-/// `tf.clip_by_norm(g, clip)`: scales `g` to L2 norm `clip` if it is longer;
-/// returns the norm before clipping.
-pub fn clip_by_norm(g: &mut [f32], clip: f32) -> f32 {
-    let norm = g
-        .iter()
-        .map(|&x| f64::from(x) * f64::from(x))
-        .sum::<f64>()
-        .sqrt();
+/// Sum of squares in f64, with independent accumulators so it vectorises.
+fn sum_sq(g: &[f32]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let chunks = g.chunks_exact(4);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for l in 0..4 {
+            acc[l] += f64::from(c[l]) * f64::from(c[l]);
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for &x in tail {
+        s += f64::from(x) * f64::from(x);
+    }
+    s
+}
+
+/// Scales `g` by `clip / norm` if `norm > clip`, as `tf.clip_by_norm`.
+fn clip_to(g: &mut [f32], norm: f64, clip: f32) {
     if norm > f64::from(clip) {
         let scale = (f64::from(clip) / norm) as f32;
         for x in g.iter_mut() {
             *x *= scale;
         }
     }
+}
+
+/// Adds the gradient of another part of the batch to `acc`, if there is
+/// one, then clips the sum tensor by tensor (`ranges`), as `clip_by_norm`
+/// on each: the sum and the norm share one pass.
+pub(crate) fn sum_and_clip_tensors(
+    acc: &mut [f32],
+    other: Option<&[f32]>,
+    ranges: impl Iterator<Item = std::ops::Range<usize>>,
+    clip: f32,
+) {
+    for r in ranges {
+        let g = &mut acc[r.clone()];
+        if let Some(o) = other {
+            for (a, &b) in g.iter_mut().zip(&o[r]) {
+                *a += b;
+            }
+        }
+        let norm = sum_sq(g).sqrt();
+        clip_to(g, norm, clip);
+    }
+}
+
+/// `tf.clip_by_norm(g, clip)`: scales `g` to L2 norm `clip` if it is longer;
+/// returns the norm before clipping.
+pub fn clip_by_norm(g: &mut [f32], clip: f32) -> f32 {
+    let norm = sum_sq(g).sqrt();
+    clip_to(g, norm, clip);
     norm as f32
 }
 
@@ -245,6 +318,38 @@ mod tests {
         let n = clip_by_norm(&mut g, 0.5);
         assert_eq!(n, 5.0);
         assert!((g[0] - 0.3).abs() < 1e-7 && (g[1] + 0.4).abs() < 1e-7);
+    }
+
+    // The fused passes the update uses give exactly the separate steps' values.
+    #[test]
+    fn fused_passes_equal_separate_steps() {
+        let g0: Vec<f32> = (0..23).map(|k| ((k * 7 % 11) as f32 - 5.0) * 0.3).collect();
+        let g1: Vec<f32> = (0..23).map(|k| ((k * 5 % 13) as f32 - 6.0) * 0.2).collect();
+        let ranges = [0..10, 10..11, 11..23];
+        let mut want: Vec<f32> = g0.iter().zip(&g1).map(|(a, b)| a + b).collect();
+        let norms: Vec<f32> = ranges
+            .iter()
+            .map(|r| clip_by_norm(&mut want[r.clone()], 0.5))
+            .collect();
+        assert!(norms[0] > 0.5 && norms[2] > 0.5, "{norms:?}");
+        let mut got = g0.clone();
+        sum_and_clip_tensors(&mut got, Some(&g1), ranges.iter().cloned(), 0.5);
+        assert_eq!(got, want);
+
+        let (mut a, mut b) = (
+            Adam::new(AdamConfig::default(), 23),
+            Adam::new(AdamConfig::default(), 23),
+        );
+        let mut p: Vec<f32> = (0..23).map(|k| k as f32 * 0.1).collect();
+        let mut t: Vec<f32> = (0..23).map(|k| 1.0 - k as f32 * 0.05).collect();
+        let (mut p2, mut t2) = (p.clone(), t.clone());
+        for _ in 0..3 {
+            a.step(&mut p, &want).unwrap();
+            soft_update(&mut t, &p, 0.01).unwrap();
+            b.step_then_soft_update_unchecked(&mut p2, &want, &mut t2, 0.01);
+        }
+        assert_eq!((p, t), (p2, t2));
+        assert_eq!(a, b);
     }
 
     #[test]

@@ -352,6 +352,19 @@ impl ReplayBuffer {
         }
     }
 
+    /// Calls `f(j, row)` with the row of each slot `idx[j]` in order,
+    /// prefetching rows a few slots ahead: the rows of a sample are spread
+    /// over the whole buffer, so without this every row waits for memory.
+    pub(crate) fn for_rows_unchecked(&self, idx: &[usize], mut f: impl FnMut(usize, &[f32])) {
+        const AHEAD: usize = 6;
+        for (j, &slot) in idx.iter().enumerate() {
+            if let Some(&next) = idx.get(j + AHEAD) {
+                prefetch(self.row_unchecked(next));
+            }
+            f(j, self.row_unchecked(slot));
+        }
+    }
+
     /// Fills a whole `SampleBatch` for these indices.
     pub fn gather_batch(&self, idx: &[usize], batch: &mut SampleBatch) -> Result<(), LearnError> {
         if batch.layout != self.layout {
@@ -533,6 +546,24 @@ impl SampleBatch {
     }
 }
 
+/// Asks the CPU to bring every cache line of `s` towards L1; no effect on values.
+#[inline]
+fn prefetch(s: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        const LINE: usize = 64 / std::mem::size_of::<f32>();
+        let last = s.len().saturating_sub(1);
+        for k in (0..s.len()).step_by(LINE).chain(std::iter::once(last)) {
+            // SAFETY: a prefetch needs only SSE, which every x86-64 CPU has;
+            // it reads no value and cannot fault, and `s[k..]` is in bounds.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(s[k..].as_ptr().cast()) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = s;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -550,7 +581,7 @@ mod tests {
             &[&[v * 10.0], &[v * 20.0]],
             &[v, -v],
             &[&n0, &n1],
-            k % 2 == 0,
+            k.is_multiple_of(2),
         )
         .unwrap();
     }

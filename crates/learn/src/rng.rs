@@ -53,9 +53,33 @@ pub fn fill_gumbel(out: &mut [f32], rng: &mut impl Rng) {
     for v in out.iter_mut() {
         *v = open_uniform(rng);
     }
+    uniform_to_gumbel(out);
+}
+
+/// `v = -ln(-ln v)` in place. Plain multiplies and adds (never contracted
+/// to FMA), so 8 lanes under AVX2 give the same bits as 4 under SSE2.
+fn uniform_to_gumbel(out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the only requirement is AVX2, just detected.
+            return unsafe { uniform_to_gumbel_avx2(out) };
+        }
+    }
+    uniform_to_gumbel_body(out);
+}
+
+#[inline(always)]
+fn uniform_to_gumbel_body(out: &mut [f32]) {
     for v in out.iter_mut() {
         *v = -ln(-ln(*v));
     }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn uniform_to_gumbel_avx2(out: &mut [f32]) {
+    uniform_to_gumbel_body(out);
 }
 
 /// Standard normal sample (Box-Muller, cosine branch only, so one draw is two uniforms).
@@ -126,10 +150,15 @@ mod tests {
             check(x);
         }
         assert_eq!(ln(1.0), 0.0);
-        let mut a = [0.0f32; 7];
+        // Long enough for the vector loop and its tail, whichever lane width runs.
+        let mut a = [0.0f32; 37];
         fill_gumbel(&mut a, &mut ChaCha8Rng::seed_from_u64(1));
         let mut r = ChaCha8Rng::seed_from_u64(1);
         assert_eq!(a, std::array::from_fn(|_| gumbel(&mut r)));
+        let mut u: Vec<f32> = (1..200).map(|k| k as f32 / 200.0).collect();
+        let want: Vec<f32> = u.iter().map(|&x| -ln(-ln(x))).collect();
+        uniform_to_gumbel_body(&mut u);
+        assert_eq!(u, want);
     }
 
     #[test]

@@ -88,6 +88,9 @@ pub struct TrainParams {
     pub actor_head: HeadChoice,
     /// Exploration noise of the tanh head.
     pub tanh_noise_std: f32,
+    /// Threads of an update round (1 or 2): the batch is split in two fixed halves either
+    /// way, so results do not depend on it.
+    pub update_threads: usize,
 }
 
 impl TrainParams {
@@ -124,6 +127,7 @@ impl TrainParams {
             critic_action: c.critic_action,
             actor_head: HeadChoice::Gumbel,
             tanh_noise_std: 0.1,
+            update_threads: c.update_threads,
         }
     }
 
@@ -196,6 +200,7 @@ impl TrainParams {
             grad_clip: self.grad_clip,
             hidden: self.hidden.clone(),
             policy_reg: self.policy_reg,
+            update_threads: self.update_threads,
             max_episode_len: self.max_episode_len as usize,
             critic_action: self.critic_action,
             actor_head: match self.actor_head {

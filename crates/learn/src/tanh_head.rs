@@ -27,16 +27,18 @@ pub(crate) fn forward_batch(out: MatRef<'_>, u: &mut [f32], mut dst: MatMut<'_>)
     }
 }
 
-/// Batched backward: `d_out = du ⊙ (1 - u²) + 2 reg out / (2 n)`.
+/// Batched backward: `d_out = du ⊙ (1 - u²) + 2 reg out / (2 batch)`, the
+/// regulariser's mean being over `batch` samples (the columns given may be part of them).
 pub(crate) fn backward_batch(
     out: MatRef<'_>,
     u: &[f32],
     du: MatRef<'_>,
     reg: f32,
+    batch: usize,
     mut d_out: MatMut<'_>,
 ) {
     let n = out.cols();
-    let reg_scale = 2.0 * reg / (CONTROL_DIM * n) as f32;
+    let reg_scale = 2.0 * reg / (CONTROL_DIM * batch) as f32;
     for j in 0..n {
         let (o, g) = (out.col(j), du.col(j));
         let d = d_out.col_mut(j);
@@ -89,6 +91,7 @@ mod tests {
             &u,
             MatRef::dense(&c, 2, n).unwrap(),
             reg,
+            n,
             MatMut::dense(&mut d, 2, n).unwrap(),
         );
         let loss = |o: &[f64]| -> f64 {

@@ -92,11 +92,23 @@ struct ActorCase {
     critic_action: CriticAction,
 }
 
+/// The column ranges `(first, count)` a batch of `n` is evaluated in:
+/// whole (`split == n`) or as two parts, as the update's two halves.
+fn parts(n: usize, split: usize) -> Vec<(usize, usize)> {
+    [(0, split), (split, n - split)]
+        .into_iter()
+        .filter(|&(_, len)| len > 0)
+        .collect()
+}
+
 /// Runs the production actor-loss path with fixed noise and compares loss
 /// and gradient with an f64 re-implementation differenced numerically.
-/// `with_reg = false` drops the regulariser from the reference, which must
-/// then disagree: proof the check would catch a missing term.
-fn check_actor_path(case: &ActorCase, with_reg: bool) -> Result<(), String> {
+/// The batch is evaluated in the parts of `parts(n, split)`, each with its
+/// own workspaces, and the parts' gradients and sums are added in order, as
+/// an update round does with its two halves. `with_reg = false` drops the
+/// regulariser from the reference, which must then disagree: proof the
+/// check would catch a missing term.
+fn check_actor_path(case: &ActorCase, with_reg: bool, split: usize) -> Result<(), String> {
     let mut r = rng(21);
     let obs_dims = [4usize, 6];
     let a = case.critic_action.dim();
@@ -124,16 +136,34 @@ fn check_actor_path(case: &ActorCase, with_reg: bool) -> Result<(), String> {
         obs_row: rows.obs(0).unwrap(),
         act_row: rows.act(0).unwrap(),
         act_dim: a,
+        batch: n,
     };
-    let mut xw = x.clone();
-    let mut probs = vec![0.0; h * n];
-    let mut d_act = vec![0.0; a * n];
-    let mut aws = MlpWorkspace::new(&actor, n);
-    let mut cws = MlpWorkspace::new(&critic, n);
     let mut grads = vec![0.0; actor.num_params()];
-    let loss = actor_loss_and_grads(
-        pass, &mut xw, &noise, &mut probs, &mut d_act, &mut aws, &mut cws, &mut grads,
-    );
+    let (mut sum_q, mut sum_z2) = (0.0, 0.0);
+    for (off, len) in parts(n, split) {
+        let mut xw = x[off * cin..(off + len) * cin].to_vec();
+        let mut probs = vec![0.0; h * len];
+        let mut d_act = vec![0.0; a * len];
+        let mut aws = MlpWorkspace::new(&actor, len);
+        let mut cws = MlpWorkspace::new(&critic, len);
+        let mut g = vec![0.0; actor.num_params()];
+        let (q, z2) = actor_loss_and_grads(
+            pass,
+            &mut xw,
+            &noise[MOVEMENT_DIM * off..],
+            &mut probs,
+            &mut d_act,
+            &mut aws,
+            &mut cws,
+            &mut g,
+        );
+        sum_q += q;
+        sum_z2 += z2;
+        for (t, v) in grads.iter_mut().zip(&g) {
+            *t += v;
+        }
+    }
+    let loss = -sum_q / n as f64 + f64::from(reg) * sum_z2 / (h * n) as f64;
 
     let cp = to64(critic.params());
     let x64 = to64(&x);
@@ -174,7 +204,7 @@ fn check_actor_path(case: &ActorCase, with_reg: bool) -> Result<(), String> {
     };
     let theta = to64(actor.params());
     let want = reference(&theta, with_reg);
-    if (f64::from(loss) - want).abs() > 1e-4 * (1.0 + want.abs()) {
+    if (loss - want).abs() > 1e-4 * (1.0 + want.abs()) {
         return Err(format!("loss {loss} vs reference {want}"));
     }
     let eps = 1e-6;
@@ -200,9 +230,9 @@ fn actor_path_through_gumbel_and_control_map_matches_finite_differences() {
         head: ActorHead::Gumbel,
         critic_action: CriticAction::Control,
     };
-    check_actor_path(&case, true).unwrap();
+    check_actor_path(&case, true, 7).unwrap();
     assert!(
-        check_actor_path(&case, false).is_err(),
+        check_actor_path(&case, false, 7).is_err(),
         "the check must notice a missing regulariser"
     );
 }
@@ -215,6 +245,7 @@ fn actor_path_with_movement_critic_input_matches_finite_differences() {
             critic_action: CriticAction::Movement,
         },
         true,
+        7,
     )
     .unwrap();
 }
@@ -227,8 +258,83 @@ fn actor_path_through_tanh_head_matches_finite_differences() {
             critic_action: CriticAction::Control,
         },
         true,
+        7,
     )
     .unwrap();
+}
+
+// The update's two-half evaluation: each half with its own workspaces and
+// the batch's means, gradients summed half 0 + half 1, is the gradient of
+// the whole batch's loss.
+#[test]
+fn actor_path_in_two_halves_matches_finite_differences() {
+    for head in [ActorHead::Gumbel, ActorHead::tanh()] {
+        let case = ActorCase {
+            head,
+            critic_action: CriticAction::Control,
+        };
+        for split in [4, 3, 1] {
+            check_actor_path(&case, true, split).unwrap();
+        }
+        assert!(check_actor_path(&case, false, 4).is_err());
+    }
+}
+
+#[test]
+fn critic_loss_in_two_halves_matches_finite_differences() {
+    let mut r = rng(31);
+    let critic = random_net(&[5, 8, 7, 1], &mut r);
+    let n = 9;
+    let x = rand_vec(&mut r, 5 * n, 1.0);
+    let y = rand_vec(&mut r, n, 1.0);
+    let p = to64(critic.params());
+    let x64 = to64(&x);
+    let reference = |theta: &[f64]| -> (f64, f64) {
+        let (mut sq, mut q) = (0.0, 0.0);
+        for j in 0..n {
+            let v = forward_f64(critic.sizes(), theta, &x64[j * 5..(j + 1) * 5])[0];
+            sq += (v - f64::from(y[j])).powi(2);
+            q += v;
+        }
+        (sq / n as f64, q / n as f64)
+    };
+    for split in [9, 5, 4, 1] {
+        let mut grads = vec![0.0; critic.num_params()];
+        let (mut sq, mut q) = (0.0, 0.0);
+        for (off, len) in parts(n, split) {
+            let mut ws = MlpWorkspace::new(&critic, len);
+            let mut g = vec![0.0; critic.num_params()];
+            let (s, t) = critic_loss_and_grads(
+                &critic,
+                MatRef::dense(&x[off * 5..(off + len) * 5], 5, len).unwrap(),
+                &y[off..off + len],
+                n,
+                &mut ws,
+                &mut g,
+            );
+            sq += s;
+            q += t;
+            for (acc, v) in grads.iter_mut().zip(&g) {
+                *acc += v;
+            }
+        }
+        let (want_loss, want_q) = reference(&p);
+        assert!((sq / n as f64 - want_loss).abs() < 1e-5 * (1.0 + want_loss));
+        assert!((q / n as f64 - want_q).abs() < 1e-5 * (1.0 + want_q.abs()));
+        let eps = 1e-6;
+        for i in 0..p.len() {
+            let mut t = p.clone();
+            t[i] += eps;
+            let lp = reference(&t).0;
+            t[i] -= 2.0 * eps;
+            let num = (lp - reference(&t).0) / (2.0 * eps);
+            assert!(
+                grad_close(f64::from(grads[i]), num),
+                "split {split}, param {i}: analytic {} numeric {num}",
+                grads[i]
+            );
+        }
+    }
 }
 
 fn small_config() -> Config {
@@ -590,18 +696,163 @@ fn critic_fits_a_known_function() {
     for _ in 0..600 {
         let x = rand_vec(&mut r, 3 * n, 1.0);
         let y: Vec<f32> = x.chunks(3).map(target).collect();
-        let (loss, _) = critic_loss_and_grads(
+        let (sq, _) = critic_loss_and_grads(
             &critic,
             MatRef::dense(&x, 3, n).unwrap(),
             &y,
+            n,
             &mut ws,
             &mut grads,
         );
-        clip_tensors(&critic, &mut grads, 0.5);
+        let loss = sq / n as f64;
+        sum_and_clip_tensors(&mut grads, None, critic.tensor_ranges(), 0.5);
         opt.step(critic.params_mut(), &grads).unwrap();
         first.get_or_insert(loss);
         last = loss;
     }
     let first = first.unwrap();
     assert!(last < first / 10.0 && last < 0.02, "loss {first} -> {last}");
+}
+
+/// Learner state after a few rounds: every network, optimiser and stream
+/// (the checkpoint, less the thread count), and the stats.
+fn trained(
+    cfg: Config,
+    algorithms: &[Algorithm],
+    rounds: u64,
+) -> (serde_json::Value, Vec<UpdateStats>) {
+    let mut m = Maddpg::new(&[4, 3, 5], algorithms, cfg, 9).unwrap();
+    fill(&mut m, 60, 3);
+    let stats = (0..rounds).map(|t| m.update(t).unwrap()).collect();
+    let mut state = serde_json::to_value(&m).unwrap();
+    state["config"]
+        .as_object_mut()
+        .unwrap()
+        .remove("update_threads");
+    (state, stats)
+}
+
+// The thread count changes nothing but the speed: same halves, same
+// reduction order, same noise, so bit-identical networks, Adam moments,
+// RNG streams and statistics; for both heads, mixed algorithms and an odd
+// batch (halves of 8 and 7).
+#[test]
+fn one_and_two_threads_give_identical_results() {
+    let algorithms = [Algorithm::Maddpg, Algorithm::Ddpg, Algorithm::Maddpg];
+    for (head, critic_action) in [
+        (ActorHead::Gumbel, CriticAction::Control),
+        (ActorHead::Gumbel, CriticAction::Movement),
+        (ActorHead::tanh(), CriticAction::Control),
+    ] {
+        let cfg = |threads| Config {
+            batch_size: 15,
+            actor_head: head,
+            critic_action,
+            update_threads: threads,
+            ..small_config()
+        };
+        let one = trained(cfg(1), &algorithms, 4);
+        let two = trained(cfg(2), &algorithms, 4);
+        assert!(one == two, "{head:?} {critic_action:?}");
+        // And a second run with two threads repeats it exactly.
+        assert!(two == trained(cfg(2), &algorithms, 4));
+    }
+    let e = Maddpg::new(
+        &[4],
+        &[Algorithm::Maddpg],
+        Config {
+            update_threads: 3,
+            ..small_config()
+        },
+        0,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("update_threads"), "{e}");
+}
+
+// A batch of one leaves the second half empty: it is skipped, not summed.
+#[test]
+fn batch_of_one_updates() {
+    for threads in [1, 2] {
+        let cfg = Config {
+            batch_size: 1,
+            update_threads: threads,
+            ..small_config()
+        };
+        let (_, stats) = trained(cfg, &[Algorithm::Maddpg; 3], 2);
+        assert!(
+            stats
+                .iter()
+                .flat_map(|s| &s.agents)
+                .all(|a| { a.q_loss.is_finite() && a.p_loss.is_finite() && a.std_target_q == 0.0 })
+        );
+    }
+}
+
+// Each half draws its own columns' noise at a computed stream position:
+// together they are exactly one sequential pass over the batch, block by
+// block, and the stream ends where that pass would have left it.
+#[test]
+fn noise_plan_splits_one_sequential_pass() {
+    let b = 13;
+    let mut seq = rng(5);
+    for _ in 0..b {
+        seq.random_range(0..1000u64);
+    }
+    let plan = NoisePlan {
+        start: seq.get_word_pos(),
+        batch: b,
+        targets: 3,
+        gumbel: true,
+    };
+    let base = seq.clone();
+    let mut blocks = vec![vec![0.0; MOVEMENT_DIM * b]; plan.targets + 1];
+    for blk in &mut blocks {
+        gumbel::fill_noise(blk, &mut seq);
+    }
+    for (off, len) in halves(b) {
+        for (k, blk) in blocks.iter().enumerate() {
+            let mut r = base.clone();
+            r.set_word_pos(if k < plan.targets {
+                plan.target(k, off)
+            } else {
+                plan.actor(off)
+            });
+            let mut got = vec![0.0; MOVEMENT_DIM * len];
+            gumbel::fill_noise(&mut got, &mut r);
+            assert_eq!(got, blk[MOVEMENT_DIM * off..MOVEMENT_DIM * (off + len)]);
+        }
+    }
+    let mut end = base.clone();
+    end.set_word_pos(plan.end());
+    assert_eq!(end, seq);
+    assert_eq!(end.random::<u64>(), seq.random::<u64>());
+}
+
+// The helper thread runs its closure alongside the caller's, hands back
+// what it wrote, and a panic on either side reaches the caller without
+// leaving the pair stuck.
+#[test]
+fn pair_join_runs_both_and_propagates_panics() {
+    let mut pair = pool::Pair::default();
+    let (mut a, mut b) = (0u64, 0u64);
+    for k in 0..50u64 {
+        pair.join(|| a += k, || b += 2 * k);
+    }
+    assert_eq!((a, b), (1225, 2450));
+    for side in 0..2 {
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            pair.join(
+                || assert!(side != 0, "caller side"),
+                || assert!(side != 1, "helper side"),
+            )
+        }));
+        assert!(r.is_err());
+        let mut c = 0;
+        pair.join(|| c += 1, || {});
+        assert_eq!(c, 1);
+    }
+    let copy = pair.clone();
+    drop(pair);
+    drop(copy);
 }
