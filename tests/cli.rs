@@ -1,29 +1,11 @@
 //! End-to-end tests of the `maddpg` program, run as a user runs it.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Command;
 
-fn maddpg(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_maddpg"))
-        .args(args)
-        .output()
-        .expect("the maddpg binary runs")
-}
+mod common;
 
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("maddpg-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::{maddpg, scratch, text};
 
 fn path(p: &Path) -> &str {
     p.to_str().unwrap()

@@ -2,31 +2,12 @@
 //! and the report agrees with its CSVs.
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 use std::time::Instant;
 
-fn maddpg(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_maddpg"))
-        .args(args)
-        .output()
-        .expect("the maddpg binary runs")
-}
+mod common;
 
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("maddpg-repro-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::{maddpg, scratch, text};
 
 /// A CSV as its header and rows of fields; every row must have the header's width.
 fn csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {

@@ -32,7 +32,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::game::AgentId;
 use crate::games::ranger_poacher_uav::{
-    CAPTURE_STEPS, N_AGENTS, POACHER, RANGER, RangerPoacherUav, UAV,
+    CAPTURE_STEPS, N_AGENTS, POACHER, RANGER, RangerPoacherUav, UAV, poacher_to_nearest_animal,
 };
 
 /// The weights of the shaped reward; `Default` is the documented design.
@@ -84,11 +84,7 @@ impl ShapingWeights {
         let world = game.world_ref();
         let pos = |a: AgentId| world.bodies[a.0].pos;
         let poacher = pos(POACHER);
-        let nearest = world
-            .landmarks()
-            .iter()
-            .map(|l| (l.pos - poacher).norm())
-            .fold(f64::INFINITY, f64::min);
+        let nearest = poacher_to_nearest_animal(world);
         let progress =
             game.capture_steps.iter().copied().max().unwrap_or(0) as f64 / f64::from(CAPTURE_STEPS);
         let seen = game.sees(RANGER, POACHER);

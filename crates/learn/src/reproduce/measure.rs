@@ -2,7 +2,7 @@
 //! step, so the report can say what the policies do from numbers rather than impressions.
 
 use maddpg_world::games::ranger_poacher_uav::{
-    CAPTURE_DISTANCE, CAPTURE_STEPS, POACHER, RANGER, UAV,
+    CAPTURE_DISTANCE, CAPTURE_STEPS, POACHER, RANGER, UAV, poacher_to_nearest_animal,
 };
 use maddpg_world::play::play_episode;
 use maddpg_world::{AgentId, Env, EpisodeOutcome, Game, GameName, Observation};
@@ -149,11 +149,7 @@ impl Accumulator {
         let world = game.world();
         let pos = |a: AgentId| world.bodies[a.0].pos;
         let poacher = pos(POACHER);
-        let nearest = world
-            .landmarks()
-            .iter()
-            .map(|l| (l.pos - poacher).norm())
-            .fold(f64::INFINITY, f64::min);
+        let nearest = poacher_to_nearest_animal(world);
         let ranger_dist = (pos(RANGER) - poacher).norm();
         if t == 0 {
             self.start = [nearest, ranger_dist];

@@ -47,6 +47,16 @@ pub const ANIMALS: [[f64; 2]; N_ANIMALS] = [
     [0.647, -0.268],
 ];
 
+/// Distance from the poacher to its nearest animal in a `ranger_poacher_uav` world.
+pub fn poacher_to_nearest_animal(world: &World) -> f64 {
+    let poacher = world.bodies[POACHER.0].pos;
+    world
+        .landmarks()
+        .iter()
+        .map(|l| (l.pos - poacher).norm())
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Another agent as seen by the observer.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SeenAgent {

@@ -1,0 +1,29 @@
+//! What the end-to-end tests share: running the real program and scratch folders.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+/// Runs the built `maddpg` with `args`.
+pub fn maddpg(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_maddpg"))
+        .args(args)
+        .output()
+        .expect("the maddpg binary runs")
+}
+
+/// Standard output then standard error, for assertions and failure messages.
+pub fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// A fresh, empty folder under the temp dir for one test.
+pub fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("maddpg-e2e-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
