@@ -22,6 +22,21 @@ pub trait TrainObserver {
 
 impl TrainObserver for () {}
 
+/// Calls `f` with `rows` as a slice of slices, kept on the stack for the games' few
+/// agents so that the step loop does not allocate.
+fn with_slices<R>(rows: &[Vec<f32>], f: impl FnOnce(&[&[f32]]) -> R) -> R {
+    const ON_STACK: usize = 8;
+    if rows.len() <= ON_STACK {
+        let mut refs: [&[f32]; ON_STACK] = [&[]; ON_STACK];
+        for (r, row) in refs.iter_mut().zip(rows) {
+            *r = row;
+        }
+        f(&refs[..rows.len()])
+    } else {
+        f(&rows.iter().map(Vec::as_slice).collect::<Vec<_>>())
+    }
+}
+
 fn check(params: &TrainParams) -> Result<(), LearnError> {
     params
         .validate()
@@ -206,12 +221,12 @@ impl Trainer {
         let done = result.done;
         let outcome = result.outcome;
         Self::observe_into(&self.env, &mut self.obs64, &mut self.next_obs);
-        {
-            let obs: Vec<&[f32]> = self.obs.iter().map(Vec::as_slice).collect();
-            let next: Vec<&[f32]> = self.next_obs.iter().map(Vec::as_slice).collect();
-            self.learner
-                .store(&obs, &self.actions, &self.rewards, &next, done)?;
-        }
+        let (learner, actions, rewards) = (&mut self.learner, &self.actions, &self.rewards);
+        with_slices(&self.obs, |obs| {
+            with_slices(&self.next_obs, |next| {
+                learner.store(obs, actions, rewards, next, done)
+            })
+        })?;
         if outcome.is_some() {
             self.env.reset();
             self.observe_into_obs();
