@@ -171,15 +171,19 @@ impl TrainParams {
                     known: Self::names().join(", "),
                 });
             }
-            let previous = map.insert(name.clone(), value.clone());
-            if let Err(e) = serde_json::from_value::<Self>(current.clone()) {
-                let _ = previous;
-                return Err(ParamError::BadValue {
-                    origin: origin.to_string(),
-                    name: name.clone(),
-                    value: value.to_string(),
-                    message: e.to_string(),
-                });
+            map.insert(name.clone(), value.clone());
+            let bad = |message: String| ParamError::BadValue {
+                origin: origin.to_string(),
+                name: name.clone(),
+                value: value.to_string(),
+                message,
+            };
+            let parsed =
+                serde_json::from_value::<Self>(current.clone()).map_err(|e| bad(e.to_string()))?;
+            // A number too large for its type parses as infinity, which no table can hold.
+            let reparsed = serde_json::to_value(&parsed).map_err(|e| bad(e.to_string()))?;
+            if reparsed.get(name).is_none_or(Value::is_null) {
+                return Err(bad("not a finite number of the parameter's type".into()));
             }
         }
         serde_json::from_value(current).map_err(|e| ParamError::internal(e.to_string()))
@@ -379,9 +383,9 @@ pub fn resolve(
     let game = match scenario_value {
         Some(v) => {
             let origin = if overrides.contains_key("scenario") {
-                "command line"
+                "command line".to_string()
             } else {
-                "parameter file"
+                file.map(|p| p.display().to_string()).unwrap_or_default()
             };
             serde_json::from_value::<GameName>(v.clone()).map_err(|e| ParamError::BadValue {
                 origin: origin.into(),
