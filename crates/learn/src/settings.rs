@@ -388,7 +388,7 @@ pub fn resolve(
                 file.map(|p| p.display().to_string()).unwrap_or_default()
             };
             serde_json::from_value::<GameName>(v.clone()).map_err(|e| ParamError::BadValue {
-                origin: origin.into(),
+                origin,
                 name: "scenario".into(),
                 value: v.to_string(),
                 message: e.to_string(),
