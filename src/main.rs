@@ -47,6 +47,28 @@ enum Command {
     Benchmark(BenchmarkArgs),
     /// The whole assignment: every experiment over several seeds, plots, GIFs and report.md.
     Reproduce(reproduce_cmd::ReproduceArgs),
+    /// One agent's deterministic control for one observation, from a policy file (JSON).
+    Act(ActArgs),
+}
+
+#[derive(Args)]
+struct ActArgs {
+    /// Run folder or policy.safetensors.
+    #[arg(long)]
+    policy: PathBuf,
+    /// Agent name (poacher, ranger, uav; `agent 0` for simple) or id.
+    #[arg(long)]
+    agent: String,
+    /// The network input, comma-separated (34 values for ranger_poacher_uav, 4 for simple).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    obs: Vec<f32>,
+}
+
+fn act(args: &ActArgs) -> Result<()> {
+    let set = read_policy_file(&args.policy)?;
+    let u = set.control(&args.agent, &args.obs)?;
+    println!("{}", serde_json::json!({ "control": u }));
+    Ok(())
 }
 
 #[derive(Args)]
@@ -598,6 +620,7 @@ fn main() -> ExitCode {
         Command::Eval(args) => eval(args),
         Command::Benchmark(args) => benchmark(args),
         Command::Reproduce(args) => reproduce_cmd::run(args),
+        Command::Act(args) => act(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

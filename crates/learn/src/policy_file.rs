@@ -50,6 +50,34 @@ pub struct PolicySet {
     pub policies: Vec<Policy>,
 }
 
+impl PolicySet {
+    /// The deterministic control of `agent` (a name, or an id) for one network input.
+    pub fn control(&self, agent: &str, obs: &[f32]) -> Result<[f32; 2], PolicyFileError> {
+        let names = agent_names(self.scenario);
+        let err = |message: String| PolicyFileError {
+            path: format!("policy of '{}'", self.scenario),
+            message,
+        };
+        let i = names
+            .iter()
+            .position(|n| *n == agent)
+            .or_else(|| agent.parse::<usize>().ok().filter(|&i| i < names.len()))
+            .ok_or_else(|| {
+                err(format!(
+                    "unknown agent '{agent}'; agents: {}",
+                    names.join(", ")
+                ))
+            })?;
+        let mut policy = self.policies[i].clone();
+        // Deterministic mode draws no noise; the generator is only a formality.
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+        let action = policy
+            .act(obs, false, &mut rng)
+            .map_err(|e| err(e.to_string()))?;
+        Ok(action.control())
+    }
+}
+
 fn head_name(head: ActorHead) -> &'static str {
     match head {
         ActorHead::Gumbel => "gumbel",
