@@ -546,7 +546,17 @@ struct Rows<'a> {
     agent: usize,
 }
 
-impl Rows<'_> {
+impl<'a> Rows<'a> {
+    /// The layout of agent `agent`'s critic input under `config`.
+    fn new(config: &Config, obs_dims: &'a [usize], algorithm: Algorithm, agent: usize) -> Self {
+        Rows {
+            algorithm,
+            obs_dims,
+            act_dim: config.critic_action.dim(),
+            agent,
+        }
+    }
+
     fn obs_total(&self) -> usize {
         self.obs_dims.iter().sum()
     }
@@ -718,12 +728,7 @@ impl Maddpg {
         let mut init = ChaCha8Rng::seed_from_u64(seed);
         let mut agents = Vec::with_capacity(obs_dims.len());
         for (i, (&d, &algorithm)) in obs_dims.iter().zip(algorithms).enumerate() {
-            let rows = Rows {
-                algorithm,
-                obs_dims,
-                act_dim: config.critic_action.dim(),
-                agent: i,
-            };
+            let rows = Rows::new(&config, obs_dims, algorithm, i);
             let actor = Policy::new(
                 d,
                 &config.hidden,
@@ -823,12 +828,7 @@ impl Maddpg {
     }
 
     fn rows(&self, i: usize, algorithm: Algorithm) -> Rows<'_> {
-        Rows {
-            algorithm,
-            obs_dims: &self.obs_dims,
-            act_dim: self.config.critic_action.dim(),
-            agent: i,
-        }
+        Rows::new(&self.config, &self.obs_dims, algorithm, i)
     }
 
     /// Agent `i`'s policy (actor and head), e.g. to publish its weights.
@@ -990,12 +990,7 @@ impl Maddpg {
             .as_deref_mut()
             .expect("workspace is built before the first agent update");
         let b = config.batch_size;
-        let rows = Rows {
-            algorithm: agents[i].algorithm,
-            obs_dims,
-            act_dim: config.critic_action.dim(),
-            agent: i,
-        };
+        let rows = Rows::new(config, obs_dims, agents[i].algorithm, i);
 
         let rng = &mut agents[i].train_rng;
         for slot in ws.idx.iter_mut() {
@@ -1189,12 +1184,7 @@ fn critic_half(r: Round<'_>, agents: &[Agent], h: &mut Half, i: usize) {
     let a = config.critic_action.dim();
     let head = config.actor_head;
     let agent = &agents[i];
-    let rows = Rows {
-        algorithm: agent.algorithm,
-        obs_dims,
-        act_dim: a,
-        agent: i,
-    };
+    let rows = Rows::new(config, obs_dims, agent.algorithm, i);
     let cin = rows.input();
     let lay = replay.layout();
     let range = |f| lay.range(f).expect("fields of existing agents");
@@ -1287,12 +1277,7 @@ fn actor_half(r: Round<'_>, agents: &[Agent], h: &mut Half, i: usize) {
     let a = config.critic_action.dim();
     let head = config.actor_head;
     let agent = &agents[i];
-    let rows = Rows {
-        algorithm: agent.algorithm,
-        obs_dims,
-        act_dim: a,
-        agent: i,
-    };
+    let rows = Rows::new(config, obs_dims, agent.algorithm, i);
     let cin = rows.input();
     if head == ActorHead::Gumbel {
         let mut rng = agent.train_rng.clone();
