@@ -1,5 +1,6 @@
 //! `maddpg`: the one command-line program. Subcommands only; the work is in the crates.
 
+mod graph_cmd;
 mod reproduce_cmd;
 
 use std::collections::BTreeMap;
@@ -49,6 +50,11 @@ enum Command {
     Reproduce(reproduce_cmd::ReproduceArgs),
     /// One agent's deterministic control for one observation, from a policy file (JSON).
     Act(ActArgs),
+    /// Train (or deploy) through the ROS 2 graph: trainer, simulator and one policy node per
+    /// agent as separate processes on the local DDS domain, from a preset in params/.
+    Launch(graph_cmd::LaunchArgs),
+    /// Run one ROS 2 node (simulator, policy or trainer), e.g. from your own launch file.
+    Node(graph_cmd::NodeArgs),
 }
 
 #[derive(Args)]
@@ -621,6 +627,8 @@ fn main() -> ExitCode {
         Command::Benchmark(args) => benchmark(args),
         Command::Reproduce(args) => reproduce_cmd::run(args),
         Command::Act(args) => act(args),
+        Command::Launch(args) => graph_cmd::launch(args),
+        Command::Node(args) => graph_cmd::node(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -9,10 +9,16 @@
 //! let startup = NodeStartup::from_process("simulator", "/", params)?;   // or exit with the error
 //! ```
 
+pub mod dds;
 pub mod env;
+pub mod launch;
 pub mod names;
 pub mod params;
+pub mod policy;
 pub mod ros_args;
+pub mod simulator;
+pub mod trainer;
+pub mod weights;
 
 pub use env::{DdsSettings, DiscoveryRange, EnvError, RosEnv};
 pub use names::{NameError, NodeIdentity};
@@ -93,6 +99,67 @@ impl NodeStartup {
     /// The RustDDS participant settings (see [`env`] for the builder calls).
     pub fn dds_settings(&self) -> DdsSettings {
         self.env.dds_settings()
+    }
+}
+
+/// The three nodes of the graph.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NodeKind {
+    /// Steps the game (see [`simulator`]).
+    Simulator,
+    /// Drives one agent (see [`policy`]).
+    Policy,
+    /// Learns from the transitions (see [`trainer`]).
+    Trainer,
+}
+
+impl NodeKind {
+    /// The node's default name.
+    pub fn default_name(self) -> &'static str {
+        match self {
+            NodeKind::Simulator => "simulator",
+            NodeKind::Policy => "policy",
+            NodeKind::Trainer => "trainer",
+        }
+    }
+
+    /// Reads the command line and environment and loads the parameters. The trainer's
+    /// defaults are its game's, so it reads the scenario first.
+    pub fn startup(self, args: Vec<OsString>, env: RosEnv) -> Result<NodeStartup, StartupError> {
+        let name = self.default_name();
+        match self {
+            NodeKind::Simulator => NodeStartup::new(args, env, name, "/", simulator::params()),
+            NodeKind::Policy => NodeStartup::new(args, env, name, "/", policy::params()),
+            NodeKind::Trainer => {
+                let game = maddpg_world::GameName::RangerPoacherUav;
+                let first = NodeStartup::new(args.clone(), env, name, "/", trainer::params(game))?;
+                match first
+                    .params
+                    .get_string("scenario")
+                    .and_then(|s| s.parse().ok())
+                {
+                    Some(g) if g != game => {
+                        NodeStartup::new(args, env, name, "/", trainer::params(g))
+                    }
+                    _ => Ok(first),
+                }
+            }
+        }
+    }
+
+    /// Starts the node and runs it until it is done or `stop` is set.
+    pub fn run(
+        self,
+        args: Vec<OsString>,
+        stop: &std::sync::atomic::AtomicBool,
+    ) -> Result<(), dds::NodeError> {
+        let startup = self.startup(args, RosEnv::from_env().map_err(StartupError::from)?)?;
+        let node = dds::RosNode::open(startup)?;
+        match self {
+            NodeKind::Simulator => simulator::run(node, stop).map(|_| ()),
+            NodeKind::Policy => policy::run(node, stop).map(|_| ()),
+            NodeKind::Trainer => trainer::run(node, stop).map(|_| ()),
+        }
     }
 }
 

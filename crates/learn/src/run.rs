@@ -22,7 +22,7 @@ use crate::files::write_atomic;
 use crate::maddpg::Maddpg;
 use crate::plot::{AGENT_COLORS, PlotSpec, Series, plot_png};
 use crate::settings::TrainParams;
-use crate::train::Trainer;
+use crate::train::{Learning, Trainer};
 
 /// Version of `checkpoint.json`.
 pub const CHECKPOINT_FORMAT: u32 = 1;
@@ -149,7 +149,7 @@ pub fn exp_name(params: &TrainParams) -> String {
 }
 
 /// Writes the curve files (CSV, pickles, PNG) of what the trainer has done so far.
-pub fn write_curves(dir: &Path, params: &TrainParams, trainer: &Trainer) -> Result<(), RunError> {
+pub fn write_curves(dir: &Path, params: &TrainParams, trainer: &Learning) -> Result<(), RunError> {
     let scenario = params.scenario.as_str();
     let log = trainer.log();
     let csv = dir.join("curve.csv");
@@ -215,7 +215,7 @@ pub fn agent_names(game: maddpg_world::GameName) -> &'static [&'static str] {
 pub fn write_checkpoint(
     dir: &Path,
     params: &TrainParams,
-    trainer: &Trainer,
+    trainer: &Learning,
 ) -> Result<(), RunError> {
     let path = dir.join("checkpoint.json");
     let ck = CheckpointRef {
@@ -326,6 +326,24 @@ pub struct RunSummary {
     pub last_block: Option<crate::curve::Block>,
 }
 
+/// Writes what a run has so far: its curves and its checkpoint (at every curve block).
+pub fn write_progress(
+    dir: &Path,
+    params: &TrainParams,
+    learning: &Learning,
+) -> Result<(), RunError> {
+    write_curves(dir, params, learning)?;
+    write_checkpoint(dir, params, learning)
+}
+
+/// Writes a finished run: curves, checkpoint and the policy file.
+pub fn write_final(dir: &Path, params: &TrainParams, learning: &Learning) -> Result<(), RunError> {
+    write_progress(dir, params, learning)?;
+    let policy = dir.join("policy.safetensors");
+    crate::policy_file::write_policy_file(&policy, params.scenario, learning.learner())
+        .map_err(|e| io_err(&policy, e))
+}
+
 /// Trains `params` into `dir` (continuing `resume` when given): writes `params.yaml` first,
 /// curves and a checkpoint at every block, and the policy file at the end.
 pub fn execute(
@@ -354,15 +372,10 @@ pub fn execute(
         trainer.step(observer).map_err(learn_err)?;
         if trainer.log().blocks().len() != blocks {
             blocks = trainer.log().blocks().len();
-            write_curves(dir, params, &trainer)?;
-            write_checkpoint(dir, params, &trainer)?;
+            write_progress(dir, params, trainer.learning())?;
         }
     }
-    write_curves(dir, params, &trainer)?;
-    write_checkpoint(dir, params, &trainer)?;
-    let policy = dir.join("policy.safetensors");
-    crate::policy_file::write_policy_file(&policy, params.scenario, trainer.learner())
-        .map_err(|e| io_err(&policy, e))?;
+    write_final(dir, params, trainer.learning())?;
     Ok(RunSummary {
         dir: dir.to_path_buf(),
         episodes: trainer.episodes_done(),

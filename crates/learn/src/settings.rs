@@ -293,7 +293,8 @@ impl ParamError {
 }
 
 /// The parameters of `node` in a ROS 2 parameter file (`node: ros__parameters: {...}`;
-/// a `/**` entry applies to every node and is read first).
+/// a `/**` entry applies to every node and is read first, then `/**/<name>` for a node of
+/// that name in any namespace, then the node's own entry).
 pub fn read_ros_params(path: &Path, node: &str) -> Result<BTreeMap<String, Value>, ParamError> {
     let file_err = |message: String| ParamError::File {
         path: path.display().to_string(),
@@ -309,7 +310,8 @@ pub fn read_ros_params(path: &Path, node: &str) -> Result<BTreeMap<String, Value
     };
     let mut out = BTreeMap::new();
     let mut found = false;
-    for key in ["/**", node, &format!("/{node}")] {
+    let any_namespace = format!("/**/{}", node.rsplit('/').next().unwrap_or(node));
+    for key in ["/**", any_namespace.as_str(), node, &format!("/{node}")] {
         let Some(entry) = nodes.get(key) else {
             continue;
         };
@@ -472,6 +474,22 @@ mod tests {
             (other.seed, other.scenario),
             (4, GameName::RangerPoacherUav)
         );
+        // `/**/<name>` applies to a node of that name in any namespace, before its own entry.
+        std::fs::write(
+            &p,
+            "/**/policy:\n  ros__parameters:\n    seed: 2\n    lr: 0.5\nuav/policy:\n  ros__parameters:\n    seed: 3\n",
+        )
+        .unwrap();
+        let uav = read_ros_params(&p, "uav/policy").unwrap();
+        assert_eq!(
+            (uav["seed"].as_i64(), uav["lr"].as_f64()),
+            (Some(3), Some(0.5))
+        );
+        assert_eq!(
+            read_ros_params(&p, "s2/ranger/policy").unwrap()["seed"].as_i64(),
+            Some(2)
+        );
+        assert!(read_ros_params(&p, "trainer").is_err());
         std::fs::write(&p, "simulator:\n  ros__parameters:\n    seed: 1\n").unwrap();
         let e = resolve(Some(&p), "trainer", &BTreeMap::new())
             .unwrap_err()

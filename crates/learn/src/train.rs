@@ -43,24 +43,19 @@ fn check(params: &TrainParams) -> Result<(), LearnError> {
         .map_err(|e| LearnError::Config(e.to_string()))
 }
 
-/// The game, the learner and the bookkeeping of one training run.
-pub struct Trainer {
+/// The learning side of a run, fed with experience from anywhere (the in-process
+/// [`Trainer`]'s game, or the simulators of a ROS 2 graph): the learner, the step count
+/// that schedules its updates, and the learning curves.
+pub struct Learning {
     settings: TrainParams,
-    env: Env,
     learner: Maddpg,
     log: RewardLog,
     shaped_log: Option<RewardLog>,
     train_step: u64,
-    obs: Vec<Vec<f32>>,
-    next_obs: Vec<Vec<f32>>,
-    obs64: Vec<f64>,
-    actions: Vec<Action>,
-    controls: Vec<Control>,
-    rewards: Vec<f32>,
     block_start: Instant,
 }
 
-impl Trainer {
+impl Learning {
     /// A fresh run.
     pub fn new(settings: TrainParams) -> Result<Self, LearnError> {
         check(&settings)?;
@@ -110,47 +105,14 @@ impl Trainer {
         shaped_log: Option<RewardLog>,
         train_step: u64,
     ) -> Self {
-        let dims = settings.scenario.obs_dims();
-        let n = dims.len();
-        let env = Env::starting_at(
-            settings.scenario,
-            settings.seed,
-            settings.max_episode_len,
-            log.episodes_done(),
-        );
-        let env = match settings.reward {
-            RewardChoice::Original => env,
-            // validate() has checked that the game has a shaped reward.
-            RewardChoice::Shaped => {
-                let episode = env.episode();
-                env.with_shaping(ShapingWeights::default(), f64::from(settings.gamma))
-                    .unwrap_or_else(|_| {
-                        Env::starting_at(
-                            settings.scenario,
-                            settings.seed,
-                            settings.max_episode_len,
-                            episode,
-                        )
-                    })
-            }
-        };
-        let mut t = Self {
-            env,
+        Self {
+            settings,
             learner,
             log,
             shaped_log,
             train_step,
-            obs: dims.iter().map(|&d| vec![0.0; d]).collect(),
-            next_obs: dims.iter().map(|&d| vec![0.0; d]).collect(),
-            obs64: vec![0.0; dims.iter().copied().max().unwrap_or(0)],
-            actions: Vec::with_capacity(n),
-            controls: vec![Control::ZERO; n],
-            rewards: vec![0.0; n],
             block_start: Instant::now(),
-            settings,
-        };
-        t.observe_into_obs();
-        t
+        }
     }
 
     /// The parameters of this run.
@@ -183,6 +145,155 @@ impl Trainer {
         self.log.episodes_done()
     }
 
+    /// Agent `i`'s action for its network input `obs` (exploring or not).
+    pub fn act(&mut self, i: usize, obs: &[f32], explore: bool) -> Result<Action, LearnError> {
+        self.learner.act(i, obs, explore)
+    }
+
+    /// One step of experience of every agent: stores the transition with the reward
+    /// trained on, counts the step and runs an update round when one is due.
+    pub fn record_step(
+        &mut self,
+        obs: &[&[f32]],
+        actions: &[Action],
+        train_rewards: &[f32],
+        next_obs: &[&[f32]],
+        done: bool,
+        observer: &mut dyn TrainObserver,
+    ) -> Result<Option<UpdateStats>, LearnError> {
+        self.learner
+            .store(obs, actions, train_rewards, next_obs, done)?;
+        self.train_step += 1;
+        let stats = self.learner.update(self.train_step);
+        if let Some(stats) = &stats {
+            observer.update(stats);
+        }
+        Ok(stats)
+    }
+
+    /// Adds rewards of every agent to the open episode of the curves: the game's
+    /// `original` ones, and the `shaped` ones when training on the shaped reward.
+    pub fn add_rewards(&mut self, original: &[f64], shaped: &[f64]) {
+        self.log.add_step(original);
+        if let Some(l) = &mut self.shaped_log {
+            l.add_step(shaped);
+        }
+    }
+
+    /// Closes the open episode of the curves (its outcome, when known, goes to the
+    /// observer); returns whether a curve block closed with it.
+    pub fn end_episode(
+        &mut self,
+        outcome: Option<&EpisodeOutcome>,
+        observer: &mut dyn TrainObserver,
+    ) -> bool {
+        if let Some(o) = outcome {
+            observer.episode(o, self.train_step);
+        }
+        let secs = self.block_start.elapsed().as_secs_f64();
+        if let Some(l) = &mut self.shaped_log {
+            l.end_episode(self.train_step, secs);
+        }
+        match self.log.end_episode(self.train_step, secs) {
+            Some(block) => {
+                self.block_start = Instant::now();
+                observer.block(block, &self.learner);
+                true
+            }
+            None => false,
+        }
+    }
+}
+
+/// The game and the learning of one in-process training run, as the original `train.py`.
+pub struct Trainer {
+    env: Env,
+    learning: Learning,
+    obs: Vec<Vec<f32>>,
+    next_obs: Vec<Vec<f32>>,
+    obs64: Vec<f64>,
+    actions: Vec<Action>,
+    controls: Vec<Control>,
+    rewards: Vec<f32>,
+    original: Vec<f64>,
+    shaped: Vec<f64>,
+}
+
+impl Trainer {
+    /// A fresh run.
+    pub fn new(settings: TrainParams) -> Result<Self, LearnError> {
+        Ok(Self::around(Learning::new(settings)?))
+    }
+
+    /// Continues a run from its learner, curves and step count (a checkpoint's contents).
+    /// The replay buffer starts empty and warms up again.
+    pub fn resume(
+        settings: TrainParams,
+        learner: Maddpg,
+        log: RewardLog,
+        shaped_log: Option<RewardLog>,
+        train_step: u64,
+    ) -> Result<Self, LearnError> {
+        Ok(Self::around(Learning::resume(
+            settings, learner, log, shaped_log, train_step,
+        )?))
+    }
+
+    fn around(learning: Learning) -> Self {
+        let env = game_stream(learning.settings(), learning.episodes_done());
+        let dims = learning.settings().scenario.obs_dims();
+        let n = dims.len();
+        let mut t = Self {
+            env,
+            learning,
+            obs: dims.iter().map(|&d| vec![0.0; d]).collect(),
+            next_obs: dims.iter().map(|&d| vec![0.0; d]).collect(),
+            obs64: vec![0.0; dims.iter().copied().max().unwrap_or(0)],
+            actions: Vec::with_capacity(n),
+            controls: vec![Control::ZERO; n],
+            rewards: vec![0.0; n],
+            original: vec![0.0; n],
+            shaped: vec![0.0; n],
+        };
+        t.observe_into_obs();
+        t
+    }
+
+    /// The learning side: learner, curves, step count.
+    pub fn learning(&self) -> &Learning {
+        &self.learning
+    }
+
+    /// The parameters of this run.
+    pub fn settings(&self) -> &TrainParams {
+        self.learning.settings()
+    }
+
+    /// The learner.
+    pub fn learner(&self) -> &Maddpg {
+        self.learning.learner()
+    }
+
+    /// The learning curve so far.
+    pub fn log(&self) -> &RewardLog {
+        self.learning.log()
+    }
+
+    /// The learning curve of the shaped reward, when training on it.
+    pub fn shaped_log(&self) -> Option<&RewardLog> {
+        self.learning.shaped_log()
+    }
+
+    /// Environment steps taken.
+    pub fn train_step(&self) -> u64 {
+        self.learning.train_step()
+    }
+
+    /// Finished episodes.
+    pub fn episodes_done(&self) -> u64 {
+        self.learning.episodes_done()
+    }
+
     fn observe_into(env: &Env, obs64: &mut [f64], out: &mut [Vec<f32>]) {
         for (i, o) in out.iter_mut().enumerate() {
             let buf = &mut obs64[..o.len()];
@@ -205,7 +316,7 @@ impl Trainer {
     ) -> Result<Option<EpisodeOutcome>, LearnError> {
         self.actions.clear();
         for i in 0..self.obs.len() {
-            let a = self.learner.act(i, &self.obs[i], true)?;
+            let a = self.learning.act(i, &self.obs[i], true)?;
             let u = a.control();
             self.controls[i] = Control(Vec2::new(f64::from(u[0]), f64::from(u[1])));
             self.actions.push(a);
@@ -214,49 +325,60 @@ impl Trainer {
         for (r, &r64) in self.rewards.iter_mut().zip(result.train_rewards) {
             *r = r64 as f32;
         }
-        self.log.add_step(result.rewards);
-        if let Some(l) = &mut self.shaped_log {
-            l.add_step(result.train_rewards);
-        }
         let done = result.done;
         let outcome = result.outcome;
+        self.original.copy_from_slice(result.rewards);
+        self.shaped.copy_from_slice(result.train_rewards);
         Self::observe_into(&self.env, &mut self.obs64, &mut self.next_obs);
-        let (learner, actions, rewards) = (&mut self.learner, &self.actions, &self.rewards);
+        let (learning, actions, rewards) = (&mut self.learning, &self.actions, &self.rewards);
         with_slices(&self.obs, |obs| {
             with_slices(&self.next_obs, |next| {
-                learner.store(obs, actions, rewards, next, done)
+                learning.record_step(obs, actions, rewards, next, done, observer)
             })
         })?;
-        if outcome.is_some() {
+        self.learning.add_rewards(&self.original, &self.shaped);
+        if let Some(o) = &outcome {
+            self.learning.end_episode(Some(o), observer);
             self.env.reset();
             self.observe_into_obs();
         } else {
             std::mem::swap(&mut self.obs, &mut self.next_obs);
-        }
-        self.train_step += 1;
-        if let Some(stats) = self.learner.update(self.train_step) {
-            observer.update(&stats);
-        }
-        if let Some(o) = &outcome {
-            observer.episode(o, self.train_step);
-            let secs = self.block_start.elapsed().as_secs_f64();
-            if let Some(l) = &mut self.shaped_log {
-                l.end_episode(self.train_step, secs);
-            }
-            if let Some(block) = self.log.end_episode(self.train_step, secs) {
-                self.block_start = Instant::now();
-                observer.block(block, &self.learner);
-            }
         }
         Ok(outcome)
     }
 
     /// Trains until `settings.episodes` episodes are done.
     pub fn run(&mut self, observer: &mut dyn TrainObserver) -> Result<(), LearnError> {
-        while self.episodes_done() < self.settings.episodes {
+        while self.episodes_done() < self.settings().episodes {
             self.step(observer)?;
         }
         Ok(())
+    }
+}
+
+/// The game of a run as its episode stream from episode `first` on: seeded by the run's
+/// seed, with the shaped reward when the run trains on it. The simulator node builds the
+/// same stream, so a graph run plays the episodes the in-process run plays.
+pub fn game_stream(settings: &TrainParams, first: u64) -> Env {
+    let env = Env::starting_at(
+        settings.scenario,
+        settings.seed,
+        settings.max_episode_len,
+        first,
+    );
+    match settings.reward {
+        RewardChoice::Original => env,
+        RewardChoice::Shaped => env
+            .with_shaping(ShapingWeights::default(), f64::from(settings.gamma))
+            // validate() has checked that the game has a shaped reward.
+            .unwrap_or_else(|_| {
+                Env::starting_at(
+                    settings.scenario,
+                    settings.seed,
+                    settings.max_episode_len,
+                    first,
+                )
+            }),
     }
 }
 

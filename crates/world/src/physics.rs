@@ -95,6 +95,13 @@ impl Body {
     pub fn sensitivity(&self) -> f64 {
         self.accel.unwrap_or(DEFAULT_ACCEL)
     }
+
+    /// The speed, m/s, that a held full control (|u| = 1 on an axis) settles at:
+    /// `accel * dt / (mass * damping)`, the fixed point of damping and force. The velocity
+    /// command of a control `u` is `u` times this (see [`Control::to_velocity`]).
+    pub fn command_speed(&self, params: &PhysicsParams) -> f64 {
+        self.sensitivity() * params.dt / (self.mass * params.damping)
+    }
 }
 
 /// An agent's planar control `u` in [-1, 1]^2, before scaling by the agent's `accel`.
@@ -121,6 +128,19 @@ impl Control {
         };
         Control(Vec2::new(c(x), c(y)))
     }
+
+    /// The velocity command, m/s in the world frame, that stands for this control: `u` times
+    /// the agent's [`Body::command_speed`], i.e. the velocity the agent would settle at if the
+    /// command were held (before any `max_speed` clip). The one map between `cmd_vel` and `u`.
+    pub fn to_velocity(self, command_speed: f64) -> Vec2 {
+        Vec2::new(self.0.x * command_speed, self.0.y * command_speed)
+    }
+
+    /// The inverse of [`Control::to_velocity`]: `v / command_speed`, clamped into [-1, 1]
+    /// (a faster command is a full control; a non-finite one is no control).
+    pub fn from_velocity(v: Vec2, command_speed: f64) -> Self {
+        Self::clamped(v.x / command_speed, v.y / command_speed)
+    }
 }
 
 /// Below this, `exp` underflows to exactly zero, so a contact contributes exactly nothing.
@@ -141,6 +161,11 @@ pub struct World {
 }
 
 impl World {
+    /// Body `i`'s [`Body::command_speed`] under this world's constants.
+    pub fn command_speed(&self, i: usize) -> f64 {
+        self.bodies[i].command_speed(&self.params)
+    }
+
     /// A world of `agents` followed by `landmarks`.
     pub fn new(agents: Vec<Body>, landmarks: Vec<Body>, params: PhysicsParams) -> Self {
         let n_agents = agents.len();
@@ -264,6 +289,29 @@ mod tests {
         assert_eq!(softplus(800.0), 800.0);
         assert_eq!(softplus(-800.0), 0.0);
         assert_eq!(softplus(SOFTPLUS_ZERO_BELOW), 0.0);
+    }
+
+    #[test]
+    fn a_held_velocity_command_is_the_speed_the_agent_settles_at() {
+        let mut agent = Body::new("a", true);
+        agent.collide = false;
+        agent.accel = Some(3.0);
+        let params = PhysicsParams::default();
+        let speed = agent.command_speed(&params);
+        let u = Control(Vec2::new(0.5, -0.25));
+        let v = u.to_velocity(speed);
+        let mut world = World::new(vec![agent], vec![], params);
+        for _ in 0..400 {
+            world.step(&[u]);
+        }
+        let settled = world.bodies[0].vel;
+        assert!((settled.x - v.x).abs() < 1e-9 && (settled.y - v.y).abs() < 1e-9);
+        let back = Control::from_velocity(v, speed);
+        assert!((back.0.x - 0.5).abs() < 1e-15 && (back.0.y + 0.25).abs() < 1e-15);
+        assert_eq!(
+            Control::from_velocity(Vec2::new(1e9, f64::NAN), speed),
+            Control(Vec2::new(1.0, 0.0))
+        );
     }
 
     #[test]

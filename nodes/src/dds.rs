@@ -1,0 +1,313 @@
+//! Opening DDS for a node: the participant from the node's environment, the ros2-client
+//! node with every parameter declared (so rclpy can list, get and set them), topics by
+//! their ROS names with our remaps applied, and waiting on several subscriptions at once.
+
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Duration;
+
+use maddpg_msgs::RosMessage;
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    Subscription,
+    qos::{Durability, History, WhenFull},
+};
+
+use crate::{NodeStartup, ParamTable, ParameterValue, StartupError};
+
+/// Why a node stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// The command line, environment or parameters were wrong.
+    #[error(transparent)]
+    Startup(#[from] StartupError),
+    /// DDS could not be opened or a topic not created.
+    #[error("DDS: {0}")]
+    Dds(String),
+    /// A parameter's value cannot be used (checked again where the node uses it).
+    #[error("parameter '{name}': {message}")]
+    Param {
+        /// The parameter.
+        name: String,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
+    /// Something the node needs did not appear in time.
+    #[error("{0}")]
+    Timeout(String),
+    /// The node's work failed (a file, the learner...).
+    #[error("{0}")]
+    Run(String),
+}
+
+impl NodeError {
+    /// A DDS error with what was being done.
+    pub fn dds(doing: &str, e: impl std::fmt::Display) -> Self {
+        NodeError::Dds(format!("{doing}: {e}"))
+    }
+}
+
+/// QoS of the graph's topics (see the table in the README).
+pub mod qos {
+    use super::*;
+
+    /// Reliable, volatile, keep the last `depth`: observations, commands, odometry, episodes.
+    pub fn reliable(depth: usize) -> QosProfile {
+        QosProfile::publisher_default()
+            .reliability_reliable(WhenFull::DEFAULT)
+            .history(History::KeepLast { depth })
+    }
+
+    /// Reliable, keep all, and a publisher that waits rather than drop: transitions, which
+    /// the trainer must all see.
+    pub fn keep_all() -> QosProfile {
+        QosProfile::publisher_default()
+            .reliability_reliable(WhenFull::Wait(Duration::from_secs(5)))
+            .history(History::KeepAll)
+    }
+
+    /// Reliable, transient local, depth 1: a late joiner gets the latest (weights).
+    pub fn latched() -> QosProfile {
+        reliable(1).durability(Durability::TransientLocal)
+    }
+
+    /// Best effort, depth 1: `/clock`.
+    pub fn best_effort() -> QosProfile {
+        QosProfile::subscription_default().history(History::KeepLast { depth: 1 })
+    }
+}
+
+/// A node on DDS: ros2-client's node, its participant, its live parameters and a thread
+/// spinning ros2-client's services (parameters, discovery).
+pub struct RosNode {
+    node: Node,
+    startup: NodeStartup,
+    params: Arc<Mutex<ParamTable>>,
+    _spinner: std::thread::JoinHandle<()>,
+    _context: Context,
+}
+
+fn to_ros(v: &ParameterValue) -> ros2_client::ParameterValue {
+    use ros2_client::ParameterValue as R;
+    match v.clone() {
+        ParameterValue::NotSet => R::NotSet,
+        ParameterValue::Bool(b) => R::Boolean(b),
+        ParameterValue::Integer(i) => R::Integer(i),
+        ParameterValue::Double(d) => R::Double(d),
+        ParameterValue::String(s) => R::String(s),
+        ParameterValue::ByteArray(b) => R::ByteArray(b),
+        ParameterValue::BoolArray(b) => R::BooleanArray(b),
+        ParameterValue::IntegerArray(i) => R::IntegerArray(i),
+        ParameterValue::DoubleArray(d) => R::DoubleArray(d),
+        ParameterValue::StringArray(s) => R::StringArray(s),
+    }
+}
+
+fn from_ros(v: &ros2_client::ParameterValue) -> ParameterValue {
+    use ros2_client::ParameterValue as R;
+    match v.clone() {
+        R::NotSet => ParameterValue::NotSet,
+        R::Boolean(b) => ParameterValue::Bool(b),
+        R::Integer(i) => ParameterValue::Integer(i),
+        R::Double(d) => ParameterValue::Double(d),
+        R::String(s) => ParameterValue::String(s),
+        R::ByteArray(b) => ParameterValue::ByteArray(b),
+        R::BooleanArray(b) => ParameterValue::BoolArray(b),
+        R::IntegerArray(i) => ParameterValue::IntegerArray(i),
+        R::DoubleArray(d) => ParameterValue::DoubleArray(d),
+        R::StringArray(s) => ParameterValue::StringArray(s),
+    }
+}
+
+fn lock(t: &Mutex<ParamTable>) -> MutexGuard<'_, ParamTable> {
+    // A panic elsewhere cannot leave a table half-set: every set replaces one value.
+    t.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl RosNode {
+    /// Opens the participant (domain and discovery range from the environment), creates
+    /// the node under its final name and namespace, declares its parameters and starts
+    /// the parameter services.
+    pub fn open(startup: NodeStartup) -> Result<Self, NodeError> {
+        let dds = startup.dds_settings();
+        if startup.env.localhost_only_deprecated {
+            eprintln!(
+                "[{}] ROS_LOCALHOST_ONLY is deprecated; use ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST",
+                startup.identity.fully_qualified_name()
+            );
+        }
+        let mut builder = rustdds::DomainParticipantBuilder::new(dds.domain_id)
+            .same_host_loopback(dds.same_host_loopback);
+        if let Some(nets) = dds.only_networks.clone() {
+            builder = builder.with_only_networks(nets);
+        }
+        let participant = builder
+            .build()
+            .map_err(|e| NodeError::dds("opening the DDS participant", e))?;
+        let context = Context::from_domain_participant(participant)
+            .map_err(|e| NodeError::dds("creating the ROS 2 context", e))?;
+        let params = Arc::new(Mutex::new(startup.params.clone()));
+        let mut options = NodeOptions::new().enable_rosout(true);
+        for (name, value) in startup.params.values() {
+            options = options.declare_parameter(name, to_ros(value));
+        }
+        let check = Arc::clone(&params);
+        let set = Arc::clone(&params);
+        options = options
+            .parameter_validator(Box::new(move |name, value| {
+                let table = lock(&check);
+                // Declaration re-checks the start-up values, read-only ones included.
+                if table.get(name) == Some(&from_ros(value)) {
+                    return Ok(());
+                }
+                table.check(name, &from_ros(value))
+            }))
+            .parameter_set_action(Box::new(move |name, value| {
+                let mut table = lock(&set);
+                if table.get(name) == Some(&from_ros(value)) {
+                    return Ok(());
+                }
+                table.set(name, from_ros(value))
+            }));
+        let identity = &startup.identity;
+        let name = NodeName::new(&identity.namespace, &identity.name)
+            .map_err(|e| NodeError::dds("naming the node", format!("{e:?}")))?;
+        let mut node = context
+            .new_node(name, options)
+            .map_err(|e| NodeError::dds("creating the node", e))?;
+        let spinner = node
+            .spinner()
+            .map_err(|e| NodeError::dds("starting the node's services", e))?;
+        let fqn = identity.fully_qualified_name();
+        let spinner = std::thread::Builder::new()
+            .name("ros2-spinner".into())
+            .spawn(move || {
+                if let Err(e) = futures::executor::block_on(spinner.spin()) {
+                    eprintln!("[{fqn}] parameter services stopped: {e}");
+                }
+            })
+            .map_err(|e| NodeError::Run(format!("starting the spinner thread: {e}")))?;
+        Ok(Self {
+            node,
+            startup,
+            params,
+            _spinner: spinner,
+            _context: context,
+        })
+    }
+
+    /// What the node was started with.
+    pub fn startup(&self) -> &NodeStartup {
+        &self.startup
+    }
+
+    /// The node's fully qualified name.
+    pub fn fqn(&self) -> String {
+        self.startup.identity.fully_qualified_name()
+    }
+
+    /// The parameters now (rclpy may have set some since start-up).
+    pub fn params(&self) -> ParamTable {
+        lock(&self.params).clone()
+    }
+
+    /// The ros2-client node.
+    pub fn node(&self) -> &Node {
+        &self.node
+    }
+
+    /// The absolute name `name` resolves to on this node, remaps applied.
+    pub fn resolve(&self, name: &str) -> String {
+        self.startup
+            .args
+            .resolve_topic_name(name, &self.startup.identity)
+    }
+
+    fn topic<M: RosMessage>(
+        &self,
+        name: &str,
+        qos: &QosProfile,
+    ) -> Result<rustdds::Topic, NodeError> {
+        let full = self.resolve(name);
+        let (ns, base) = full.rsplit_once('/').unwrap_or(("", full.as_str()));
+        let ns = if ns.is_empty() { "/" } else { ns };
+        let ros_name = Name::new(ns, base)
+            .map_err(|e| NodeError::dds(&format!("topic name {full}"), format!("{e:?}")))?;
+        self.node
+            .create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), qos)
+            .map_err(|e| NodeError::dds(&format!("creating topic {full}"), e))
+    }
+
+    /// A publisher of `M` on `name` (relative names are in the node's namespace).
+    pub fn publisher<M: RosMessage>(
+        &mut self,
+        name: &str,
+        qos: QosProfile,
+    ) -> Result<Publisher<M>, NodeError> {
+        let topic = self.topic::<M>(name, &qos)?;
+        self.node
+            .create_publisher(&topic, Some(qos))
+            .map_err(|e| NodeError::dds(&format!("publishing on {}", self.resolve(name)), e))
+    }
+
+    /// A subscription to `M` on `name`.
+    pub fn subscription<M: RosMessage>(
+        &mut self,
+        name: &str,
+        qos: QosProfile,
+    ) -> Result<Subscription<M>, NodeError> {
+        let topic = self.topic::<M>(name, &qos)?;
+        self.node
+            .create_subscription(&topic, Some(qos))
+            .map_err(|e| NodeError::dds(&format!("subscribing to {}", self.resolve(name)), e))
+    }
+
+    /// Writes a line to stderr under the node's name (rosout carries the same through ros2-client).
+    pub fn log(&self, text: &str) {
+        eprintln!("[{}] {text}", self.fqn());
+    }
+}
+
+/// Sleeps until one of the registered subscriptions may have data, or a time-out.
+pub struct Waiter {
+    poll: mio::Poll,
+    events: mio::Events,
+}
+
+impl Waiter {
+    /// A waiter with nothing registered.
+    pub fn new() -> Result<Self, NodeError> {
+        Ok(Self {
+            poll: mio::Poll::new().map_err(|e| NodeError::Run(format!("mio poll: {e}")))?,
+            events: mio::Events::with_capacity(64),
+        })
+    }
+
+    /// Wakes the waiter when `sub` has data.
+    pub fn register<M: RosMessage>(
+        &self,
+        sub: &mut Subscription<M>,
+        token: usize,
+    ) -> Result<(), NodeError> {
+        self.poll
+            .registry()
+            .register(sub, mio::Token(token), mio::Interest::READABLE)
+            .map_err(|e| NodeError::Run(format!("registering a subscription: {e}")))
+    }
+
+    /// Waits at most `timeout`.
+    pub fn wait(&mut self, timeout: Duration) {
+        // An interrupted poll is a spurious wake-up; the caller looks at its readers again.
+        let _ = self.poll.poll(&mut self.events, Some(timeout));
+    }
+}
+
+/// Publishes `message`, turning a DDS error into a [`NodeError`] naming the topic.
+pub fn publish<M: RosMessage>(
+    publisher: &Publisher<M>,
+    message: M,
+    topic: &str,
+) -> Result<(), NodeError> {
+    publisher
+        .publish(message)
+        .map_err(|e| NodeError::dds(&format!("publishing on {topic}"), format!("{e:?}")))
+}

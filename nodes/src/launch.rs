@@ -1,0 +1,367 @@
+//! `maddpg launch`: the graph as separate processes (trainer, simulators, one policy node
+//! per agent and stream) on the local DDS domain, started from a preset parameter file,
+//! watched until the run is done, and every child stopped at the end or on Ctrl-C.
+
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use maddpg_learn::settings::{TrainParams, resolve};
+use maddpg_msgs::agent_names;
+use maddpg_world::GameName;
+use serde_json::Value;
+
+use crate::simulator::agent_namespace;
+
+/// The presets in `params/`: name, file, what it is.
+pub const PRESETS: &[(&str, &str, &str)] = &[
+    (
+        "ranger_poacher_uav",
+        "graph_ranger_poacher_uav.yaml",
+        "train ranger_poacher_uav with the original reward (3000 episodes)",
+    ),
+    (
+        "shaped",
+        "graph_shaped.yaml",
+        "train ranger_poacher_uav with the shaped reward",
+    ),
+    ("simple", "graph_simple.yaml", "train simple (1 agent)"),
+    (
+        "deploy",
+        "graph_deploy.yaml",
+        "play a finished run's policies, no trainer (give --weights RUN)",
+    ),
+];
+
+/// Why a launch failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    /// A bad preset, file or option.
+    #[error("{0}")]
+    Setup(String),
+    /// A child could not start or failed.
+    #[error("{0}")]
+    Child(String),
+}
+
+/// What to start.
+#[derive(Debug, Clone)]
+pub struct LaunchSpec {
+    /// The parameter file with entries for `trainer` (absent: deployment), `simulator` and `policy`.
+    pub params_file: PathBuf,
+    /// Simulator streams, each with its own policy nodes.
+    pub streams: usize,
+    /// Deployment: the run folder or policy file the policy nodes load.
+    pub weights: Option<PathBuf>,
+    /// `-p name:=value` for the trainer (training parameters, `run_dir`).
+    pub trainer_overrides: Vec<String>,
+    /// Episodes to play per simulator in deployment (0: the file's).
+    pub deploy_episodes: u64,
+}
+
+/// One process of the plan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChildPlan {
+    /// What it is, e.g. `/s2/ranger/policy`.
+    pub label: String,
+    /// The arguments after the program: `node <kind> --ros-args ...`.
+    pub args: Vec<String>,
+    /// The run is over when every process marked `main` has exited.
+    pub main: bool,
+}
+
+/// The file of preset `name`, looked for in each of `dirs`.
+pub fn preset_file(name: &str, dirs: &[PathBuf]) -> Result<PathBuf, LaunchError> {
+    let known = || {
+        PRESETS
+            .iter()
+            .map(|(n, _, what)| format!("{n} ({what})"))
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
+    let (_, file, _) = PRESETS.iter().find(|(n, _, _)| *n == name).ok_or_else(|| {
+        LaunchError::Setup(format!("unknown preset '{name}'; presets: {}", known()))
+    })?;
+    dirs.iter()
+        .map(|d| d.join(file))
+        .find(|p| p.is_file())
+        .ok_or_else(|| {
+            LaunchError::Setup(format!(
+                "preset file {file} not found in {:?}; run from the repository or give --params-file",
+                dirs
+            ))
+        })
+}
+
+fn entries(path: &Path) -> Result<Vec<String>, LaunchError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| LaunchError::Setup(format!("{}: cannot read: {e}", path.display())))?;
+    let doc: Value = serde_norway::from_str(&text)
+        .map_err(|e| LaunchError::Setup(format!("{}: not valid YAML: {e}", path.display())))?;
+    match doc {
+        Value::Object(m) => Ok(m.keys().cloned().collect()),
+        _ => Err(LaunchError::Setup(format!(
+            "{}: expected a table of nodes",
+            path.display()
+        ))),
+    }
+}
+
+fn simulator_scenario(path: &Path) -> Result<GameName, LaunchError> {
+    let p = maddpg_learn::settings::read_ros_params(path, "simulator")
+        .map_err(|e| LaunchError::Setup(e.to_string()))?;
+    let s = p
+        .get("scenario")
+        .and_then(Value::as_str)
+        .unwrap_or("ranger_poacher_uav");
+    s.parse()
+        .map_err(|e| LaunchError::Setup(format!("{}: simulator scenario: {e}", path.display())))
+}
+
+/// The processes to start for `spec`. In training the simulators take the trainer's game,
+/// seed, episode length, reward and share of the episodes, so they cannot disagree.
+pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), LaunchError> {
+    let file = spec.params_file.display().to_string();
+    let keys = entries(&spec.params_file)?;
+    let training = keys.iter().any(|k| k == "trainer" || k == "/trainer");
+    let streams = spec.streams.max(1);
+    let mut out = Vec::new();
+    let node = |kind: &str, ns: &str, extra: Vec<String>, main: bool, label: String| {
+        let mut args = vec![
+            "node".to_string(),
+            kind.to_string(),
+            "--ros-args".to_string(),
+            "--params-file".to_string(),
+            file.clone(),
+        ];
+        if ns != "/" {
+            args.extend(["-r".into(), format!("__ns:={ns}")]);
+        }
+        for p in extra {
+            args.extend(["-p".into(), p]);
+        }
+        ChildPlan { label, args, main }
+    };
+    let (game, train) = if training {
+        let overrides = spec
+            .trainer_overrides
+            .iter()
+            .filter(|o| !o.starts_with("run_dir:=") && !o.starts_with("progress:="))
+            .map(|o| maddpg_learn::settings::parse_override(o))
+            .collect::<Result<_, _>>()
+            .map_err(|e| LaunchError::Setup(e.to_string()))?;
+        let p = resolve(Some(&spec.params_file), "trainer", &overrides)
+            .map_err(|e| LaunchError::Setup(e.to_string()))?;
+        let mut extra = spec.trainer_overrides.clone();
+        extra.push("progress:=true".into());
+        out.push(node("trainer", "/", extra, true, "/trainer".into()));
+        (p.scenario, Some(p))
+    } else {
+        if spec.weights.is_none() {
+            return Err(LaunchError::Setup(format!(
+                "{file} has no trainer entry (a deployment): give --weights RUN_FOLDER"
+            )));
+        }
+        (simulator_scenario(&spec.params_file)?, None)
+    };
+    for s in 0..streams {
+        let ns = if streams == 1 {
+            "/".to_string()
+        } else {
+            format!("/s{}", s + 1)
+        };
+        let mut sim = vec![format!("scenario:={game}"), format!("stream_index:={s}")];
+        if let Some(p) = &train {
+            let share =
+                p.episodes / streams as u64 + u64::from((s as u64) < p.episodes % streams as u64);
+            sim.extend([
+                format!("seed:={}", p.seed),
+                format!("max_episode_len:={}", p.max_episode_len),
+                format!(
+                    "reward:={}",
+                    if p.reward == maddpg_learn::settings::RewardChoice::Shaped {
+                        "shaped"
+                    } else {
+                        "original"
+                    }
+                ),
+                format!("gamma:={}", p.gamma),
+                format!("episodes:={share}"),
+                "wait_for_trainer:=true".into(),
+            ]);
+        } else if spec.deploy_episodes > 0 {
+            sim.push(format!("episodes:={}", spec.deploy_episodes));
+        }
+        let label = if ns == "/" {
+            "/simulator".to_string()
+        } else {
+            format!("{ns}/simulator")
+        };
+        // In deployment the simulators end the run; in training the trainer does.
+        out.push(node("simulator", &ns, sim, !training, label));
+        for name in agent_names(game) {
+            let agent = agent_namespace(name);
+            let pns = if ns == "/" {
+                format!("/{agent}")
+            } else {
+                format!("{ns}/{agent}")
+            };
+            let mut p = vec![format!("scenario:={game}"), format!("agent:={agent}")];
+            if let Some(w) = &spec.weights {
+                p.push(format!("weights_file:={}", w.display()));
+                p.push("explore:=false".into());
+            }
+            if let Some(t) = &train {
+                p.push(format!("seed:={}", t.seed.wrapping_add(1000 * s as u64)));
+            }
+            out.push(node("policy", &pns, p, false, format!("{pns}/policy")));
+        }
+    }
+    Ok((out, train))
+}
+
+struct Running {
+    plan: ChildPlan,
+    child: Child,
+    status: Option<ExitStatus>,
+}
+
+fn signal(child: &Child, sig: i32) {
+    // SAFETY: kill(2) on a pid this process spawned and has not reaped yet.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, sig);
+    }
+}
+
+fn stop_all(running: &mut [Running]) {
+    for r in running.iter().filter(|r| r.status.is_none()) {
+        signal(&r.child, libc::SIGINT);
+    }
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while Instant::now() < deadline {
+        let mut alive = false;
+        for r in running.iter_mut().filter(|r| r.status.is_none()) {
+            match r.child.try_wait() {
+                Ok(Some(s)) => r.status = Some(s),
+                _ => alive = true,
+            }
+        }
+        if !alive {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    for r in running.iter_mut().filter(|r| r.status.is_none()) {
+        let _ = r.child.kill();
+        r.status = r.child.wait().ok();
+    }
+}
+
+/// Starts every child of `plan` (program `exe`), waits until the main ones exit (or one
+/// fails, or `stop` is set), then stops the others. Every child is stopped on return.
+pub fn supervise(exe: &Path, plan: Vec<ChildPlan>, stop: &AtomicBool) -> Result<(), LaunchError> {
+    let mut running: Vec<Running> = Vec::with_capacity(plan.len());
+    for p in plan {
+        match Command::new(exe)
+            .args(p.args.iter().map(OsString::from))
+            .spawn()
+        {
+            Ok(child) => running.push(Running {
+                plan: p,
+                child,
+                status: None,
+            }),
+            Err(e) => {
+                stop_all(&mut running);
+                return Err(LaunchError::Child(format!("cannot start {}: {e}", p.label)));
+            }
+        }
+    }
+    let result = loop {
+        if stop.load(Ordering::Relaxed) {
+            break Err(LaunchError::Child("stopped by Ctrl-C".into()));
+        }
+        let mut failed = None;
+        for r in running.iter_mut().filter(|r| r.status.is_none()) {
+            if let Ok(Some(s)) = r.child.try_wait() {
+                r.status = Some(s);
+                if !s.success() && failed.is_none() {
+                    failed = Some(format!("{} exited with {s}", r.plan.label));
+                }
+            }
+        }
+        if let Some(f) = failed {
+            break Err(LaunchError::Child(f));
+        }
+        let mains_done = running
+            .iter()
+            .filter(|r| r.plan.main)
+            .all(|r| r.status.is_some());
+        if mains_done {
+            break Ok(());
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    stop_all(&mut running);
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn repo_params() -> Vec<PathBuf> {
+        vec![Path::new(env!("CARGO_MANIFEST_DIR")).join("../params")]
+    }
+
+    #[test]
+    fn training_plan_gives_simulators_the_trainers_game_and_shares() {
+        let file = preset_file("ranger_poacher_uav", &repo_params()).unwrap();
+        let spec = LaunchSpec {
+            params_file: file,
+            streams: 2,
+            weights: None,
+            trainer_overrides: vec!["episodes:=11".into(), "seed:=5".into()],
+            deploy_episodes: 0,
+        };
+        let (plan, train) = plan(&spec).unwrap();
+        let train = train.unwrap();
+        assert_eq!((train.episodes, train.seed), (11, 5));
+        let labels: Vec<&str> = plan.iter().map(|c| c.label.as_str()).collect();
+        assert_eq!(labels.len(), 1 + 2 * 4, "{labels:?}");
+        assert!(labels.contains(&"/s2/uav/policy") && labels.contains(&"/s1/simulator"));
+        let sims: Vec<&ChildPlan> = plan
+            .iter()
+            .filter(|c| c.label.ends_with("simulator"))
+            .collect();
+        assert!(sims[0].args.contains(&"episodes:=6".to_string()));
+        assert!(sims[1].args.contains(&"episodes:=5".to_string()));
+        assert!(sims[1].args.contains(&"stream_index:=1".to_string()));
+        assert!(
+            sims.iter()
+                .all(|s| s.args.contains(&"seed:=5".to_string()) && !s.main)
+        );
+        assert!(plan[0].main && plan[0].label == "/trainer");
+    }
+
+    #[test]
+    fn deployment_needs_weights_and_unknown_presets_are_named() {
+        let file = preset_file("deploy", &repo_params()).unwrap();
+        let spec = LaunchSpec {
+            params_file: file,
+            streams: 1,
+            weights: None,
+            trainer_overrides: vec![],
+            deploy_episodes: 0,
+        };
+        let e = plan(&spec).unwrap_err().to_string();
+        assert!(e.contains("--weights"), "{e}");
+        let e = preset_file("tag", &repo_params()).unwrap_err().to_string();
+        assert!(
+            e.contains("unknown preset 'tag'") && e.contains("deploy"),
+            "{e}"
+        );
+    }
+}

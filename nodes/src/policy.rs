@@ -1,0 +1,248 @@
+//! The policy node of one agent: its observation in, `cmd_vel` out, with the actor's
+//! weights from the trainer's latched topic or from a finished run's policy file. The
+//! network input is the world crate's encoder; the actor is the learner's.
+
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use maddpg_learn::Policy;
+use maddpg_learn::policy_file::read_policy_file;
+use maddpg_msgs::geometry_msgs::{Twist, TwistStamped, Vector3};
+use maddpg_msgs::std_msgs::Header;
+use maddpg_msgs::{AgentObservation, PolicyWeights, agent_names};
+use maddpg_world::{Control, GameName, Vec2};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use ros2_client::{Publisher, Subscription};
+
+use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
+use crate::simulator::agent_namespace;
+use crate::{ParamDecl, ParamTable, ParameterValue};
+
+/// The policy node's parameters.
+pub fn params() -> ParamTable {
+    let decls = [
+        ParamDecl::new("scenario", ParameterValue::String("ranger_poacher_uav".into()))
+            .one_of(&["simple", "ranger_poacher_uav"])
+            .read_only(true)
+            .description("The game"),
+        ParamDecl::new("agent", ParameterValue::String(String::new()))
+            .read_only(true)
+            .description("The agent this node drives (poacher, ranger, uav; agent_0 in simple); empty: the last part of the namespace"),
+        ParamDecl::new("explore", ParameterValue::Bool(true))
+            .description("Sample exploratory actions (training); false: the deterministic action (deployment)"),
+        ParamDecl::new("weights_file", ParameterValue::String(String::new()))
+            .read_only(true)
+            .description("A finished run's policy.safetensors (or its folder); empty: weights from /<agent>/policy_weights"),
+        ParamDecl::new("seed", ParameterValue::Integer(0))
+            .integer_range(0, i64::MAX, 1)
+            .read_only(true)
+            .description("Seed of the exploration noise (each agent adds its id)"),
+        ParamDecl::new("tanh_noise_std", ParameterValue::Double(0.1))
+            .double_range(0.0, 10.0, 0.0)
+            .description("Exploration noise of a tanh actor head"),
+    ];
+    let mut t = ParamTable::new();
+    for d in decls {
+        t.declare(d).expect("policy parameters are well-formed");
+    }
+    t
+}
+
+fn bad(name: &str, message: String) -> NodeError {
+    NodeError::Param {
+        name: name.into(),
+        message,
+    }
+}
+
+/// Which agent of `game` the node drives.
+fn agent_of(t: &ParamTable, namespace: &str, game: GameName) -> Result<(usize, String), NodeError> {
+    let given = t.get_string("agent").unwrap_or_default();
+    let wanted = if given.is_empty() {
+        namespace.rsplit('/').next().unwrap_or_default().to_string()
+    } else {
+        given.to_string()
+    };
+    let names = agent_names(game);
+    names
+        .iter()
+        .position(|n| agent_namespace(n) == wanted || *n == wanted)
+        .map(|i| (i, names[i].to_string()))
+        .ok_or_else(|| {
+            bad(
+                "agent",
+                format!(
+                    "'{wanted}' is not an agent of {game}; agents: {} (set -p agent:=... or -r __ns:=/<agent>)",
+                    names.iter().map(|n| agent_namespace(n)).collect::<Vec<_>>().join(", ")
+                ),
+            )
+        })
+}
+
+/// Counters of one policy run.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct PolicyStats {
+    /// Commands published.
+    pub commands: u64,
+    /// Weight messages taken.
+    pub weights: u64,
+    /// Messages refused (wrong agent, sizes, values).
+    pub rejected: u64,
+}
+
+/// Runs the policy node until `stop` is set.
+pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
+    let t = node.params();
+    let game: GameName = t
+        .get_string("scenario")
+        .unwrap_or_default()
+        .parse()
+        .map_err(|e| bad("scenario", format!("{e}")))?;
+    let (agent, name) = agent_of(&t, &node.startup().identity.namespace, game)?;
+    let ns = agent_namespace(&name);
+    let command_speed = game.build().world().command_speed(agent);
+    let obs_dim = game.obs_dims()[agent];
+    let noise = t.get_double("tanh_noise_std").unwrap_or(0.1) as f32;
+    let mut policy: Option<Policy> = None;
+    let file = t.get_string("weights_file").unwrap_or_default().to_string();
+    if !file.is_empty() {
+        let path = Path::new(&file);
+        let path = if path.is_dir() {
+            path.join("policy.safetensors")
+        } else {
+            path.to_path_buf()
+        };
+        let set = read_policy_file(&path).map_err(|e| bad("weights_file", e.to_string()))?;
+        if set.scenario != game {
+            return Err(bad(
+                "weights_file",
+                format!(
+                    "{} holds policies of {}, this node plays {game}",
+                    path.display(),
+                    set.scenario
+                ),
+            ));
+        }
+        policy = set.policies.into_iter().nth(agent);
+    }
+    // In namespace `.../<agent>` the agent's topics are the namespace's; started elsewhere
+    // with -p agent:=..., they are `<agent>/...` under the node's namespace.
+    let in_own_namespace =
+        node.startup().identity.namespace.rsplit('/').next() == Some(ns.as_str());
+    let base = if in_own_namespace {
+        String::new()
+    } else {
+        format!("{ns}/")
+    };
+    let mut observations: Subscription<AgentObservation> =
+        node.subscription(&format!("{base}observation"), qos::reliable(10))?;
+    // One trainer serves every stream: its weights are at the root, whatever the namespace.
+    let mut weights: Subscription<PolicyWeights> =
+        node.subscription(&format!("/{ns}/policy_weights"), qos::latched())?;
+    let cmd_topic = node.resolve(&format!("{base}cmd_vel"));
+    let cmd_vel: Publisher<TwistStamped> = node.publisher(&cmd_topic, qos::reliable(10))?;
+    let mut waiter = Waiter::new()?;
+    waiter.register(&mut observations, 0)?;
+    waiter.register(&mut weights, 1)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(
+        (t.get_integer("seed").unwrap_or(0) as u64).wrapping_add(agent as u64),
+    );
+    let mut stats = PolicyStats::default();
+    let mut input64 = vec![0.0f64; obs_dim];
+    let mut input = vec![0.0f32; obs_dim];
+    let mut version = None;
+    node.log(&format!(
+        "driving {name} of {game}; weights from {}",
+        if file.is_empty() {
+            format!("/{ns}/policy_weights")
+        } else {
+            file.clone()
+        }
+    ));
+    let mut explore = t.get_bool("explore").unwrap_or(true);
+    while !stop.load(Ordering::Relaxed) {
+        while let Ok(Some((w, _))) = weights.take() {
+            if !file.is_empty() {
+                continue;
+            }
+            if usize::from(w.agent_id) != agent || w.layer_sizes.first() != Some(&(obs_dim as u32))
+            {
+                stats.rejected += 1;
+                node.log(&format!(
+                    "refused weights for agent {} with layer sizes {:?}: this node drives {name} (input {obs_dim})",
+                    w.agent_id, w.layer_sizes
+                ));
+                continue;
+            }
+            match crate::weights::policy_from_message(&w, noise) {
+                Ok(p) => {
+                    if version.is_none() {
+                        node.log(&format!("weights version {} arrived", w.version));
+                    }
+                    version = Some(w.version);
+                    policy = Some(p);
+                    stats.weights += 1;
+                    explore = node.params().get_bool("explore").unwrap_or(true);
+                }
+                Err(e) => {
+                    stats.rejected += 1;
+                    node.log(&format!("refused weights: {e}"));
+                }
+            }
+        }
+        let mut answered = false;
+        while let Ok(Some((obs, _))) = observations.take() {
+            let Some(p) = policy.as_mut() else { continue };
+            if usize::from(obs.agent_id) != agent {
+                stats.rejected += 1;
+                continue;
+            }
+            match obs.encode() {
+                Ok(v) if v.len() == obs_dim => input64.copy_from_slice(&v),
+                Ok(v) => {
+                    stats.rejected += 1;
+                    node.log(&format!(
+                        "refused an observation of {} values; {name} needs {obs_dim}",
+                        v.len()
+                    ));
+                    continue;
+                }
+                Err(e) => {
+                    stats.rejected += 1;
+                    node.log(&format!("refused an observation: {e}"));
+                    continue;
+                }
+            }
+            for (d, s) in input.iter_mut().zip(&input64) {
+                *d = *s as f32;
+            }
+            let u = p
+                .act(&input, explore, &mut rng)
+                .map_err(|e| NodeError::Run(format!("actor of {name}: {e}")))?
+                .control();
+            let v = Control(Vec2::new(f64::from(u[0]), f64::from(u[1]))).to_velocity(command_speed);
+            let cmd = TwistStamped {
+                header: Header {
+                    stamp: obs.header.stamp,
+                    frame_id: maddpg_msgs::convert::WORLD_FRAME.to_string(),
+                },
+                twist: Twist {
+                    linear: Vector3::planar(v.x, v.y),
+                    angular: Vector3::default(),
+                },
+            };
+            publish(&cmd_vel, cmd, &cmd_topic)?;
+            stats.commands += 1;
+            answered = true;
+        }
+        if !answered {
+            waiter.wait(Duration::from_millis(100));
+        }
+        if stats.commands % 4096 == 0 {
+            explore = node.params().get_bool("explore").unwrap_or(true);
+        }
+    }
+    Ok(stats)
+}

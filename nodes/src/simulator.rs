@@ -1,0 +1,537 @@
+//! The simulator node: steps the game, publishes what each agent observes, waits for the
+//! agents' `cmd_vel` (lock-step) or uses their latest (real time), and publishes the
+//! experience for the trainer. The physics is the world crate's; this module only moves
+//! messages.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use maddpg_learn::settings::{RewardChoice, TrainParams};
+use maddpg_learn::train::game_stream;
+use maddpg_msgs::builtin_interfaces::Time;
+use maddpg_msgs::geometry_msgs::{Pose, TwistStamped, Vector3};
+use maddpg_msgs::nav_msgs::Odometry;
+use maddpg_msgs::rosgraph_msgs::Clock;
+use maddpg_msgs::std_msgs::{ColorRGBA, Header};
+use maddpg_msgs::visualization_msgs::{Marker, MarkerArray};
+use maddpg_msgs::{AgentObservation, Episode, StepMeta, TrainingStatus, Transition, agent_names};
+use maddpg_world::{AgentId, Control, Env, GameName, Vec2};
+use ros2_client::{Publisher, Subscription};
+
+use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
+use crate::{ParamDecl, ParamTable, ParameterValue};
+
+/// The simulated time of one step, ns (the world's `dt` = 0.1 s).
+const STEP_NANOS: i64 = 100_000_000;
+
+/// The namespace of agent `name` on the graph: its name with spaces as underscores
+/// (`agent 0` of `simple` is `/agent_0`).
+pub fn agent_namespace(name: &str) -> String {
+    name.replace(' ', "_")
+}
+
+/// The simulator's parameters.
+pub fn params() -> ParamTable {
+    let decls = [
+        ParamDecl::new("scenario", ParameterValue::String("ranger_poacher_uav".into()))
+            .one_of(&["simple", "ranger_poacher_uav"])
+            .read_only(true)
+            .description("The game"),
+        ParamDecl::new("seed", ParameterValue::Integer(0))
+            .integer_range(0, i64::MAX, 1)
+            .read_only(true)
+            .description("Seed of the episode stream (the trainer's seed plays the in-process run's episodes)"),
+        ParamDecl::new("stream_index", ParameterValue::Integer(0))
+            .integer_range(0, 65535, 1)
+            .read_only(true)
+            .description("Which episode stream of the seed: stream s plays seed + s * 2^32, so simulators never repeat each other"),
+        ParamDecl::new("stream_id", ParameterValue::String(String::new()))
+            .read_only(true)
+            .description("Name of this stream in transitions and episodes; empty: the node's full name"),
+        ParamDecl::new("max_episode_len", ParameterValue::Integer(0))
+            .integer_range(0, 1_000_000, 1)
+            .read_only(true)
+            .description("Time limit in steps; 0: the game's (25 simple, 50 ranger_poacher_uav)"),
+        ParamDecl::new("episodes", ParameterValue::Integer(0))
+            .integer_range(0, i64::MAX, 1)
+            .description("Stop after this many episodes; 0: run until stopped"),
+        ParamDecl::new("reward", ParameterValue::String("original".into()))
+            .one_of(&["original", "shaped"])
+            .read_only(true)
+            .description("Reward in transitions: the game's, or the potential-shaped one"),
+        ParamDecl::new("gamma", ParameterValue::Double(0.95))
+            .double_range(0.0, 1.0, 0.0)
+            .read_only(true)
+            .description("Discount of the shaping potentials (the learner's gamma)"),
+        ParamDecl::new("mode", ParameterValue::String("lockstep".into()))
+            .one_of(&["lockstep", "realtime"])
+            .description("lockstep: step when every agent answered; realtime: step at `rate` with the latest commands"),
+        ParamDecl::new("rate", ParameterValue::Double(10.0))
+            .double_range(0.1, 10000.0, 0.0)
+            .description("Steps per second in realtime mode (10 = the world's own time)"),
+        ParamDecl::new("command_timeout", ParameterValue::Double(1.0))
+            .double_range(0.001, 3600.0, 0.0)
+            .description("Seconds to wait for a command (lockstep) or to keep using one (realtime); then zero"),
+        ParamDecl::new("startup_timeout", ParameterValue::Double(60.0))
+            .double_range(0.1, 3600.0, 0.0)
+            .description("Seconds to wait at start for every policy (and the trainer) to appear and answer"),
+        ParamDecl::new("wait_for_trainer", ParameterValue::Bool(false))
+            .description("Do not start before a trainer subscribes to /maddpg/transitions"),
+        ParamDecl::new("visualization_every", ParameterValue::Integer(1))
+            .integer_range(0, 1_000_000, 1)
+            .description("Publish odometry and markers every this many steps; 0: never"),
+    ];
+    let mut t = ParamTable::new();
+    for d in decls {
+        // The declarations above are fixed and distinct.
+        t.declare(d).expect("simulator parameters are well-formed");
+    }
+    t
+}
+
+fn int(t: &ParamTable, name: &str) -> i64 {
+    t.get_integer(name).unwrap_or_default()
+}
+
+fn float(t: &ParamTable, name: &str) -> f64 {
+    t.get_double(name).unwrap_or_default()
+}
+
+fn string(t: &ParamTable, name: &str) -> String {
+    t.get_string(name).unwrap_or_default().to_string()
+}
+
+fn secs(t: &ParamTable, name: &str) -> Duration {
+    Duration::from_secs_f64(float(t, name))
+}
+
+fn stamp_of(step: u64) -> Time {
+    Time::from_nanos(step as i64 * STEP_NANOS)
+}
+
+/// The game's episode stream this simulator plays.
+fn build_env(t: &ParamTable) -> Result<Env, NodeError> {
+    let bad = |name: &str, message: String| NodeError::Param {
+        name: name.into(),
+        message,
+    };
+    let game: GameName = string(t, "scenario")
+        .parse()
+        .map_err(|e| bad("scenario", format!("{e}")))?;
+    let mut settings = TrainParams::for_game(game);
+    let stream = int(t, "stream_index") as u64;
+    settings.seed = (int(t, "seed") as u64).wrapping_add(stream << 32);
+    if int(t, "max_episode_len") > 0 {
+        settings.max_episode_len = int(t, "max_episode_len") as u32;
+    }
+    settings.gamma = float(t, "gamma") as f32;
+    settings.reward = match string(t, "reward").as_str() {
+        "shaped" => RewardChoice::Shaped,
+        _ => RewardChoice::Original,
+    };
+    settings
+        .validate()
+        .map_err(|e| bad("reward", e.to_string()))?;
+    Ok(game_stream(&settings, 0))
+}
+
+struct AgentLink {
+    name: String,
+    observation: Publisher<AgentObservation>,
+    cmd_vel: Subscription<TwistStamped>,
+    odom: Publisher<Odometry>,
+    obs_topic: String,
+    command_speed: f64,
+    latest: Option<(Control, Instant)>,
+    answered: bool,
+}
+
+/// Counters of one simulator run.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct SimulatorStats {
+    /// Steps taken.
+    pub steps: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Commands that did not come in time (replaced by zero).
+    pub missed_commands: u64,
+    /// Commands dropped as malformed (non-finite) or answering an old stamp.
+    pub stale_commands: u64,
+    /// Wall-clock seconds from the first step.
+    pub seconds: f64,
+}
+
+/// Runs the simulator until `episodes` are done or `stop` is set.
+pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError> {
+    let t = node.params();
+    let mut env = build_env(&t)?;
+    let game = env.game().name();
+    let names = agent_names(game);
+    let stream_id = match string(&t, "stream_id") {
+        s if s.is_empty() => node.fqn(),
+        s => s,
+    };
+    let mut agents = Vec::with_capacity(names.len());
+    let mut waiter = Waiter::new()?;
+    for (i, name) in names.iter().enumerate() {
+        let ns = agent_namespace(name);
+        let obs_topic = format!("{ns}/observation");
+        let observation = node.publisher(&obs_topic, qos::reliable(10))?;
+        let mut cmd_vel = node.subscription(&format!("{ns}/cmd_vel"), qos::reliable(10))?;
+        waiter.register(&mut cmd_vel, i)?;
+        let odom = node.publisher(&format!("{ns}/odom"), qos::reliable(10))?;
+        agents.push(AgentLink {
+            name: name.to_string(),
+            observation,
+            cmd_vel,
+            odom,
+            obs_topic: node.resolve(&obs_topic),
+            command_speed: env.game().world().command_speed(i),
+            latest: None,
+            answered: false,
+        });
+    }
+    let clock: Publisher<Clock> = node.publisher("clock", qos::best_effort())?;
+    let markers: Publisher<MarkerArray> = node.publisher("world/markers", qos::reliable(1))?;
+    let transitions: Publisher<Transition> =
+        node.publisher("/maddpg/transitions", qos::keep_all())?;
+    let episodes_pub: Publisher<Episode> =
+        node.publisher("/maddpg/episodes", qos::reliable(100))?;
+    let status: Subscription<TrainingStatus> =
+        node.subscription("/maddpg/training_status", qos::reliable(10))?;
+
+    let startup_timeout = secs(&t, "startup_timeout");
+    wait_for_graph(
+        &node,
+        &agents,
+        &transitions,
+        t.get_bool("wait_for_trainer") == Some(true),
+        startup_timeout,
+        stop,
+    )?;
+    node.log(&format!(
+        "{} stream '{stream_id}': {} agents connected, {} mode",
+        game,
+        agents.len(),
+        string(&t, "mode")
+    ));
+
+    let n = agents.len();
+    let dims = game.obs_dims();
+    let mut obs64 = vec![0.0f64; dims.iter().copied().max().unwrap_or(0)];
+    let mut obs: Vec<f32> = Vec::with_capacity(dims.iter().sum());
+    let mut next_obs: Vec<f32> = Vec::with_capacity(obs.capacity());
+    let mut controls = vec![Control::ZERO; n];
+    let mut stats = SimulatorStats::default();
+    let mut sim_step: u64 = 0;
+    let start = Instant::now();
+    let mut first = true;
+    encode_all(&env, &mut obs64, &mut obs);
+    let mut live = node.params();
+    while !stop.load(Ordering::Relaxed) {
+        // Parameters set from outside take effect from the next episode on.
+        if env.step_in_episode() == 0 {
+            live = node.params();
+        }
+        let max_episodes = int(&live, "episodes") as u64;
+        if max_episodes > 0 && stats.episodes >= max_episodes {
+            break;
+        }
+        let stamp = stamp_of(sim_step);
+        let meta = StepMeta {
+            stamp,
+            episode: env.episode(),
+            step: env.step_in_episode(),
+            stream_id: stream_id.clone(),
+        };
+        let realtime = string(&live, "mode") == "realtime";
+        let timeout = secs(&live, "command_timeout");
+        if realtime {
+            let period = Duration::from_secs_f64(1.0 / float(&live, "rate"));
+            publish_observations(&env, &agents, &meta)?;
+            let due = start + period.mul_f64((sim_step + 1) as f64);
+            while Instant::now() < due && !stop.load(Ordering::Relaxed) {
+                take_commands(&mut agents, None, &mut stats);
+                waiter.wait(due.saturating_duration_since(Instant::now()));
+            }
+            take_commands(&mut agents, None, &mut stats);
+            for (c, a) in controls.iter_mut().zip(&agents) {
+                *c = match a.latest {
+                    Some((u, at)) if at.elapsed() <= timeout => u,
+                    _ => Control::ZERO,
+                };
+            }
+        } else {
+            let patience = if first { startup_timeout } else { timeout };
+            lockstep_commands(
+                &env,
+                &mut agents,
+                &mut waiter,
+                &meta,
+                patience,
+                first,
+                stop,
+                &mut stats,
+            )?;
+            for (c, a) in controls.iter_mut().zip(&agents) {
+                *c = if a.answered {
+                    a.latest.map(|(u, _)| u).unwrap_or(Control::ZERO)
+                } else {
+                    Control::ZERO
+                };
+            }
+        }
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+        first = false;
+        let result = env.step(&controls);
+        let rewards: Vec<f32> = result.train_rewards.iter().map(|&r| r as f32).collect();
+        let original: Vec<f32> = result.rewards.iter().map(|&r| r as f32).collect();
+        let (done, episode_over, outcome) = (result.done, result.episode_over, result.outcome);
+        sim_step += 1;
+        stats.steps += 1;
+        encode_all(&env, &mut obs64, &mut next_obs);
+        let transition = Transition {
+            stream_id: stream_id.clone(),
+            episode: meta.episode,
+            step: env.step_in_episode(),
+            obs_dims: dims.iter().map(|&d| d as u32).collect(),
+            obs: obs.clone(),
+            next_obs: next_obs.clone(),
+            actions: controls
+                .iter()
+                .flat_map(|c| [c.0.x as f32, c.0.y as f32])
+                .collect(),
+            rewards,
+            original_rewards: original,
+            done,
+            episode_over,
+        };
+        publish(&transitions, transition, "/maddpg/transitions")?;
+        let every = int(&live, "visualization_every") as u64;
+        if every > 0 && sim_step.is_multiple_of(every) {
+            publish_visualization(&env, &agents, &markers, stamp_of(sim_step))?;
+        }
+        // Best effort: a lost tick is replaced by the next one.
+        let _ = clock.publish(Clock {
+            clock: stamp_of(sim_step),
+        });
+        if let Some(o) = outcome {
+            publish(
+                &episodes_pub,
+                Episode::from_outcome(&stream_id, &o),
+                "/maddpg/episodes",
+            )?;
+            stats.episodes += 1;
+            env.reset();
+            encode_all(&env, &mut obs64, &mut obs);
+        } else {
+            std::mem::swap(&mut obs, &mut next_obs);
+        }
+    }
+    stats.seconds = start.elapsed().as_secs_f64();
+    // ros2-client does not expose RustDDS's wait for acknowledgements, and a trainer busy
+    // with an update round may be behind: when training, stay until the trainer says it
+    // has finished (or is gone), so no transition is lost with this participant.
+    if t.get_bool("wait_for_trainer") == Some(true) && !stop.load(Ordering::Relaxed) {
+        let deadline = Instant::now() + startup_timeout;
+        'linger: while Instant::now() < deadline && !stop.load(Ordering::Relaxed) {
+            while let Ok(Some((s, _))) = status.take() {
+                if s.state == "finished" || s.state == "stopped" {
+                    break 'linger;
+                }
+            }
+            if transitions.get_subscription_count(node.node()) == 0 {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    node.log(&format!(
+        "stopped after {} steps, {} episodes in {:.1} s ({:.0} steps/s); {} commands missed, {} stale",
+        stats.steps,
+        stats.episodes,
+        stats.seconds,
+        stats.steps as f64 / stats.seconds.max(1e-9),
+        stats.missed_commands,
+        stats.stale_commands
+    ));
+    Ok(stats)
+}
+
+fn encode_all(env: &Env, obs64: &mut [f64], out: &mut Vec<f32>) {
+    out.clear();
+    for (i, &d) in env.game().obs_dims().iter().enumerate() {
+        env.observe(AgentId(i), &mut obs64[..d]);
+        out.extend(obs64[..d].iter().map(|&v| v as f32));
+    }
+}
+
+fn wait_for_graph(
+    node: &RosNode,
+    agents: &[AgentLink],
+    transitions: &Publisher<Transition>,
+    wait_for_trainer: bool,
+    timeout: Duration,
+    stop: &AtomicBool,
+) -> Result<(), NodeError> {
+    let start = Instant::now();
+    loop {
+        let missing: Vec<String> = agents
+            .iter()
+            .filter(|a| {
+                a.observation.get_subscription_count(node.node()) == 0
+                    || a.cmd_vel.get_publisher_count(node.node()) == 0
+            })
+            .map(|a| a.name.clone())
+            .chain(
+                (wait_for_trainer && transitions.get_subscription_count(node.node()) == 0)
+                    .then(|| "trainer".to_string()),
+            )
+            .collect();
+        if missing.is_empty() || stop.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        if start.elapsed() > timeout {
+            return Err(NodeError::Timeout(format!(
+                "no policy node answered for {} (and trainer: {wait_for_trainer}) within startup_timeout = {:.0} s; start `maddpg node policy --ros-args -p agent:=<name>` for each",
+                missing.join(", "),
+                timeout.as_secs_f64()
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn publish_observations(env: &Env, agents: &[AgentLink], meta: &StepMeta) -> Result<(), NodeError> {
+    for (i, a) in agents.iter().enumerate() {
+        let msg = AgentObservation::from_observation(&env.game().observation(AgentId(i)), meta);
+        publish(&a.observation, msg, &a.obs_topic)?;
+    }
+    Ok(())
+}
+
+/// Reads every waiting command; keeps the latest per agent. With `stamp`, only commands
+/// answering that stamp count (and mark the agent as answered).
+fn take_commands(agents: &mut [AgentLink], stamp: Option<Time>, stats: &mut SimulatorStats) {
+    for a in agents.iter_mut() {
+        while let Ok(Some((cmd, _))) = a.cmd_vel.take() {
+            let v = Vec2::new(cmd.twist.linear.x, cmd.twist.linear.y);
+            let fresh = stamp.is_none_or(|s| cmd.header.stamp == s);
+            if !fresh || !v.x.is_finite() || !v.y.is_finite() {
+                stats.stale_commands += u64::from(stamp.is_some() || !fresh);
+                continue;
+            }
+            a.latest = Some((Control::from_velocity(v, a.command_speed), Instant::now()));
+            if stamp.is_some() {
+                a.answered = true;
+            }
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn lockstep_commands(
+    env: &Env,
+    agents: &mut [AgentLink],
+    waiter: &mut Waiter,
+    meta: &StepMeta,
+    patience: Duration,
+    first: bool,
+    stop: &AtomicBool,
+    stats: &mut SimulatorStats,
+) -> Result<(), NodeError> {
+    for a in agents.iter_mut() {
+        a.answered = false;
+    }
+    publish_observations(env, agents, meta)?;
+    let start = Instant::now();
+    let mut last_publish = start;
+    loop {
+        take_commands(agents, Some(meta.stamp), stats);
+        if agents.iter().all(|a| a.answered) || stop.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        let waited = start.elapsed();
+        if waited >= patience {
+            let late: Vec<&str> = agents
+                .iter()
+                .filter(|a| !a.answered)
+                .map(|a| a.name.as_str())
+                .collect();
+            if first {
+                return Err(NodeError::Timeout(format!(
+                    "no command from {} within startup_timeout = {:.0} s (a policy answers once it has weights: from the trainer, or -p weights_file:=...)",
+                    late.join(", "),
+                    patience.as_secs_f64()
+                )));
+            }
+            stats.missed_commands += late.len() as u64;
+            return Ok(());
+        }
+        // At start a policy may still be waiting for its weights: ask again now and then.
+        if first && last_publish.elapsed() > Duration::from_millis(500) {
+            publish_observations(env, agents, meta)?;
+            last_publish = Instant::now();
+        }
+        waiter.wait((patience - waited).min(Duration::from_millis(100)));
+    }
+}
+
+fn publish_visualization(
+    env: &Env,
+    agents: &[AgentLink],
+    markers: &Publisher<MarkerArray>,
+    stamp: Time,
+) -> Result<(), NodeError> {
+    let header = || Header {
+        stamp,
+        frame_id: maddpg_msgs::convert::WORLD_FRAME.to_string(),
+    };
+    let world = env.game().world();
+    for (i, a) in agents.iter().enumerate() {
+        let body = &world.bodies[i];
+        let mut odom = Odometry {
+            header: header(),
+            child_frame_id: format!("{}/base_link", agent_namespace(&a.name)),
+            ..Default::default()
+        };
+        odom.pose.pose.position = maddpg_msgs::geometry_msgs::Point::planar(body.pos.x, body.pos.y);
+        odom.twist.twist.linear = Vector3::planar(body.vel.x, body.vel.y);
+        publish(&a.odom, odom, "odom")?;
+    }
+    let scene = env.game().scene();
+    let array = MarkerArray {
+        markers: scene
+            .discs
+            .iter()
+            .enumerate()
+            .map(|(id, d)| Marker {
+                header: header(),
+                ns: "world".into(),
+                id: id as i32,
+                r#type: Marker::SPHERE,
+                action: Marker::ADD,
+                pose: Pose {
+                    position: maddpg_msgs::geometry_msgs::Point::planar(d.pos[0], d.pos[1]),
+                    ..Default::default()
+                },
+                scale: Vector3 {
+                    x: 2.0 * d.radius,
+                    y: 2.0 * d.radius,
+                    z: 2.0 * d.radius,
+                },
+                color: ColorRGBA {
+                    r: d.color[0],
+                    g: d.color[1],
+                    b: d.color[2],
+                    a: d.alpha,
+                },
+                ..Default::default()
+            })
+            .collect(),
+    };
+    publish(markers, array, "world/markers")
+}

@@ -1,0 +1,333 @@
+//! The trainer node: transitions from every simulator stream into the learner, weights
+//! out to the policy nodes, a status now and then, and the same run folder as
+//! `maddpg train`. The learning is `maddpg_learn::train::Learning`; this module only moves
+//! messages and files.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use maddpg_learn::run::{ensure_run_dir, new_run_dir, write_final, write_params, write_progress};
+use maddpg_learn::settings::TrainParams;
+use maddpg_learn::train::Learning;
+use maddpg_learn::{Action, CriticAction};
+use maddpg_msgs::{Episode, PolicyWeights, TrainingStatus, Transition, agent_names};
+use maddpg_world::GameName;
+use ros2_client::{Publisher, Subscription};
+use serde_json::Value;
+
+use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
+use crate::simulator::agent_namespace;
+use crate::{ParamDecl, ParamTable, ParameterValue};
+
+/// The trainer's parameters for `game`: every training parameter of `maddpg train` (its
+/// defaults are the game's) and the node's own.
+pub fn params(game: GameName) -> ParamTable {
+    let mut t = ParamTable::new();
+    let defaults = serde_json::to_value(TrainParams::for_game(game)).unwrap_or(Value::Null);
+    // TrainParams is a flat table of numbers, strings and number lists: always declarable.
+    t.declare_json_defaults(&defaults)
+        .expect("training parameters are declarable");
+    let _ = t.constrain(
+        "scenario",
+        crate::Constraint::OneOf(vec!["simple".into(), "ranger_poacher_uav".into()]),
+    );
+    let own = [
+        ParamDecl::new("run_dir", ParameterValue::String(String::new()))
+            .read_only(true)
+            .description("Run folder to write; empty: a new runs/<scenario>-NNN"),
+        ParamDecl::new("status_period", ParameterValue::Double(1.0))
+            .double_range(0.01, 3600.0, 0.0)
+            .description("Seconds between training status messages"),
+        ParamDecl::new("weights_every", ParameterValue::Integer(1))
+            .integer_range(1, 1_000_000, 1)
+            .description("Publish the actors' weights after every this many update rounds"),
+        ParamDecl::new("progress", ParameterValue::Bool(false))
+            .description("Print a progress line per curve block to stderr"),
+    ];
+    for d in own {
+        t.declare(d).expect("trainer parameters are well-formed");
+    }
+    t
+}
+
+/// The training parameters the table holds, checked as `maddpg train` checks them.
+pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
+    let game: GameName = t
+        .get_string("scenario")
+        .unwrap_or_default()
+        .parse()
+        .map_err(|e| NodeError::Param {
+            name: "scenario".into(),
+            message: format!("{e}"),
+        })?;
+    let names = TrainParams::names();
+    let Value::Object(map) = t.to_json_of(&names) else {
+        return Err(NodeError::Run("parameters are not a table".into()));
+    };
+    let overrides: BTreeMap<String, Value> = map.into_iter().collect();
+    let p = TrainParams::for_game(game)
+        .with_overrides(&overrides, "trainer parameters")
+        .map_err(|e| NodeError::Run(e.to_string()))?;
+    p.validate().map_err(|e| NodeError::Run(e.to_string()))?;
+    if p.critic_action != CriticAction::Control {
+        return Err(NodeError::Param {
+            name: "critic_action".into(),
+            message: "the graph's transitions carry the control u; use critic_action:=control"
+                .into(),
+        });
+    }
+    Ok(p)
+}
+
+#[derive(Default)]
+struct StreamEpisode {
+    original: Vec<f64>,
+    shaped: Vec<f64>,
+}
+
+/// What one trainer run did.
+#[derive(Debug, Clone)]
+pub struct TrainerSummary {
+    /// The run folder.
+    pub dir: PathBuf,
+    /// Episodes learned from.
+    pub episodes: u64,
+    /// Transitions learned from.
+    pub train_step: u64,
+    /// Update rounds.
+    pub updates: u64,
+    /// Transitions refused.
+    pub rejected: u64,
+    /// Transitions per stream id.
+    pub streams: BTreeMap<String, u64>,
+    /// Wall-clock seconds from the first transition.
+    pub seconds: f64,
+}
+
+/// Runs the trainer until its `episodes` are learned from or `stop` is set.
+pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeError> {
+    let t = node.params();
+    let params = train_params(&t)?;
+    let run_dir = t.get_string("run_dir").unwrap_or_default().to_string();
+    let dir = if run_dir.is_empty() {
+        new_run_dir(std::path::Path::new("runs"), params.scenario.as_str())
+    } else {
+        let d = PathBuf::from(&run_dir);
+        ensure_run_dir(&d).map(|()| d)
+    }
+    .map_err(|e| NodeError::Run(e.to_string()))?;
+    write_params(&dir, &params).map_err(|e| NodeError::Run(e.to_string()))?;
+    let mut learning = Learning::new(params.clone()).map_err(|e| NodeError::Run(e.to_string()))?;
+    let names = agent_names(params.scenario);
+    let dims = params.scenario.obs_dims();
+    let n = names.len();
+
+    let mut transitions: Subscription<Transition> =
+        node.subscription("/maddpg/transitions", qos::keep_all())?;
+    let _episodes: Subscription<Episode> =
+        node.subscription("/maddpg/episodes", qos::reliable(100))?;
+    let status_pub: Publisher<TrainingStatus> =
+        node.publisher("/maddpg/training_status", qos::reliable(10))?;
+    let mut weight_pubs: Vec<(Publisher<PolicyWeights>, String)> = Vec::with_capacity(n);
+    for name in names {
+        let topic = format!("/{}/policy_weights", agent_namespace(name));
+        weight_pubs.push((node.publisher(&topic, qos::latched())?, topic));
+    }
+    let mut waiter = Waiter::new()?;
+    waiter.register(&mut transitions, 0)?;
+
+    let mut version = 0u64;
+    let publish_weights = |learning: &Learning, version: u64| -> Result<(), NodeError> {
+        for (i, (p, topic)) in weight_pubs.iter().enumerate() {
+            let policy = learning
+                .learner()
+                .policy(i)
+                .map_err(|e| NodeError::Run(e.to_string()))?;
+            let msg = crate::weights::weights_message(
+                i,
+                names[i],
+                version,
+                learning.train_step(),
+                policy,
+            );
+            publish(p, msg, topic)?;
+        }
+        Ok(())
+    };
+    publish_weights(&learning, version)?;
+    node.log(&format!(
+        "training {} for {} episodes into {}; initial weights published",
+        params.scenario,
+        params.episodes,
+        dir.display()
+    ));
+
+    let weights_every = t.get_integer("weights_every").unwrap_or(1).max(1) as u64;
+    let status_period = Duration::from_secs_f64(t.get_double("status_period").unwrap_or(1.0));
+    let progress = t.get_bool("progress") == Some(true);
+    let mut open: BTreeMap<String, StreamEpisode> = BTreeMap::new();
+    let mut streams: BTreeMap<String, u64> = BTreeMap::new();
+    let mut updates = 0u64;
+    let mut rejected = 0u64;
+    let mut last_loss: Option<(Vec<f32>, Vec<f32>)> = None;
+    let mut last_status = Instant::now();
+    let mut started: Option<Instant> = None;
+    let mut actions: Vec<Action> = Vec::with_capacity(n);
+    let mut state = "waiting";
+    while !stop.load(Ordering::Relaxed) && learning.episodes_done() < params.episodes {
+        let mut took = false;
+        while learning.episodes_done() < params.episodes {
+            let Ok(Some((tr, _))) = transitions.take() else {
+                break;
+            };
+            took = true;
+            started.get_or_insert_with(Instant::now);
+            if let Err(e) = tr.validate(dims) {
+                rejected += 1;
+                if rejected.is_power_of_two() {
+                    node.log(&format!(
+                        "refused a transition from '{}' ({rejected} so far): {e}",
+                        tr.stream_id
+                    ));
+                }
+                continue;
+            }
+            actions.clear();
+            actions.extend(
+                tr.actions
+                    .chunks_exact(2)
+                    .map(|u| Action::from_control([u[0], u[1]])),
+            );
+            let mut obs_rows: Vec<&[f32]> = Vec::with_capacity(n);
+            let mut next_rows: Vec<&[f32]> = Vec::with_capacity(n);
+            for i in 0..n {
+                // validate() checked every slice.
+                obs_rows.push(tr.agent_slice(&tr.obs, i).unwrap_or(&[]));
+                next_rows.push(tr.agent_slice(&tr.next_obs, i).unwrap_or(&[]));
+            }
+            let stats = learning
+                .record_step(
+                    &obs_rows,
+                    &actions,
+                    &tr.rewards,
+                    &next_rows,
+                    tr.done,
+                    &mut (),
+                )
+                .map_err(|e| NodeError::Run(e.to_string()))?;
+            *streams.entry(tr.stream_id.clone()).or_default() += 1;
+            let ep = open
+                .entry(tr.stream_id.clone())
+                .or_insert_with(|| StreamEpisode {
+                    original: vec![0.0; n],
+                    shaped: vec![0.0; n],
+                });
+            for i in 0..n {
+                ep.original[i] += f64::from(tr.original_rewards[i]);
+                ep.shaped[i] += f64::from(tr.rewards[i]);
+            }
+            if let Some(s) = stats {
+                updates += 1;
+                state = "training";
+                last_loss = Some((
+                    s.agents.iter().map(|a| a.q_loss).collect(),
+                    s.agents.iter().map(|a| a.p_loss).collect(),
+                ));
+                if updates.is_multiple_of(weights_every) {
+                    version += 1;
+                    publish_weights(&learning, version)?;
+                }
+            } else if state == "waiting" {
+                state = "warming_up";
+            }
+            if tr.episode_over {
+                let ep = open.remove(&tr.stream_id).unwrap_or_default();
+                learning.add_rewards(&ep.original, &ep.shaped);
+                if learning.end_episode(None, &mut ()) {
+                    write_progress(&dir, &params, &learning)
+                        .map_err(|e| NodeError::Run(e.to_string()))?;
+                    if progress && let Some(b) = learning.log().blocks().last() {
+                        eprintln!(
+                            "episodes {:>6}  steps {:>8}  mean reward {:>9.3}  agents {:?}  {:.1} s",
+                            b.episode,
+                            learning.train_step(),
+                            b.total,
+                            b.agents
+                                .iter()
+                                .map(|r| (r * 1000.0).round() / 1000.0)
+                                .collect::<Vec<_>>(),
+                            started.map_or(0.0, |s| s.elapsed().as_secs_f64())
+                        );
+                    }
+                }
+            }
+        }
+        if last_status.elapsed() >= status_period {
+            last_status = Instant::now();
+            let status = status_message(&learning, updates, rejected, &last_loss, state);
+            publish(&status_pub, status, "/maddpg/training_status")?;
+        }
+        if !took {
+            waiter.wait(Duration::from_millis(50).min(status_period));
+        }
+    }
+    write_final(&dir, &params, &learning).map_err(|e| NodeError::Run(e.to_string()))?;
+    let finished = learning.episodes_done() >= params.episodes;
+    let status = status_message(
+        &learning,
+        updates,
+        rejected,
+        &last_loss,
+        if finished { "finished" } else { "stopped" },
+    );
+    publish(&status_pub, status, "/maddpg/training_status")?;
+    publish_weights(&learning, version + 1)?;
+    let summary = TrainerSummary {
+        dir,
+        episodes: learning.episodes_done(),
+        train_step: learning.train_step(),
+        updates,
+        rejected,
+        streams,
+        seconds: started.map_or(0.0, |s| s.elapsed().as_secs_f64()),
+    };
+    node.log(&format!(
+        "{} after {} episodes, {} steps, {} updates in {:.1} s; run folder {}",
+        if finished { "finished" } else { "stopped" },
+        summary.episodes,
+        summary.train_step,
+        summary.updates,
+        summary.seconds,
+        summary.dir.display()
+    ));
+    // Give late subscribers a moment to take the final status and weights.
+    std::thread::sleep(Duration::from_millis(300));
+    Ok(summary)
+}
+
+fn status_message(
+    learning: &Learning,
+    updates: u64,
+    rejected: u64,
+    loss: &Option<(Vec<f32>, Vec<f32>)>,
+    state: &str,
+) -> TrainingStatus {
+    let log = learning.log();
+    TrainingStatus {
+        episodes: learning.episodes_done(),
+        train_step: learning.train_step(),
+        updates,
+        buffer_len: learning.learner().replay().len() as u64,
+        mean_recent_returns: if log.episodes_done() == 0 {
+            Vec::new()
+        } else {
+            log.recent_means(log.save_rate())
+        },
+        q_loss: loss.as_ref().map(|l| l.0.clone()).unwrap_or_default(),
+        p_loss: loss.as_ref().map(|l| l.1.clone()).unwrap_or_default(),
+        rejected_messages: rejected,
+        state: state.into(),
+    }
+}

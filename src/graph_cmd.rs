@@ -1,0 +1,138 @@
+//! `maddpg node` and `maddpg launch`: the ROS 2 graph. The nodes and the launcher are in
+//! the `maddpg-nodes` crate; this file only reads the command line.
+
+use std::ffi::OsString;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::{Result, bail};
+use clap::{Args, ValueEnum};
+use maddpg_nodes::NodeKind;
+use maddpg_nodes::launch::{LaunchSpec, plan, preset_file, supervise};
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+fn on_ctrl_c() -> Result<()> {
+    ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst))
+        .map_err(|e| anyhow::anyhow!("cannot catch Ctrl-C: {e}"))
+}
+
+/// Which node.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Kind {
+    /// Steps the game; publishes observations, odometry, markers, transitions, episodes.
+    Simulator,
+    /// Drives one agent: observation in, cmd_vel out.
+    Policy,
+    /// Learns from the transitions; publishes weights and a status; writes the run folder.
+    Trainer,
+}
+
+#[derive(Args)]
+pub struct NodeArgs {
+    /// The node to run.
+    kind: Kind,
+    /// ROS 2 arguments: --ros-args -p name:=value -r __ns:=/x -r __node:=y --params-file F.
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+    ros_args: Vec<OsString>,
+}
+
+pub fn node(args: &NodeArgs) -> Result<()> {
+    on_ctrl_c()?;
+    let kind = match args.kind {
+        Kind::Simulator => NodeKind::Simulator,
+        Kind::Policy => NodeKind::Policy,
+        Kind::Trainer => NodeKind::Trainer,
+    };
+    kind.run(args.ros_args.clone(), &STOP)?;
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct LaunchArgs {
+    /// Preset in params/: ranger_poacher_uav (default), shaped, simple, deploy.
+    #[arg(default_value = "ranger_poacher_uav")]
+    preset: String,
+    /// Use this parameter file instead of the preset's.
+    #[arg(long)]
+    params_file: Option<PathBuf>,
+    /// Simulator streams feeding the one trainer (each with its own policy nodes).
+    #[arg(long, default_value_t = 1)]
+    streams: usize,
+    /// Deployment: the run folder (or policy.safetensors) whose policies play.
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    /// Training: the run folder to write (default: a new runs/<scenario>-NNN).
+    #[arg(long)]
+    run_dir: Option<PathBuf>,
+    /// Training: episodes in all; deployment: episodes per simulator.
+    #[arg(long)]
+    episodes: Option<u64>,
+    /// Training: the seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Training: any other trainer parameter, `name:=value` (repeatable).
+    #[arg(long = "set", value_name = "NAME:=VALUE")]
+    set: Vec<String>,
+}
+
+pub fn launch(args: &LaunchArgs) -> Result<()> {
+    if args.streams == 0 {
+        bail!("--streams must be at least 1");
+    }
+    let params_file = match &args.params_file {
+        Some(p) => p.clone(),
+        None => preset_file(
+            &args.preset,
+            &[
+                PathBuf::from("params"),
+                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("params"),
+            ],
+        )?,
+    };
+    let mut trainer_overrides = args.set.clone();
+    if let Some(d) = &args.run_dir {
+        trainer_overrides.push(format!("run_dir:={}", d.display()));
+    }
+    if let Some(s) = args.seed {
+        trainer_overrides.push(format!("seed:={s}"));
+    }
+    let deploy = args.weights.is_some();
+    if let (Some(e), false) = (args.episodes, deploy) {
+        trainer_overrides.push(format!("episodes:={e}"));
+    }
+    let spec = LaunchSpec {
+        params_file,
+        streams: args.streams,
+        weights: args.weights.clone(),
+        trainer_overrides,
+        deploy_episodes: if deploy {
+            args.episodes.unwrap_or(0)
+        } else {
+            0
+        },
+    };
+    let (children, train) = plan(&spec)?;
+    on_ctrl_c()?;
+    match &train {
+        Some(p) => eprintln!(
+            "launch: training {} for {} episodes through the graph: {} processes ({} stream(s)); Ctrl-C stops all",
+            p.scenario,
+            p.episodes,
+            children.len(),
+            spec.streams
+        ),
+        None => eprintln!(
+            "launch: deployment of {}: {} processes; Ctrl-C stops all",
+            spec.weights
+                .as_ref()
+                .map(|w| w.display().to_string())
+                .unwrap_or_default(),
+            children.len()
+        ),
+    }
+    let start = std::time::Instant::now();
+    supervise(&std::env::current_exe()?, children, &STOP)?;
+    eprintln!("launch: done in {:.1} s", start.elapsed().as_secs_f64());
+    Ok(())
+}
