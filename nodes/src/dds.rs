@@ -57,12 +57,19 @@ pub mod qos {
             .history(History::KeepLast { depth })
     }
 
-    /// Reliable, keep all, and a publisher that waits rather than drop: transitions, which
-    /// the trainer must all see.
+    /// Samples a transitions reader holds for a trainer busy with an update round.
+    pub const TRANSITION_DEPTH: usize = 1 << 16;
+
+    /// Reliable, keep the last [`TRANSITION_DEPTH`], and a publisher that waits rather than
+    /// drop: transitions, which the trainer must all see. Not `KeepAll`: without resource
+    /// limits (which ros2-client cannot set) RustDDS keeps only 64 samples of a `KeepAll`
+    /// topic and silently drops older ones a busy reader has not taken yet.
     pub fn keep_all() -> QosProfile {
         QosProfile::publisher_default()
             .reliability_reliable(WhenFull::Wait(Duration::from_secs(5)))
-            .history(History::KeepAll)
+            .history(History::KeepLast {
+                depth: TRANSITION_DEPTH,
+            })
     }
 
     /// Reliable, transient local, depth 1: a late joiner gets the latest (weights).
@@ -182,7 +189,7 @@ impl RosNode {
             .name("ros2-spinner".into())
             .spawn(move || {
                 if let Err(e) = futures::executor::block_on(spinner.spin()) {
-                    eprintln!("[{fqn}] parameter services stopped: {e}");
+                    log_line(&format!("[{fqn}] parameter services stopped: {e}"));
                 }
             })
             .map_err(|e| NodeError::Run(format!("starting the spinner thread: {e}")))?;
@@ -263,8 +270,18 @@ impl RosNode {
 
     /// Writes a line to stderr under the node's name (rosout carries the same through ros2-client).
     pub fn log(&self, text: &str) {
-        eprintln!("[{}] {text}", self.fqn());
+        log_line(&format!("[{}] {text}", self.fqn()));
     }
+}
+
+/// Writes `line` and a newline to stderr in one write, so that the lines of the
+/// processes of a launch sharing one terminal do not interleave.
+pub fn log_line(line: &str) {
+    use std::io::Write;
+    let mut bytes = Vec::with_capacity(line.len() + 1);
+    bytes.extend_from_slice(line.as_bytes());
+    bytes.push(b'\n');
+    let _ = std::io::stderr().write_all(&bytes);
 }
 
 /// Sleeps until one of the registered subscriptions may have data, or a time-out.

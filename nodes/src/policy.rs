@@ -179,7 +179,10 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
             match crate::weights::policy_from_message(&w, noise) {
                 Ok(p) => {
                     if version.is_none() {
-                        node.log(&format!("weights version {} arrived", w.version));
+                        node.log(&format!(
+                            "first weights: version {} (trainer step {})",
+                            w.version, w.train_step
+                        ));
                     }
                     version = Some(w.version);
                     policy = Some(p);
@@ -244,5 +247,12 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
             explore = node.params().get_bool("explore").unwrap_or(true);
         }
     }
+    node.log(&format!(
+        "stopped: {} commands, {} weight messages (latest version {}), {} messages refused",
+        stats.commands,
+        stats.weights,
+        version.map_or("none".to_string(), |v| v.to_string()),
+        stats.rejected
+    ));
     Ok(stats)
 }

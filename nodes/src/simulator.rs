@@ -140,7 +140,6 @@ struct AgentLink {
     observation: Publisher<AgentObservation>,
     cmd_vel: Subscription<TwistStamped>,
     odom: Publisher<Odometry>,
-    obs_topic: String,
     command_speed: f64,
     latest: Option<(Control, Instant)>,
     answered: bool,
@@ -185,7 +184,6 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             observation,
             cmd_vel,
             odom,
-            obs_topic: node.resolve(&obs_topic),
             command_speed: env.game().world().command_speed(i),
             latest: None,
             answered: false,
@@ -408,7 +406,9 @@ fn wait_for_graph(
 fn publish_observations(env: &Env, agents: &[AgentLink], meta: &StepMeta) -> Result<(), NodeError> {
     for (i, a) in agents.iter().enumerate() {
         let msg = AgentObservation::from_observation(&env.game().observation(AgentId(i)), meta);
-        publish(&a.observation, msg, &a.obs_topic)?;
+        // A full send window means a subscriber that stopped answering acknowledgements
+        // (a killed policy node, until its lease runs out): the step goes on without it.
+        let _ = a.observation.publish(msg);
     }
     Ok(())
 }
@@ -500,7 +500,7 @@ fn publish_visualization(
         };
         odom.pose.pose.position = maddpg_msgs::geometry_msgs::Point::planar(body.pos.x, body.pos.y);
         odom.twist.twist.linear = Vector3::planar(body.vel.x, body.vel.y);
-        publish(&a.odom, odom, "odom")?;
+        let _ = a.odom.publish(odom);
     }
     let scene = env.game().scene();
     let array = MarkerArray {
@@ -533,5 +533,6 @@ fn publish_visualization(
             })
             .collect(),
     };
-    publish(markers, array, "world/markers")
+    let _ = markers.publish(array);
+    Ok(())
 }

@@ -127,7 +127,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
     let mut transitions: Subscription<Transition> =
         node.subscription("/maddpg/transitions", qos::keep_all())?;
     let _episodes: Subscription<Episode> =
-        node.subscription("/maddpg/episodes", qos::reliable(100))?;
+        node.subscription("/maddpg/episodes", qos::reliable(1000))?;
     let status_pub: Publisher<TrainingStatus> =
         node.publisher("/maddpg/training_status", qos::reliable(10))?;
     let mut weight_pubs: Vec<(Publisher<PolicyWeights>, String)> = Vec::with_capacity(n);
@@ -249,7 +249,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
                     write_progress(&dir, &params, &learning)
                         .map_err(|e| NodeError::Run(e.to_string()))?;
                     if progress && let Some(b) = learning.log().blocks().last() {
-                        eprintln!(
+                        crate::dds::log_line(&format!(
                             "episodes {:>6}  steps {:>8}  mean reward {:>9.3}  agents {:?}  {:.1} s",
                             b.episode,
                             learning.train_step(),
@@ -259,7 +259,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
                                 .map(|r| (r * 1000.0).round() / 1000.0)
                                 .collect::<Vec<_>>(),
                             started.map_or(0.0, |s| s.elapsed().as_secs_f64())
-                        );
+                        ));
                     }
                 }
             }
@@ -294,12 +294,14 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
         seconds: started.map_or(0.0, |s| s.elapsed().as_secs_f64()),
     };
     node.log(&format!(
-        "{} after {} episodes, {} steps, {} updates in {:.1} s; run folder {}",
+        "{} after {} episodes, {} steps, {} updates in {:.1} s; transitions per stream {:?}; {} refused; run folder {}",
         if finished { "finished" } else { "stopped" },
         summary.episodes,
         summary.train_step,
         summary.updates,
         summary.seconds,
+        summary.streams,
+        summary.rejected,
         summary.dir.display()
     ));
     // Give late subscribers a moment to take the final status and weights.

@@ -1,0 +1,339 @@
+//! End-to-end tests of the ROS 2 graph: the real `maddpg` program starts real node
+//! processes that talk over DDS. Run them inside `../shared/tools/isolated-net` (CI does);
+//! started elsewhere they keep to loopback and a domain id of their own.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use common::{scratch, text};
+
+/// One graph at a time: each is several processes on a 2-core machine.
+static GRAPH: Mutex<()> = Mutex::new(());
+
+/// A DDS domain per test, so that graphs of different tests never meet.
+fn dds_env(cmd: &mut Command, domain: u16) -> &mut Command {
+    cmd.env("ROS_DOMAIN_ID", domain.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .env_remove("ROS_LOCALHOST_ONLY")
+}
+
+fn maddpg_in(domain: u16, args: &[&str]) -> Output {
+    dds_env(&mut Command::new(env!("CARGO_BIN_EXE_maddpg")), domain)
+        .args(args)
+        .output()
+        .expect("the maddpg binary runs")
+}
+
+fn spawn_node(domain: u16, args: &[&str], log: &Path) -> Child {
+    let file = std::fs::File::create(log).unwrap();
+    dds_env(&mut Command::new(env!("CARGO_BIN_EXE_maddpg")), domain)
+        .arg("node")
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(file)
+        .spawn()
+        .expect("a node starts")
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn lock() -> std::sync::MutexGuard<'static, ()> {
+    GRAPH.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// The `(stream, transitions)` pairs of the trainer's final log line.
+fn stream_counts(log: &str) -> Vec<(String, u64)> {
+    let line = log
+        .lines()
+        .find(|l| l.contains("transitions per stream"))
+        .unwrap_or_else(|| panic!("no trainer summary in:\n{log}"));
+    let inner = line
+        .split('{')
+        .nth(1)
+        .and_then(|r| r.split('}').next())
+        .unwrap();
+    inner
+        .split(", ")
+        .filter(|p| !p.is_empty())
+        .map(|p| {
+            let (k, v) = p.split_once(": ").unwrap();
+            (k.trim_matches('"').to_string(), v.parse().unwrap())
+        })
+        .collect()
+}
+
+/// The latest weights version each policy node reported when it stopped.
+fn final_versions(log: &str) -> Vec<(String, Option<u64>)> {
+    log.lines()
+        .filter(|l| l.contains("/policy] stopped:"))
+        .map(|l| {
+            let node = l
+                .split(']')
+                .next()
+                .unwrap()
+                .trim_start_matches('[')
+                .to_string();
+            let v = l
+                .split("latest version ")
+                .nth(1)
+                .and_then(|r| r.split(')').next())
+                .and_then(|v| v.parse().ok());
+            (node, v)
+        })
+        .collect()
+}
+
+const SMALL: &[&str] = &[
+    "--set",
+    "max_episode_len:=10",
+    "--set",
+    "batch_size:=16",
+    "--set",
+    "update_every:=10",
+    "--set",
+    "save_rate:=10",
+    "--set",
+    "hidden:=[16, 16]",
+];
+
+#[test]
+fn a_short_lockstep_training_run_writes_its_folder_and_weights_reach_every_policy() {
+    let _g = lock();
+    let dir = scratch("graph-train");
+    let run = dir.join("run");
+    let mut args = vec!["launch", "--episodes", "40", "--run-dir", path(&run)];
+    args.extend_from_slice(SMALL);
+    let o = maddpg_in(61, &args);
+    let log = text(&o);
+    assert!(o.status.success(), "{log}");
+    for f in [
+        "params.yaml",
+        "curve.csv",
+        "curve.png",
+        "checkpoint.json",
+        "policy.safetensors",
+        "ranger_poacher_uav_rewards.pkl",
+    ] {
+        assert!(run.join(f).is_file(), "{f} missing; log:\n{log}");
+    }
+    let curve = std::fs::read_to_string(run.join("curve.csv")).unwrap();
+    assert_eq!(
+        curve.lines().count(),
+        1 + 4,
+        "4 blocks of 10 episodes:\n{curve}"
+    );
+    assert!(log.contains("finished after 40 episodes"), "{log}");
+    let versions = final_versions(&log);
+    assert_eq!(versions.len(), 3, "{log}");
+    // Up to 400 steps, warm-up 160, an update every 10: each round a weights version.
+    for (node, v) in versions {
+        assert!(
+            v.is_some_and(|v| v >= 10),
+            "{node} saw weights {v:?}:\n{log}"
+        );
+    }
+    let params = std::fs::read_to_string(run.join("params.yaml")).unwrap();
+    assert!(params.contains("batch_size: 16"), "{params}");
+}
+
+#[test]
+fn two_simulator_streams_feed_one_trainer_and_both_are_learned_from() {
+    let _g = lock();
+    let dir = scratch("graph-streams");
+    let run = dir.join("run");
+    let mut args = vec![
+        "launch",
+        "--streams",
+        "2",
+        "--episodes",
+        "30",
+        "--run-dir",
+        path(&run),
+    ];
+    args.extend_from_slice(SMALL);
+    let o = maddpg_in(62, &args);
+    let log = text(&o);
+    assert!(o.status.success(), "{log}");
+    let counts = stream_counts(&log);
+    assert_eq!(
+        counts,
+        vec![
+            ("/s1/simulator".to_string(), 150),
+            ("/s2/simulator".to_string(), 150)
+        ],
+        "15 episodes of 10 steps from each stream:\n{log}"
+    );
+    // Every policy node of both streams got the same trainer's weights.
+    let versions = final_versions(&log);
+    assert_eq!(versions.len(), 6, "{log}");
+    assert!(
+        versions.iter().all(|(_, v)| v.is_some_and(|v| v >= 5)),
+        "{versions:?}"
+    );
+    assert!(run.join("policy.safetensors").is_file());
+}
+
+#[test]
+fn a_deployment_plays_episodes_with_weights_from_a_finished_run() {
+    let _g = lock();
+    let dir = scratch("graph-deploy");
+    let run = dir.join("trained");
+    let o = common::maddpg(&[
+        "train",
+        "--episodes",
+        "4",
+        "--out",
+        path(&run),
+        "--max-episode-len",
+        "5",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let params = dir.join("deploy.yaml");
+    std::fs::write(
+        &params,
+        "/**/simulator:\n  ros__parameters:\n    scenario: ranger_poacher_uav\n    mode: realtime\n    rate: 100.0\n    command_timeout: 0.5\n    max_episode_len: 20\n    episodes: 3\n/**/policy:\n  ros__parameters:\n    scenario: ranger_poacher_uav\n    explore: false\n",
+    )
+    .unwrap();
+    let o = maddpg_in(
+        63,
+        &[
+            "launch",
+            "deploy",
+            "--params-file",
+            path(&params),
+            "--weights",
+            path(&run),
+        ],
+    );
+    let log = text(&o);
+    assert!(o.status.success(), "{log}");
+    assert!(log.contains(" 3 episodes in "), "{log}");
+    // The weights came from the file, not from a trainer; every policy answered.
+    for line in log.lines().filter(|l| l.contains("/policy] stopped:")) {
+        assert!(line.contains("0 weight messages"), "{line}");
+        let commands: u64 = line
+            .split("stopped: ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap();
+        assert!(commands >= 30, "{line}");
+    }
+}
+
+#[test]
+fn a_policy_node_killed_mid_run_rejoins_and_gets_the_latest_weights() {
+    let _g = lock();
+    let domain = 64;
+    let dir = scratch("graph-restart");
+    let run = dir.join("run");
+    let common_p = ["-p", "max_episode_len:=10"];
+    let mut trainer_args = vec!["trainer", "--ros-args"];
+    trainer_args.extend_from_slice(&common_p);
+    let run_p = format!("run_dir:={}", path(&run));
+    trainer_args.extend_from_slice(&[
+        "-p",
+        "episodes:=1500",
+        "-p",
+        "batch_size:=16",
+        "-p",
+        "update_every:=10",
+        "-p",
+        "save_rate:=50",
+        "-p",
+        "hidden:=[16, 16]",
+        "-p",
+        &run_p,
+        "-p",
+        "progress:=true",
+    ]);
+    let mut trainer = spawn_node(domain, &trainer_args, &dir.join("trainer.log"));
+    let mut sim_args = vec!["simulator", "--ros-args"];
+    sim_args.extend_from_slice(&common_p);
+    sim_args.extend_from_slice(&[
+        "-p",
+        "episodes:=1500",
+        "-p",
+        "wait_for_trainer:=true",
+        "-p",
+        "command_timeout:=0.2",
+    ]);
+    let mut sim = spawn_node(domain, &sim_args, &dir.join("simulator.log"));
+    let policy = |agent: &str, log: &str| {
+        let ns = format!("__ns:=/{agent}");
+        spawn_node(domain, &["policy", "--ros-args", "-r", &ns], &dir.join(log))
+    };
+    let mut poacher = policy("poacher", "poacher.log");
+    let mut ranger = policy("ranger", "ranger1.log");
+    let mut uav = policy("uav", "uav.log");
+
+    // Mid-run: the first curve block is written once 50 episodes are done.
+    let start = Instant::now();
+    while !run.join("curve.csv").is_file() {
+        assert!(start.elapsed() < Duration::from_secs(60), "no progress");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    ranger.kill().unwrap();
+    ranger.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let mut ranger2 = policy("ranger", "ranger2.log");
+    let status = {
+        let deadline = Instant::now() + Duration::from_secs(120);
+        loop {
+            if let Some(s) = trainer.try_wait().unwrap() {
+                break s;
+            }
+            assert!(Instant::now() < deadline, "the trainer did not finish");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    let _ = sim.wait();
+    for c in [&mut poacher, &mut ranger2, &mut uav] {
+        interrupt(c);
+    }
+    let read = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap();
+    let (tlog, slog, r2) = (
+        read("trainer.log"),
+        read("simulator.log"),
+        read("ranger2.log"),
+    );
+    assert!(status.success(), "{tlog}");
+    assert!(tlog.contains("finished after 1500 episodes"), "{tlog}");
+    assert!(run.join("policy.safetensors").is_file());
+    // The new node ends with the trainer's latest weights, as the nodes that never left.
+    let latest = |log: &str| final_versions(log).first().and_then(|(_, v)| *v);
+    let (p, u) = (read("poacher.log"), read("uav.log"));
+    assert!(latest(&r2).is_some_and(|v| v > 0), "{r2}");
+    assert_eq!(latest(&r2), latest(&p), "{r2}\n{p}");
+    assert_eq!(latest(&r2), latest(&u), "{r2}\n{u}");
+    let commands: u64 = r2
+        .split("stopped: ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{r2}"));
+    assert!(commands > 100, "the restarted ranger drove: {r2}");
+    assert!(slog.contains(" 1500 episodes in "), "{slog}");
+}
+
+/// Stops a node as Ctrl-C would, then waits for it.
+fn interrupt(c: &mut Child) {
+    let _ = Command::new("kill")
+        .args(["-INT", &c.id().to_string()])
+        .status();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while Instant::now() < deadline {
+        if c.try_wait().unwrap().is_some() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = c.kill();
+    let _ = c.wait();
+}
