@@ -17,16 +17,13 @@ use rand_chacha::ChaCha8Rng;
 use ros2_client::{Publisher, Subscription};
 
 use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
-use crate::simulator::agent_namespace;
+use crate::simulator::{agent_namespace, scenario_decl};
 use crate::{ParamDecl, ParamTable, ParameterValue};
 
 /// The policy node's parameters.
 pub fn params() -> ParamTable {
     let decls = [
-        ParamDecl::new("scenario", ParameterValue::String("ranger_poacher_uav".into()))
-            .one_of(&["simple", "ranger_poacher_uav"])
-            .read_only(true)
-            .description("The game"),
+        scenario_decl(),
         ParamDecl::new("agent", ParameterValue::String(String::new()))
             .read_only(true)
             .description("The agent this node drives (poacher, ranger, uav; agent_0 in simple); empty: the last part of the namespace"),

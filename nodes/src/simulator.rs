@@ -30,13 +30,21 @@ pub fn agent_namespace(name: &str) -> String {
     name.replace(' ', "_")
 }
 
+/// The `scenario` parameter every node of the graph declares.
+pub fn scenario_decl() -> ParamDecl {
+    ParamDecl::new(
+        "scenario",
+        ParameterValue::String("ranger_poacher_uav".into()),
+    )
+    .one_of(&["simple", "ranger_poacher_uav"])
+    .read_only(true)
+    .description("The game")
+}
+
 /// The simulator's parameters.
 pub fn params() -> ParamTable {
     let decls = [
-        ParamDecl::new("scenario", ParameterValue::String("ranger_poacher_uav".into()))
-            .one_of(&["simple", "ranger_poacher_uav"])
-            .read_only(true)
-            .description("The game"),
+        scenario_decl(),
         ParamDecl::new("seed", ParameterValue::Integer(0))
             .integer_range(0, i64::MAX, 1)
             .read_only(true)
