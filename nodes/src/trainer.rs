@@ -12,7 +12,7 @@ use maddpg_learn::run::{ensure_run_dir, new_run_dir, write_final, write_params, 
 use maddpg_learn::settings::TrainParams;
 use maddpg_learn::train::Learning;
 use maddpg_learn::{Action, CriticAction};
-use maddpg_msgs::{Episode, PolicyWeights, TrainingStatus, Transition, agent_names};
+use maddpg_msgs::{PolicyWeights, TrainingStatus, Transition, agent_names};
 use maddpg_world::GameName;
 use ros2_client::{Publisher, Subscription};
 use serde_json::Value;
@@ -20,6 +20,9 @@ use serde_json::Value;
 use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
 use crate::simulator::agent_namespace;
 use crate::{ParamDecl, ParamTable, ParameterValue};
+
+/// The most agents a game of the graph has (`ranger_poacher_uav`: 3).
+const MAX_AGENTS: usize = 8;
 
 /// The trainer's parameters for `game`: every training parameter of `maddpg train` (its
 /// defaults are the game's) and the node's own.
@@ -29,10 +32,11 @@ pub fn params(game: GameName) -> ParamTable {
     // TrainParams is a flat table of numbers, strings and number lists: always declarable.
     t.declare_json_defaults(&defaults)
         .expect("training parameters are declarable");
-    let _ = t.constrain(
+    t.constrain(
         "scenario",
         crate::Constraint::OneOf(vec!["simple".into(), "ranger_poacher_uav".into()]),
-    );
+    )
+    .expect("scenario is a declared string parameter");
     let own = [
         ParamDecl::new("run_dir", ParameterValue::String(String::new()))
             .read_only(true)
@@ -81,8 +85,10 @@ pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
     Ok(p)
 }
 
-#[derive(Default)]
-struct StreamEpisode {
+/// One simulator stream as the trainer sees it: transitions so far, and the rewards of
+/// its open episode (streams interleave, so each sums its own).
+struct Stream {
+    transitions: u64,
     original: Vec<f64>,
     shaped: Vec<f64>,
 }
@@ -123,11 +129,15 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
     let names = agent_names(params.scenario);
     let dims = params.scenario.obs_dims();
     let n = names.len();
+    if n > MAX_AGENTS {
+        return Err(NodeError::Run(format!(
+            "{} has {n} agents; the trainer node handles at most {MAX_AGENTS}",
+            params.scenario
+        )));
+    }
 
     let mut transitions: Subscription<Transition> =
         node.subscription("/maddpg/transitions", qos::keep_all())?;
-    let _episodes: Subscription<Episode> =
-        node.subscription("/maddpg/episodes", qos::reliable(1000))?;
     let status_pub: Publisher<TrainingStatus> =
         node.publisher("/maddpg/training_status", qos::reliable(10))?;
     let mut weight_pubs: Vec<(Publisher<PolicyWeights>, String)> = Vec::with_capacity(n);
@@ -167,8 +177,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
     let weights_every = t.get_integer("weights_every").unwrap_or(1).max(1) as u64;
     let status_period = Duration::from_secs_f64(t.get_double("status_period").unwrap_or(1.0));
     let progress = t.get_bool("progress") == Some(true);
-    let mut open: BTreeMap<String, StreamEpisode> = BTreeMap::new();
-    let mut streams: BTreeMap<String, u64> = BTreeMap::new();
+    let mut streams: BTreeMap<String, Stream> = BTreeMap::new();
     let mut updates = 0u64;
     let mut rejected = 0u64;
     let mut last_loss: Option<(Vec<f32>, Vec<f32>)> = None;
@@ -200,33 +209,39 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
                     .chunks_exact(2)
                     .map(|u| Action::from_control([u[0], u[1]])),
             );
-            let mut obs_rows: Vec<&[f32]> = Vec::with_capacity(n);
-            let mut next_rows: Vec<&[f32]> = Vec::with_capacity(n);
+            // On the stack: the games have at most MAX_AGENTS agents.
+            let mut obs_rows: [&[f32]; MAX_AGENTS] = [&[]; MAX_AGENTS];
+            let mut next_rows: [&[f32]; MAX_AGENTS] = [&[]; MAX_AGENTS];
             for i in 0..n {
                 // validate() checked every slice.
-                obs_rows.push(tr.agent_slice(&tr.obs, i).unwrap_or(&[]));
-                next_rows.push(tr.agent_slice(&tr.next_obs, i).unwrap_or(&[]));
+                obs_rows[i] = tr.agent_slice(&tr.obs, i).unwrap_or(&[]);
+                next_rows[i] = tr.agent_slice(&tr.next_obs, i).unwrap_or(&[]);
             }
             let stats = learning
                 .record_step(
-                    &obs_rows,
+                    &obs_rows[..n],
                     &actions,
                     &tr.rewards,
-                    &next_rows,
+                    &next_rows[..n],
                     tr.done,
                     &mut (),
                 )
                 .map_err(|e| NodeError::Run(e.to_string()))?;
-            *streams.entry(tr.stream_id.clone()).or_default() += 1;
-            let ep = open
-                .entry(tr.stream_id.clone())
-                .or_insert_with(|| StreamEpisode {
+            if !streams.contains_key(&tr.stream_id) {
+                let fresh = Stream {
+                    transitions: 0,
                     original: vec![0.0; n],
                     shaped: vec![0.0; n],
-                });
+                };
+                streams.insert(tr.stream_id.clone(), fresh);
+            }
+            let Some(stream) = streams.get_mut(&tr.stream_id) else {
+                continue;
+            };
+            stream.transitions += 1;
             for i in 0..n {
-                ep.original[i] += f64::from(tr.original_rewards[i]);
-                ep.shaped[i] += f64::from(tr.rewards[i]);
+                stream.original[i] += f64::from(tr.original_rewards[i]);
+                stream.shaped[i] += f64::from(tr.rewards[i]);
             }
             if let Some(s) = stats {
                 updates += 1;
@@ -243,8 +258,9 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
                 state = "warming_up";
             }
             if tr.episode_over {
-                let ep = open.remove(&tr.stream_id).unwrap_or_default();
-                learning.add_rewards(&ep.original, &ep.shaped);
+                learning.add_rewards(&stream.original, &stream.shaped);
+                stream.original.fill(0.0);
+                stream.shaped.fill(0.0);
                 if learning.end_episode(None, &mut ()) {
                     write_progress(&dir, &params, &learning)
                         .map_err(|e| NodeError::Run(e.to_string()))?;
@@ -290,7 +306,10 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
         train_step: learning.train_step(),
         updates,
         rejected,
-        streams,
+        streams: streams
+            .into_iter()
+            .map(|(id, s)| (id, s.transitions))
+            .collect(),
         seconds: started.map_or(0.0, |s| s.elapsed().as_secs_f64()),
     };
     node.log(&format!(

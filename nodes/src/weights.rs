@@ -1,15 +1,9 @@
 //! Between [`PolicyWeights`] messages and the learner's actor: what the trainer sends and
 //! what a policy node rebuilds, with nothing lost on the way.
 
+use maddpg_learn::policy_file::head_name;
 use maddpg_learn::{ActorHead, CriticAction, Mlp, Policy};
 use maddpg_msgs::PolicyWeights;
-
-fn head_name(head: ActorHead) -> &'static str {
-    match head {
-        ActorHead::Gumbel => "gumbel",
-        ActorHead::Tanh { .. } => "tanh",
-    }
-}
 
 /// The message carrying `policy`, agent `agent_id` (`agent_name`) at `version`.
 pub fn weights_message(

@@ -78,7 +78,8 @@ impl PolicySet {
     }
 }
 
-fn head_name(head: ActorHead) -> &'static str {
+/// The name a policy file and a weights message give an actor head: `gumbel` or `tanh`.
+pub fn head_name(head: ActorHead) -> &'static str {
     match head {
         ActorHead::Gumbel => "gumbel",
         ActorHead::Tanh { .. } => "tanh",
