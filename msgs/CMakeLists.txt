@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/OtherAgent.msg"
   "msg/AgentObservation.msg"
   "msg/Transition.msg"
+  "msg/TransitionBatch.msg"
   "msg/Episode.msg"
   "msg/PolicyWeights.msg"
   "msg/TrainingStatus.msg"

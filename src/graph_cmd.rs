@@ -62,9 +62,9 @@ pub struct LaunchArgs {
     /// Deployment: the run folder (or policy.safetensors) whose policies play.
     #[arg(long)]
     weights: Option<PathBuf>,
-    /// Training: the run folder to write (default: a new runs/<scenario>-NNN).
-    #[arg(long)]
-    run_dir: Option<PathBuf>,
+    /// Training: the run folder to write (default: a new runs/<scenario>-NNN), as `train --out`.
+    #[arg(long, visible_alias = "run-dir")]
+    out: Option<PathBuf>,
     /// Training: episodes in all; deployment: episodes per simulator.
     #[arg(long)]
     episodes: Option<u64>,
@@ -91,7 +91,7 @@ pub fn launch(args: &LaunchArgs) -> Result<()> {
         )?,
     };
     let mut trainer_overrides = args.set.clone();
-    if let Some(d) = &args.run_dir {
+    if let Some(d) = &args.out {
         trainer_overrides.push(format!("run_dir:={}", d.display()));
     }
     if let Some(s) = args.seed {

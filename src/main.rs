@@ -327,7 +327,7 @@ struct TrainArgs {
     #[arg(long)]
     list_params: bool,
     /// Run folder (default: a new folder under ./runs).
-    #[arg(long)]
+    #[arg(long, visible_alias = "run-dir")]
     out: Option<PathBuf>,
     /// Continue the run in this folder from its checkpoint.
     #[arg(long)]

@@ -68,6 +68,20 @@ fn stream_counts(log: &str) -> Vec<(String, u64)> {
         .collect()
 }
 
+/// The `(simulator, steps)` pairs of the simulators' final log lines, by name.
+fn simulator_steps(log: &str) -> Vec<(String, u64)> {
+    let mut steps: Vec<(String, u64)> = log
+        .lines()
+        .filter_map(|l| {
+            let (node, rest) = l.strip_prefix('[')?.split_once("] stopped after ")?;
+            let n = rest.split(' ').next()?.parse().ok()?;
+            Some((node.to_string(), n))
+        })
+        .collect();
+    steps.sort();
+    steps
+}
+
 /// The latest weights version each policy node reported when it stopped.
 fn final_versions(log: &str) -> Vec<(String, Option<u64>)> {
     log.lines()
@@ -107,7 +121,7 @@ fn a_short_lockstep_training_run_writes_its_folder_and_weights_reach_every_polic
     let _g = lock();
     let dir = scratch("graph-train");
     let run = dir.join("run");
-    let mut args = vec!["launch", "--episodes", "40", "--run-dir", path(&run)];
+    let mut args = vec!["launch", "--episodes", "40", "--out", path(&run)];
     args.extend_from_slice(SMALL);
     let o = maddpg_in(61, &args);
     let log = text(&o);
@@ -153,22 +167,22 @@ fn two_simulator_streams_feed_one_trainer_and_both_are_learned_from() {
         "2",
         "--episodes",
         "30",
-        "--run-dir",
+        "--out",
         path(&run),
     ];
     args.extend_from_slice(SMALL);
     let o = maddpg_in(62, &args);
     let log = text(&o);
     assert!(o.status.success(), "{log}");
+    // Every step each simulator took reached the trainer (an episode may end before its
+    // 10 steps when the poacher is caught).
     let counts = stream_counts(&log);
-    assert_eq!(
-        counts,
-        vec![
-            ("/s1/simulator".to_string(), 150),
-            ("/s2/simulator".to_string(), 150)
-        ],
-        "15 episodes of 10 steps from each stream:\n{log}"
-    );
+    let taken = simulator_steps(&log);
+    assert_eq!(counts, taken, "{log}");
+    assert_eq!(counts.len(), 2, "{log}");
+    for (stream, steps) in &counts {
+        assert!((15..=150).contains(steps), "{stream}: {steps} steps for 15 episodes");
+    }
     // Every policy node of both streams got the same trainer's weights.
     let versions = final_versions(&log);
     assert_eq!(versions.len(), 6, "{log}");

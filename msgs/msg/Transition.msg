@@ -1,5 +1,5 @@
 # One environment step, for the replay buffer of the trainer.
-# Topic: /maddpg/transitions, simulator -> trainer, one message per step (reliable, keep all).
+# One element of a TransitionBatch on /maddpg/transitions, simulator -> trainer.
 # Per-agent vectors are concatenated in the game's agent order
 # (ranger_poacher_uav: poacher, ranger, uav).
 

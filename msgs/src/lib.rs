@@ -148,6 +148,7 @@ pub fn all_messages() -> Vec<MessageInfo> {
         MessageInfo::of::<OtherAgent>(),
         MessageInfo::of::<AgentObservation>(),
         MessageInfo::of::<Transition>(),
+        MessageInfo::of::<TransitionBatch>(),
         MessageInfo::of::<Episode>(),
         MessageInfo::of::<PolicyWeights>(),
         MessageInfo::of::<TrainingStatus>(),

@@ -53,7 +53,7 @@ ros_message! {
 }
 
 ros_message! {
-    /// One environment step for the trainer's replay buffer (`/maddpg/transitions`).
+    /// One environment step for the trainer's replay buffer (an element of a [`TransitionBatch`]).
     #[derive(Default)]
     pub struct Transition: "maddpg_msgs" / "Transition" {
         /// Which simulator produced it.
@@ -78,6 +78,15 @@ ros_message! {
         pub done: bool => "bool",
         /// The episode is over after this step (done or the time limit).
         pub episode_over: bool => "bool",
+    }
+}
+
+ros_message! {
+    /// Consecutive steps of one stream, never spanning two episodes (`/maddpg/transitions`).
+    #[derive(Default)]
+    pub struct TransitionBatch: "maddpg_msgs" / "TransitionBatch" {
+        /// The steps, oldest first.
+        pub transitions: Vec<Transition> => "maddpg_msgs/Transition[]",
     }
 }
 

@@ -193,6 +193,19 @@ fn cases() -> Vec<Case> {
             z: 1.5,
         },
     };
+    let transition = Transition {
+        stream_id: "sim-a".to_string(),
+        episode: 3,
+        step: 17,
+        obs_dims: vec![34, 34, 34],
+        obs: (0..102).map(|i| i as f32 * 0.01).collect(),
+        next_obs: (0..102).map(|i| -(i as f32) * 0.02).collect(),
+        actions: vec![0.5, -0.5, 1.0, 0.0, -1.0, 0.25],
+        rewards: vec![0.1, -0.2, 0.3],
+        original_rewards: vec![0.0, 0.0, -5.0],
+        done: true,
+        episode_over: true,
+    };
     let cases = vec![
         case(OtherAgent {
             id: 2,
@@ -203,18 +216,16 @@ fn cases() -> Vec<Case> {
         }),
         case(rpu_observation()),
         case(simple_obs),
-        case(Transition {
-            stream_id: "sim-a".to_string(),
-            episode: 3,
-            step: 17,
-            obs_dims: vec![34, 34, 34],
-            obs: (0..102).map(|i| i as f32 * 0.01).collect(),
-            next_obs: (0..102).map(|i| -(i as f32) * 0.02).collect(),
-            actions: vec![0.5, -0.5, 1.0, 0.0, -1.0, 0.25],
-            rewards: vec![0.1, -0.2, 0.3],
-            original_rewards: vec![0.0, 0.0, -5.0],
-            done: true,
-            episode_over: true,
+        case(transition.clone()),
+        case(TransitionBatch {
+            transitions: vec![
+                transition.clone(),
+                Transition {
+                    step: 18,
+                    done: false,
+                    ..transition
+                },
+            ],
         }),
         case(Episode {
             stream_id: "s".to_string(),

@@ -57,8 +57,9 @@ pub mod qos {
             .history(History::KeepLast { depth })
     }
 
-    /// Samples a transitions reader holds for a trainer busy with an update round.
-    pub const TRANSITION_DEPTH: usize = 1 << 16;
+    /// Transition batches a reader holds for a trainer busy with an update round or a
+    /// report (4096 batches: at least 4096 steps, 100 000 at 25 per batch).
+    pub const TRANSITION_DEPTH: usize = 1 << 12;
 
     /// Reliable, keep the last [`TRANSITION_DEPTH`], and a publisher that waits rather than
     /// drop: transitions, which the trainer must all see. Not `KeepAll`: without resource
@@ -77,9 +78,14 @@ pub mod qos {
         reliable(1).durability(Durability::TransientLocal)
     }
 
-    /// Best effort, depth 1: `/clock`.
-    pub fn best_effort() -> QosProfile {
-        QosProfile::subscription_default().history(History::KeepLast { depth: 1 })
+    /// Best effort, keep the last `depth`: `/clock`, and our own readers of observations
+    /// and commands. A reliable writer serves a best-effort reader without acknowledgements
+    /// (RustDDS piggybacks a heartbeat on every reliable DATA, so a reliable reader answers
+    /// each message with an ACKNACK); the lock-step simulator re-sends an unanswered
+    /// observation instead. Writers stay reliable so that other stacks' reliable readers
+    /// (rclpy's default) still match.
+    pub fn best_effort(depth: usize) -> QosProfile {
+        QosProfile::subscription_default().history(History::KeepLast { depth })
     }
 }
 

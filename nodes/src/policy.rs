@@ -87,6 +87,8 @@ pub struct PolicyStats {
     pub weights: u64,
     /// Messages refused (wrong agent, sizes, values).
     pub rejected: u64,
+    /// Commands sent again for an observation sent again (the first was lost).
+    pub repeated: u64,
 }
 
 /// Runs the policy node until `stop` is set.
@@ -134,7 +136,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
         format!("{ns}/")
     };
     let mut observations: Subscription<AgentObservation> =
-        node.subscription(&format!("{base}observation"), qos::reliable(10))?;
+        node.subscription(&format!("{base}observation"), qos::best_effort(10))?;
     // One trainer serves every stream: its weights are at the root, whatever the namespace.
     let mut weights: Subscription<PolicyWeights> =
         node.subscription(&format!("/{ns}/policy_weights"), qos::latched())?;
@@ -150,6 +152,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
     let mut input64 = vec![0.0f64; obs_dim];
     let mut input = vec![0.0f32; obs_dim];
     let mut version = None;
+    let mut last_command: Option<TwistStamped> = None;
     node.log(&format!(
         "driving {name} of {game}; weights from {}",
         if file.is_empty() {
@@ -195,6 +198,17 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
         let mut answered = false;
         while let Ok(Some((obs, _))) = observations.take() {
             let Some(p) = policy.as_mut() else { continue };
+            // The lock-step simulator sends an observation again when our command was
+            // lost: answer it with the same command.
+            if let Some(last) = last_command
+                .as_ref()
+                .filter(|c| c.header.stamp == obs.header.stamp)
+            {
+                publish(&cmd_vel, last.clone(), &cmd_topic)?;
+                stats.repeated += 1;
+                answered = true;
+                continue;
+            }
             if usize::from(obs.agent_id) != agent {
                 stats.rejected += 1;
                 continue;
@@ -233,7 +247,8 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
                     angular: Vector3::default(),
                 },
             };
-            publish(&cmd_vel, cmd, &cmd_topic)?;
+            publish(&cmd_vel, cmd.clone(), &cmd_topic)?;
+            last_command = Some(cmd);
             stats.commands += 1;
             answered = true;
         }
@@ -245,8 +260,9 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
         }
     }
     node.log(&format!(
-        "stopped: {} commands, {} weight messages (latest version {}), {} messages refused",
+        "stopped: {} commands ({} repeated), {} weight messages (latest version {}), {} messages refused",
         stats.commands,
+        stats.repeated,
         stats.weights,
         version.map_or("none".to_string(), |v| v.to_string()),
         stats.rejected

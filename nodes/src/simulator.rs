@@ -14,12 +14,17 @@ use maddpg_msgs::nav_msgs::Odometry;
 use maddpg_msgs::rosgraph_msgs::Clock;
 use maddpg_msgs::std_msgs::{ColorRGBA, Header};
 use maddpg_msgs::visualization_msgs::{Marker, MarkerArray};
-use maddpg_msgs::{AgentObservation, Episode, StepMeta, TrainingStatus, Transition, agent_names};
+use maddpg_msgs::{
+    AgentObservation, Episode, StepMeta, TrainingStatus, Transition, TransitionBatch, agent_names,
+};
 use maddpg_world::{AgentId, Control, Env, GameName, Vec2};
 use ros2_client::{Publisher, Subscription};
 
 use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
 use crate::{ParamDecl, ParamTable, ParameterValue};
+
+/// How long lock-step waits for an agent's command before sending its observation again.
+const RESEND_AFTER: Duration = Duration::from_millis(50);
 
 /// The simulated time of one step, ns (the world's `dt` = 0.1 s).
 const STEP_NANOS: i64 = 100_000_000;
@@ -88,6 +93,12 @@ pub fn params() -> ParamTable {
         ParamDecl::new("visualization_every", ParameterValue::Integer(1))
             .integer_range(0, 1_000_000, 1)
             .description("Publish odometry and markers every this many steps; 0: never"),
+        ParamDecl::new("transitions_per_message", ParameterValue::Integer(25))
+            .integer_range(1, 50, 1)
+            .description("Steps per /maddpg/transitions message (a batch also ends with its episode)"),
+        ParamDecl::new("clock_rate_limit", ParameterValue::Double(200.0))
+            .double_range(0.0, 1.0e6, 0.0)
+            .description("Most /clock messages per wall-clock second (every step when stepping slower); 0: every step"),
     ];
     let mut t = ParamTable::new();
     for d in decls {
@@ -184,7 +195,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         let ns = agent_namespace(name);
         let obs_topic = format!("{ns}/observation");
         let observation = node.publisher(&obs_topic, qos::reliable(10))?;
-        let mut cmd_vel = node.subscription(&format!("{ns}/cmd_vel"), qos::reliable(10))?;
+        let mut cmd_vel = node.subscription(&format!("{ns}/cmd_vel"), qos::best_effort(10))?;
         waiter.register(&mut cmd_vel, i)?;
         let odom = node.publisher(&format!("{ns}/odom"), qos::reliable(10))?;
         agents.push(AgentLink {
@@ -197,9 +208,9 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             answered: false,
         });
     }
-    let clock: Publisher<Clock> = node.publisher("clock", qos::best_effort())?;
+    let clock: Publisher<Clock> = node.publisher("clock", qos::best_effort(1))?;
     let markers: Publisher<MarkerArray> = node.publisher("world/markers", qos::reliable(1))?;
-    let transitions: Publisher<Transition> =
+    let transitions: Publisher<TransitionBatch> =
         node.publisher("/maddpg/transitions", qos::keep_all())?;
     let episodes_pub: Publisher<Episode> =
         node.publisher("/maddpg/episodes", qos::reliable(100))?;
@@ -232,6 +243,8 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     let mut sim_step: u64 = 0;
     let start = Instant::now();
     let mut first = true;
+    let mut last_clock: Option<Instant> = None;
+    let mut batch = TransitionBatch::default();
     encode_all(&env, &mut obs64, &mut obs);
     let mut live = node.params();
     while !stop.load(Ordering::Relaxed) {
@@ -314,15 +327,32 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             done,
             episode_over,
         };
-        publish(&transitions, transition, "/maddpg/transitions")?;
+        batch.transitions.push(transition);
+        if episode_over || batch.transitions.len() >= int(&live, "transitions_per_message") as usize
+        {
+            publish(
+                &transitions,
+                std::mem::take(&mut batch),
+                "/maddpg/transitions",
+            )?;
+        }
         let every = int(&live, "visualization_every") as u64;
         if every > 0 && sim_step.is_multiple_of(every) {
             publish_visualization(&env, &agents, &markers, stamp_of(sim_step))?;
         }
-        // Best effort: a lost tick is replaced by the next one.
-        let _ = clock.publish(Clock {
-            clock: stamp_of(sim_step),
-        });
+        // Every ros2-client node's spinner subscribes to /clock, so a tick per lock-step
+        // step costs each node a message: past a few hundred steps per second, tools get a
+        // tick at the limited rate (it is there for `use_sim_time` nodes, not for learning).
+        let limit = float(&live, "clock_rate_limit");
+        let clock_due =
+            last_clock.is_none_or(|at| limit <= 0.0 || at.elapsed().as_secs_f64() * limit >= 1.0);
+        if clock_due {
+            last_clock = Some(Instant::now());
+            // Best effort: a lost tick is replaced by the next one.
+            let _ = clock.publish(Clock {
+                clock: stamp_of(sim_step),
+            });
+        }
         if let Some(o) = outcome {
             publish(
                 &episodes_pub,
@@ -337,6 +367,9 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         }
     }
     stats.seconds = start.elapsed().as_secs_f64();
+    if !batch.transitions.is_empty() {
+        publish(&transitions, batch, "/maddpg/transitions")?;
+    }
     // ros2-client does not expose RustDDS's wait for acknowledgements, and a trainer busy
     // with an update round may be behind: when training, stay until the trainer says it
     // has finished (or is gone), so no transition is lost with this participant.
@@ -378,7 +411,7 @@ fn encode_all(env: &Env, obs64: &mut [f64], out: &mut Vec<f32>) {
 fn wait_for_graph(
     node: &RosNode,
     agents: &[AgentLink],
-    transitions: &Publisher<Transition>,
+    transitions: &Publisher<TransitionBatch>,
     wait_for_trainer: bool,
     timeout: Duration,
     stop: &AtomicBool,
@@ -411,8 +444,9 @@ fn wait_for_graph(
     }
 }
 
+/// Publishes the observation of every agent that has not answered this step yet.
 fn publish_observations(env: &Env, agents: &[AgentLink], meta: &StepMeta) -> Result<(), NodeError> {
-    for (i, a) in agents.iter().enumerate() {
+    for (i, a) in agents.iter().enumerate().filter(|(_, a)| !a.answered) {
         let msg = AgentObservation::from_observation(&env.game().observation(AgentId(i)), meta);
         // A full send window means a subscriber that stopped answering acknowledgements
         // (a killed policy node, until its lease runs out): the step goes on without it.
@@ -479,12 +513,13 @@ fn lockstep_commands(
             stats.missed_commands += late.len() as u64;
             return Ok(());
         }
-        // At start a policy may still be waiting for its weights: ask again now and then.
-        if first && last_publish.elapsed() > Duration::from_millis(500) {
+        // Our policies read observations best effort (no acknowledgement per step), and at
+        // start a policy may still be waiting for its weights: ask the silent ones again.
+        if last_publish.elapsed() > RESEND_AFTER {
             publish_observations(env, agents, meta)?;
             last_publish = Instant::now();
         }
-        waiter.wait((patience - waited).min(Duration::from_millis(100)));
+        waiter.wait((patience - waited).min(RESEND_AFTER));
     }
 }
 

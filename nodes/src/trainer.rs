@@ -12,7 +12,7 @@ use maddpg_learn::run::{ensure_run_dir, new_run_dir, write_final, write_params, 
 use maddpg_learn::settings::TrainParams;
 use maddpg_learn::train::Learning;
 use maddpg_learn::{Action, CriticAction};
-use maddpg_msgs::{PolicyWeights, TrainingStatus, Transition, agent_names};
+use maddpg_msgs::{PolicyWeights, TrainingStatus, TransitionBatch, agent_names};
 use maddpg_world::GameName;
 use ros2_client::{Publisher, Subscription};
 use serde_json::Value;
@@ -136,7 +136,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
         )));
     }
 
-    let mut transitions: Subscription<Transition> =
+    let mut transitions: Subscription<TransitionBatch> =
         node.subscription("/maddpg/transitions", qos::keep_all())?;
     let status_pub: Publisher<TrainingStatus> =
         node.publisher("/maddpg/training_status", qos::reliable(10))?;
@@ -188,94 +188,99 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
     while !stop.load(Ordering::Relaxed) && learning.episodes_done() < params.episodes {
         let mut took = false;
         while learning.episodes_done() < params.episodes {
-            let Ok(Some((tr, _))) = transitions.take() else {
+            let Ok(Some((batch, _))) = transitions.take() else {
                 break;
             };
             took = true;
             started.get_or_insert_with(Instant::now);
-            if let Err(e) = tr.validate(dims) {
-                rejected += 1;
-                if rejected.is_power_of_two() {
-                    node.log(&format!(
-                        "refused a transition from '{}' ({rejected} so far): {e}",
-                        tr.stream_id
-                    ));
+            for tr in &batch.transitions {
+                if learning.episodes_done() >= params.episodes {
+                    break;
                 }
-                continue;
-            }
-            actions.clear();
-            actions.extend(
-                tr.actions
-                    .chunks_exact(2)
-                    .map(|u| Action::from_control([u[0], u[1]])),
-            );
-            // On the stack: the games have at most MAX_AGENTS agents.
-            let mut obs_rows: [&[f32]; MAX_AGENTS] = [&[]; MAX_AGENTS];
-            let mut next_rows: [&[f32]; MAX_AGENTS] = [&[]; MAX_AGENTS];
-            for i in 0..n {
-                // validate() checked every slice.
-                obs_rows[i] = tr.agent_slice(&tr.obs, i).unwrap_or(&[]);
-                next_rows[i] = tr.agent_slice(&tr.next_obs, i).unwrap_or(&[]);
-            }
-            let stats = learning
-                .record_step(
-                    &obs_rows[..n],
-                    &actions,
-                    &tr.rewards,
-                    &next_rows[..n],
-                    tr.done,
-                    &mut (),
-                )
-                .map_err(|e| NodeError::Run(e.to_string()))?;
-            if !streams.contains_key(&tr.stream_id) {
-                let fresh = Stream {
-                    transitions: 0,
-                    original: vec![0.0; n],
-                    shaped: vec![0.0; n],
-                };
-                streams.insert(tr.stream_id.clone(), fresh);
-            }
-            let Some(stream) = streams.get_mut(&tr.stream_id) else {
-                continue;
-            };
-            stream.transitions += 1;
-            for i in 0..n {
-                stream.original[i] += f64::from(tr.original_rewards[i]);
-                stream.shaped[i] += f64::from(tr.rewards[i]);
-            }
-            if let Some(s) = stats {
-                updates += 1;
-                state = "training";
-                last_loss = Some((
-                    s.agents.iter().map(|a| a.q_loss).collect(),
-                    s.agents.iter().map(|a| a.p_loss).collect(),
-                ));
-                if updates.is_multiple_of(weights_every) {
-                    version += 1;
-                    publish_weights(&learning, version)?;
-                }
-            } else if state == "waiting" {
-                state = "warming_up";
-            }
-            if tr.episode_over {
-                learning.add_rewards(&stream.original, &stream.shaped);
-                stream.original.fill(0.0);
-                stream.shaped.fill(0.0);
-                if learning.end_episode(None, &mut ()) {
-                    write_progress(&dir, &params, &learning)
-                        .map_err(|e| NodeError::Run(e.to_string()))?;
-                    if progress && let Some(b) = learning.log().blocks().last() {
-                        crate::dds::log_line(&format!(
-                            "episodes {:>6}  steps {:>8}  mean reward {:>9.3}  agents {:?}  {:.1} s",
-                            b.episode,
-                            learning.train_step(),
-                            b.total,
-                            b.agents
-                                .iter()
-                                .map(|r| (r * 1000.0).round() / 1000.0)
-                                .collect::<Vec<_>>(),
-                            started.map_or(0.0, |s| s.elapsed().as_secs_f64())
+                if let Err(e) = tr.validate(dims) {
+                    rejected += 1;
+                    if rejected.is_power_of_two() {
+                        node.log(&format!(
+                            "refused a transition from '{}' ({rejected} so far): {e}",
+                            tr.stream_id
                         ));
+                    }
+                    continue;
+                }
+                actions.clear();
+                actions.extend(
+                    tr.actions
+                        .chunks_exact(2)
+                        .map(|u| Action::from_control([u[0], u[1]])),
+                );
+                // On the stack: the games have at most MAX_AGENTS agents.
+                let mut obs_rows: [&[f32]; MAX_AGENTS] = [&[]; MAX_AGENTS];
+                let mut next_rows: [&[f32]; MAX_AGENTS] = [&[]; MAX_AGENTS];
+                for i in 0..n {
+                    // validate() checked every slice.
+                    obs_rows[i] = tr.agent_slice(&tr.obs, i).unwrap_or(&[]);
+                    next_rows[i] = tr.agent_slice(&tr.next_obs, i).unwrap_or(&[]);
+                }
+                let stats = learning
+                    .record_step(
+                        &obs_rows[..n],
+                        &actions,
+                        &tr.rewards,
+                        &next_rows[..n],
+                        tr.done,
+                        &mut (),
+                    )
+                    .map_err(|e| NodeError::Run(e.to_string()))?;
+                if !streams.contains_key(&tr.stream_id) {
+                    let fresh = Stream {
+                        transitions: 0,
+                        original: vec![0.0; n],
+                        shaped: vec![0.0; n],
+                    };
+                    streams.insert(tr.stream_id.clone(), fresh);
+                }
+                let Some(stream) = streams.get_mut(&tr.stream_id) else {
+                    continue;
+                };
+                stream.transitions += 1;
+                for i in 0..n {
+                    stream.original[i] += f64::from(tr.original_rewards[i]);
+                    stream.shaped[i] += f64::from(tr.rewards[i]);
+                }
+                if let Some(s) = stats {
+                    updates += 1;
+                    state = "training";
+                    last_loss = Some((
+                        s.agents.iter().map(|a| a.q_loss).collect(),
+                        s.agents.iter().map(|a| a.p_loss).collect(),
+                    ));
+                    if updates.is_multiple_of(weights_every) {
+                        version += 1;
+                        publish_weights(&learning, version)?;
+                    }
+                } else if state == "waiting" {
+                    state = "warming_up";
+                }
+                if tr.episode_over {
+                    learning.add_rewards(&stream.original, &stream.shaped);
+                    stream.original.fill(0.0);
+                    stream.shaped.fill(0.0);
+                    if learning.end_episode(None, &mut ()) {
+                        write_progress(&dir, &params, &learning)
+                            .map_err(|e| NodeError::Run(e.to_string()))?;
+                        if progress && let Some(b) = learning.log().blocks().last() {
+                            crate::dds::log_line(&format!(
+                                "episodes {:>6}  steps {:>8}  mean reward {:>9.3}  agents {:?}  {:.1} s",
+                                b.episode,
+                                learning.train_step(),
+                                b.total,
+                                b.agents
+                                    .iter()
+                                    .map(|r| (r * 1000.0).round() / 1000.0)
+                                    .collect::<Vec<_>>(),
+                                started.map_or(0.0, |s| s.elapsed().as_secs_f64())
+                            ));
+                        }
                     }
                 }
             }
