@@ -2,10 +2,14 @@
 //! node with every parameter declared (so rclpy can list, get and set them), topics by
 //! their ROS names with our remaps applied, and waiting on several subscriptions at once.
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
 use maddpg_msgs::RosMessage;
+use ros2_client::builtin_interfaces::Time;
+use ros2_client::log::LogLevel;
+use ros2_client::rosout::RosoutRaw;
 use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
     Subscription,
@@ -95,6 +99,7 @@ pub struct RosNode {
     node: Node,
     startup: NodeStartup,
     params: Arc<Mutex<ParamTable>>,
+    params_changed: Arc<AtomicU64>,
     _spinner: std::thread::JoinHandle<()>,
     _context: Context,
 }
@@ -165,6 +170,8 @@ impl RosNode {
         }
         let check = Arc::clone(&params);
         let set = Arc::clone(&params);
+        let params_changed = Arc::new(AtomicU64::new(0));
+        let changed = Arc::clone(&params_changed);
         options = options
             .parameter_validator(Box::new(move |name, value| {
                 let table = lock(&check);
@@ -179,7 +186,9 @@ impl RosNode {
                 if table.get(name) == Some(&from_ros(value)) {
                     return Ok(());
                 }
-                table.set(name, from_ros(value))
+                table.set(name, from_ros(value))?;
+                changed.fetch_add(1, Ordering::Release);
+                Ok(())
             }));
         let identity = &startup.identity;
         let name = NodeName::new(&identity.namespace, &identity.name)
@@ -203,6 +212,7 @@ impl RosNode {
             node,
             startup,
             params,
+            params_changed,
             _spinner: spinner,
             _context: context,
         })
@@ -221,6 +231,12 @@ impl RosNode {
     /// The parameters now (rclpy may have set some since start-up).
     pub fn params(&self) -> ParamTable {
         lock(&self.params).clone()
+    }
+
+    /// How many parameter sets have taken effect since start-up: cheap to poll per
+    /// message, so a node re-reads [`RosNode::params`] only when this moves.
+    pub fn params_generation(&self) -> u64 {
+        self.params_changed.load(Ordering::Acquire)
     }
 
     /// The ros2-client node.
@@ -274,9 +290,30 @@ impl RosNode {
             .map_err(|e| NodeError::dds(&format!("subscribing to {}", self.resolve(name)), e))
     }
 
-    /// Writes a line to stderr under the node's name (rosout carries the same through ros2-client).
+    /// Logs `text` at info level: to stderr under the node's name, and on `/rosout`.
     pub fn log(&self, text: &str) {
+        self.log_at(LogLevel::Info, text);
+    }
+
+    /// Logs `text` at warning level, as [`RosNode::log`].
+    pub fn warn(&self, text: &str) {
+        self.log_at(LogLevel::Warn, text);
+    }
+
+    fn log_at(&self, level: LogLevel, text: &str) {
         log_line(&format!("[{}] {text}", self.fqn()));
+        // rclpy names a node's logger by its full name with dots: /poacher/policy logs as
+        // `poacher.policy`, which is what ROS 2 tools filter /rosout by.
+        let logger = self.fqn().trim_start_matches('/').replace('/', ".");
+        self.node.rosout_raw(
+            Time::now(),
+            level,
+            &logger,
+            text,
+            file!(),
+            "maddpg",
+            line!(),
+        );
     }
 }
 

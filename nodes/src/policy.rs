@@ -162,6 +162,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
         }
     ));
     let mut explore = t.get_bool("explore").unwrap_or(true);
+    let mut params_seen = node.params_generation();
     while !stop.load(Ordering::Relaxed) {
         while let Ok(Some((w, _))) = weights.take() {
             if !file.is_empty() {
@@ -187,13 +188,17 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
                     version = Some(w.version);
                     policy = Some(p);
                     stats.weights += 1;
-                    explore = node.params().get_bool("explore").unwrap_or(true);
                 }
                 Err(e) => {
                     stats.rejected += 1;
                     node.log(&format!("refused weights: {e}"));
                 }
             }
+        }
+        // A set of `explore` (from rclpy, say) applies from the next observation on.
+        if node.params_generation() != params_seen {
+            params_seen = node.params_generation();
+            explore = node.params().get_bool("explore").unwrap_or(true);
         }
         let mut answered = false;
         while let Ok(Some((obs, _))) = observations.take() {
@@ -254,9 +259,6 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
         }
         if !answered {
             waiter.wait(Duration::from_millis(100));
-        }
-        if stats.commands % 4096 == 0 {
-            explore = node.params().get_bool("explore").unwrap_or(true);
         }
     }
     node.log(&format!(

@@ -247,9 +247,12 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     let mut batch = TransitionBatch::default();
     encode_all(&env, &mut obs64, &mut obs);
     let mut live = node.params();
+    let mut params_seen = node.params_generation();
+    let mut next_due: Option<Instant> = None;
     while !stop.load(Ordering::Relaxed) {
-        // Parameters set from outside take effect from the next episode on.
-        if env.step_in_episode() == 0 {
+        // A parameter set from outside (rclpy, say) takes effect from the next step on.
+        if node.params_generation() != params_seen {
+            params_seen = node.params_generation();
             live = node.params();
         }
         let max_episodes = int(&live, "episodes") as u64;
@@ -268,7 +271,14 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         if realtime {
             let period = Duration::from_secs_f64(1.0 / float(&live, "rate"));
             publish_observations(&env, &agents, &meta)?;
-            let due = start + period.mul_f64((sim_step + 1) as f64);
+            // From the previous step's time, so a new rate applies at once; a simulator
+            // far behind (stopped in a debugger, say) starts afresh instead of racing.
+            let now = Instant::now();
+            let due = match next_due {
+                Some(d) if d + period > now => d + period,
+                _ => now + period,
+            };
+            next_due = Some(due);
             while Instant::now() < due && !stop.load(Ordering::Relaxed) {
                 take_commands(&mut agents, None, &mut stats);
                 waiter.wait(due.saturating_duration_since(Instant::now()));
