@@ -9,7 +9,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use common::{scratch, text};
+use common::{interrupt, scratch, text};
 
 /// One graph at a time: each is several processes on a 2-core machine.
 static GRAPH: Mutex<()> = Mutex::new(());
@@ -181,7 +181,10 @@ fn two_simulator_streams_feed_one_trainer_and_both_are_learned_from() {
     assert_eq!(counts, taken, "{log}");
     assert_eq!(counts.len(), 2, "{log}");
     for (stream, steps) in &counts {
-        assert!((15..=150).contains(steps), "{stream}: {steps} steps for 15 episodes");
+        assert!(
+            (15..=150).contains(steps),
+            "{stream}: {steps} steps for 15 episodes"
+        );
     }
     // Every policy node of both streams got the same trainer's weights.
     let versions = final_versions(&log);
@@ -334,20 +337,4 @@ fn a_policy_node_killed_mid_run_rejoins_and_gets_the_latest_weights() {
         .unwrap_or_else(|| panic!("{r2}"));
     assert!(commands > 100, "the restarted ranger drove: {r2}");
     assert!(slog.contains(" 1500 episodes in "), "{slog}");
-}
-
-/// Stops a node as Ctrl-C would, then waits for it.
-fn interrupt(c: &mut Child) {
-    let _ = Command::new("kill")
-        .args(["-INT", &c.id().to_string()])
-        .status();
-    let deadline = Instant::now() + Duration::from_secs(5);
-    while Instant::now() < deadline {
-        if c.try_wait().unwrap().is_some() {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let _ = c.kill();
-    let _ = c.wait();
 }

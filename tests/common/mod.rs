@@ -1,7 +1,8 @@
 //! What the end-to-end tests share: running the real program and scratch folders.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output};
+use std::time::{Duration, Instant};
 
 /// Runs the built `maddpg` with `args`.
 pub fn maddpg(args: &[&str]) -> Output {
@@ -26,4 +27,21 @@ pub fn scratch(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// Stops a node or launcher as Ctrl-C would (SIGINT), then kills it after 5 s.
+#[allow(dead_code)] // only the DDS test binaries stop processes
+pub fn interrupt(c: &mut Child) {
+    let _ = Command::new("kill")
+        .args(["-INT", &c.id().to_string()])
+        .status();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while Instant::now() < deadline {
+        if c.try_wait().ok().flatten().is_some() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = c.kill();
+    let _ = c.wait();
 }

@@ -1,0 +1,383 @@
+//! The interop suite: real ROS 2 Jazzy rclpy (Fast DDS, from PyPI) against the real
+//! graph. Each test starts rclpy's side (`tests/interop/rclpy_checks.py`), waits until
+//! its subscriptions exist, starts the `maddpg` nodes, and asserts every check rclpy
+//! reports. Needs `$JAZZY_VENV`, a venv with rclpy and `maddpg_msgs` built into it
+//! (`scripts/jazzy-venv` makes one; `scripts/interop` runs this suite inside
+//! `../shared/tools/isolated-net`). Without it the tests say so and pass, except in CI
+//! (`CI` set), where a missing venv is a failure.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::sync::mpsc::{Receiver, channel};
+use std::time::{Duration, Instant};
+
+use common::{interrupt, maddpg, scratch, text};
+use maddpg_msgs::{AgentObservation, StepMeta};
+use maddpg_world::{AgentId, Env, GameName};
+use serde_json::{Value, json};
+
+/// One graph at a time: each is several processes on a 2-core machine.
+static GRAPH: Mutex<()> = Mutex::new(());
+
+fn lock() -> std::sync::MutexGuard<'static, ()> {
+    GRAPH.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn venv() -> Option<PathBuf> {
+    match std::env::var_os("JAZZY_VENV") {
+        Some(v) => Some(PathBuf::from(v)),
+        None if std::env::var_os("CI").is_some() => {
+            panic!("JAZZY_VENV is not set in CI: .ci/run must make the venv (scripts/jazzy-venv)")
+        }
+        None => {
+            println!(
+                "NOTICE: JAZZY_VENV is not set: rclpy interop skipped (scripts/interop runs it)"
+            );
+            None
+        }
+    }
+}
+
+/// The DDS environment of a test: its own domain, loopback only.
+fn dds_env(cmd: &mut Command, domain: u16) -> &mut Command {
+    cmd.env("ROS_DOMAIN_ID", domain.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .env_remove("ROS_LOCALHOST_ONLY")
+}
+
+fn maddpg_cmd(domain: u16) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_maddpg"));
+    dds_env(&mut c, domain);
+    c
+}
+
+/// rclpy's side of one check, running.
+struct Rclpy {
+    child: Child,
+    lines: Receiver<String>,
+    stderr: PathBuf,
+}
+
+impl Rclpy {
+    /// Starts `check` with `args` and waits until it says its subscriptions exist.
+    fn start(venv: &Path, domain: u16, check: &str, args: Value, dir: &Path) -> Self {
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/rclpy_checks.py");
+        let stderr = dir.join(format!("rclpy-{check}.log"));
+        let home = std::env::var_os("HOME").unwrap_or_else(|| dir.as_os_str().to_owned());
+        let mut child = dds_env(&mut Command::new(venv.join("bin/python")), domain)
+            .arg(script)
+            .arg(check)
+            .arg(args.to_string())
+            .env("AMENT_PREFIX_PATH", venv)
+            .env("HOME", home)
+            .stdout(Stdio::piped())
+            .stderr(std::fs::File::create(&stderr).unwrap())
+            .spawn()
+            .expect("the venv's python runs");
+        let out = child.stdout.take().unwrap();
+        let (tx, lines) = channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(out).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        let me = Self {
+            child,
+            lines,
+            stderr,
+        };
+        let first = me.lines.recv_timeout(Duration::from_secs(60));
+        assert_eq!(
+            first.as_deref(),
+            Ok("ready"),
+            "rclpy's {check} did not start:\n{}",
+            me.stderr_text()
+        );
+        me
+    }
+
+    fn stderr_text(&self) -> String {
+        std::fs::read_to_string(&self.stderr).unwrap_or_default()
+    }
+
+    /// Waits for the report and asserts every check in it; `context` goes with a failure.
+    fn assert_all(mut self, timeout: Duration, context: &str) -> Vec<(String, bool, String)> {
+        let line = self.lines.recv_timeout(timeout);
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        let line = line.unwrap_or_else(|_| {
+            panic!(
+                "rclpy sent no report within {timeout:?}:\n{}\n{context}",
+                self.stderr_text()
+            )
+        });
+        let report: Value = serde_json::from_str(&line)
+            .unwrap_or_else(|e| panic!("rclpy's report is not JSON ({e}): {line}"));
+        let results: Vec<(String, bool, String)> = report["results"]
+            .as_array()
+            .expect("results")
+            .iter()
+            .map(|r| {
+                (
+                    r[0].as_str().unwrap_or_default().to_string(),
+                    r[1].as_bool().unwrap_or(false),
+                    r[2].as_str().unwrap_or_default().to_string(),
+                )
+            })
+            .collect();
+        for (name, ok, detail) in &results {
+            println!("{} {name}: {detail}", if *ok { "PASS" } else { "FAIL" });
+        }
+        let failed: Vec<_> = results.iter().filter(|r| !r.1).collect();
+        assert!(
+            !results.is_empty() && failed.is_empty(),
+            "rclpy checks failed: {failed:#?}\n--- rclpy stderr:\n{}\n--- graph:\n{context}",
+            self.stderr_text()
+        );
+        results
+    }
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A small trained run folder to deploy (trained in process: a second or two).
+fn small_run(dir: &Path) -> PathBuf {
+    let run = dir.join("weights");
+    let o = maddpg(&[
+        "train",
+        "--episodes",
+        "20",
+        "--max-episode-len",
+        "10",
+        "--batch-size",
+        "16",
+        "--save-rate",
+        "10",
+        "--out",
+        path(&run),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    run
+}
+
+fn stop(mut c: Child) -> String {
+    interrupt(&mut c);
+    let out = c.wait_with_output().expect("child output");
+    text(&out)
+}
+
+fn spawn(cmd: &mut Command) -> Child {
+    cmd.stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("maddpg starts")
+}
+
+#[test]
+fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
+    let Some(venv) = venv() else { return };
+    let _g = lock();
+    let dir = scratch("interop-watch");
+    // Real time at 100 steps/s so that rclpy (Python) takes every message.
+    let params = dir.join("graph.yaml");
+    std::fs::write(
+        &params,
+        "trainer:\n  ros__parameters:\n    scenario: ranger_poacher_uav\n\
+         /**/simulator:\n  ros__parameters:\n    mode: realtime\n    rate: 100.0\n    command_timeout: 0.5\n    visualization_every: 1\n\
+         /**/policy:\n  ros__parameters:\n    explore: true\n",
+    )
+    .unwrap();
+    let nodes = [
+        "/simulator",
+        "/trainer",
+        "/poacher/policy",
+        "/ranger/policy",
+        "/uav/policy",
+    ];
+    let rclpy = Rclpy::start(
+        &venv,
+        71,
+        "watch",
+        json!({"nodes": nodes, "episodes": 40, "timeout": 120}),
+        &dir,
+    );
+    let o = maddpg_cmd(71)
+        .args(["launch", "--params-file", path(&params), "--episodes", "40"])
+        .args(["--out", path(&dir.join("run"))])
+        .args(["--set", "max_episode_len:=10", "--set", "batch_size:=16"])
+        .args(["--set", "update_every:=10", "--set", "save_rate:=10"])
+        .output()
+        .expect("launch runs");
+    let log = text(&o);
+    assert!(o.status.success(), "{log}");
+    rclpy.assert_all(Duration::from_secs(30), &log);
+}
+
+#[test]
+fn rclpy_lists_reads_and_sets_every_nodes_parameters_and_a_set_takes_effect() {
+    let Some(venv) = venv() else { return };
+    let _g = lock();
+    let dir = scratch("interop-params");
+    let run = small_run(&dir);
+    let rclpy = Rclpy::start(
+        &venv,
+        72,
+        "params",
+        json!({
+            "nodes": ["/simulator", "/poacher/policy", "/ranger/policy", "/uav/policy", "/trainer"],
+            "expect": {
+                "/simulator": ["scenario", "seed", "mode", "rate", "command_timeout", "episodes"],
+                "/poacher/policy": ["scenario", "explore", "weights_file"],
+                "/ranger/policy": ["scenario", "explore", "weights_file"],
+                "/uav/policy": ["scenario", "explore", "weights_file"],
+                "/trainer": ["scenario", "lr", "gamma", "batch_size", "episodes", "run_dir"],
+            },
+        }),
+        &dir,
+    );
+    let mut children = vec![spawn(maddpg_cmd(72).args([
+        "node",
+        "simulator",
+        "--ros-args",
+        "-p",
+        "mode:=realtime",
+        "-p",
+        "rate:=20.0",
+    ]))];
+    for agent in ["poacher", "ranger", "uav"] {
+        children.push(spawn(maddpg_cmd(72).args([
+            "node",
+            "policy",
+            "--ros-args",
+            "-r",
+            &format!("__ns:=/{agent}"),
+            "-p",
+            &format!("weights_file:={}", path(&run)),
+        ])));
+    }
+    children.push(spawn(maddpg_cmd(72).args([
+        "node",
+        "trainer",
+        "--ros-args",
+        "-p",
+        &format!("run_dir:={}", path(&dir.join("trainer-run"))),
+    ])));
+    let started = Instant::now();
+    let report = rclpy.lines.recv_timeout(Duration::from_secs(90));
+    let logs: Vec<String> = children.into_iter().map(stop).collect();
+    let context = logs.join("\n");
+    // Put the line back for the common assertion.
+    let (tx, rx) = channel();
+    if let Ok(l) = report {
+        tx.send(l).unwrap();
+    }
+    let rclpy = Rclpy { lines: rx, ..rclpy };
+    rclpy.assert_all(Duration::from_secs(1), &context);
+    assert!(started.elapsed() < Duration::from_secs(90));
+    // The policy saw the set: it logs parameter changes nowhere else, so check behaviour
+    // in the world test; here, the simulator ran at the new rate (rclpy measured it).
+}
+
+#[test]
+fn an_rclpy_node_is_the_uav_policy_and_the_simulator_plays_with_it() {
+    let Some(venv) = venv() else { return };
+    let _g = lock();
+    let dir = scratch("interop-policy");
+    let run = small_run(&dir);
+    let speed = GameName::RangerPoacherUav.build().world().command_speed(2);
+    let velocity = [0.5 * speed, -0.3 * speed];
+    let rclpy = Rclpy::start(
+        &venv,
+        73,
+        "policy",
+        json!({"agent": "uav", "velocity": velocity, "episodes": 3, "timeout": 60}),
+        &dir,
+    );
+    let mut rust = Vec::new();
+    for agent in ["poacher", "ranger"] {
+        rust.push(spawn(maddpg_cmd(73).args([
+            "node",
+            "policy",
+            "--ros-args",
+            "-r",
+            &format!("__ns:=/{agent}"),
+            "-p",
+            &format!("weights_file:={}", path(&run)),
+        ])));
+    }
+    let sim = maddpg_cmd(73)
+        .args(["node", "simulator", "--ros-args"])
+        .args(["-p", "mode:=lockstep", "-p", "episodes:=3"])
+        .args(["-p", "command_timeout:=2.0", "-p", "visualization_every:=1"])
+        .output()
+        .expect("simulator runs");
+    let sim_log = text(&sim);
+    let logs: Vec<String> = rust.into_iter().map(stop).collect();
+    let context = format!("{sim_log}\n{}", logs.join("\n"));
+    assert!(sim.status.success(), "{context}");
+    assert!(
+        sim_log.contains("3 episodes") && sim_log.contains("0 commands missed"),
+        "the simulator played 3 episodes with rclpy answering every step:\n{context}"
+    );
+    rclpy.assert_all(Duration::from_secs(30), &context);
+}
+
+#[test]
+fn a_rust_policy_node_answers_observations_published_by_rclpy() {
+    let Some(venv) = venv() else { return };
+    let _g = lock();
+    let dir = scratch("interop-world");
+    let run = small_run(&dir);
+    // A real observation of the poacher, as another robot stack would fill it in.
+    let env = Env::new(GameName::RangerPoacherUav, 7, 50);
+    let meta = StepMeta {
+        stamp: Default::default(),
+        episode: 0,
+        step: 0,
+        stream_id: "rclpy-world".into(),
+    };
+    let obs = AgentObservation::from_observation(&env.game().observation(AgentId(0)), &meta);
+    let input = obs.encode().expect("a valid observation");
+    let speed = env.game().world().command_speed(0);
+    let rclpy = Rclpy::start(
+        &venv,
+        74,
+        "world",
+        json!({
+            "agent": "poacher",
+            "observation": serde_json::to_value(&obs).unwrap(),
+            "network_input": input,
+            "command_speed": speed,
+            "weights": path(&run),
+        }),
+        &dir,
+    );
+    let policy = spawn(maddpg_cmd(74).args([
+        "node",
+        "policy",
+        "--ros-args",
+        "-r",
+        "__ns:=/poacher",
+        "-p",
+        &format!("weights_file:={}", path(&run)),
+        "-p",
+        "explore:=true",
+    ]));
+    let report = rclpy.lines.recv_timeout(Duration::from_secs(60));
+    let log = stop(policy);
+    let (tx, rx) = channel();
+    if let Ok(l) = report {
+        tx.send(l).unwrap();
+    }
+    let rclpy = Rclpy { lines: rx, ..rclpy };
+    rclpy.assert_all(Duration::from_secs(1), &log);
+    assert!(log.contains("0 messages refused"), "{log}");
+}

@@ -1,0 +1,504 @@
+"""rclpy's side of the interop suite (tests/interop.rs starts the graph and this script).
+
+usage: python rclpy_checks.py CHECK ARGS...   (run inside ../shared/tools/isolated-net)
+
+Each CHECK makes a real rclpy node (Fast DDS, ROS 2 Jazzy from PyPI), talks to the
+Rust graph and prints one JSON line: {"check": CHECK, "results": [[name, ok, detail]...]},
+then exits 1 if any result failed. It prints "ready" (flushed) once its subscriptions
+exist, so the harness starts the graph only then and nothing published is missed.
+The domain comes from ROS_DOMAIN_ID; ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST keeps it on
+loopback.
+"""
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Log, Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import MarkerArray
+
+from maddpg_msgs.msg import (
+    AgentObservation,
+    Episode,
+    PolicyWeights,
+    TrainingStatus,
+    TransitionBatch,
+)
+
+STEP_NS = 100_000_000  # the world's dt = 0.1 s
+DT = 0.1
+AGENTS = ["poacher", "ranger", "uav"]
+
+
+def qos(depth=1000, reliable=True, latched=False):
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+def ns(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class Report:
+    def __init__(self, check):
+        self.check = check
+        self.results = []
+
+    def add(self, name, ok, detail=""):
+        self.results.append([name, bool(ok), str(detail)[:600]])
+
+    def finish(self):
+        print(json.dumps({"check": self.check, "results": self.results}), flush=True)
+        sys.exit(0 if all(ok for _, ok, _ in self.results) else 1)
+
+
+def ready():
+    print("ready", flush=True)
+
+
+def spin_until(node, done, timeout):
+    end = time.time() + timeout
+    while time.time() < end and not done():
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return done()
+
+
+def wait_for_service(node, client, timeout=20.0):
+    end = time.time() + timeout
+    while time.time() < end:
+        if client.wait_for_service(timeout_sec=0.2):
+            return True
+        rclpy.spin_once(node, timeout_sec=0.0)
+    return False
+
+
+def call(node, client, request, timeout=10.0):
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    return future.result()
+
+
+def value_of(pv):
+    """A plain Python value of an rcl_interfaces ParameterValue."""
+    return {
+        ParameterType.PARAMETER_BOOL: pv.bool_value,
+        ParameterType.PARAMETER_INTEGER: pv.integer_value,
+        ParameterType.PARAMETER_DOUBLE: pv.double_value,
+        ParameterType.PARAMETER_STRING: pv.string_value,
+    }.get(pv.type, None)
+
+
+def parameter(name, value):
+    pv = ParameterValue()
+    if isinstance(value, bool):
+        pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, value
+    elif isinstance(value, int):
+        pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, value
+    elif isinstance(value, float):
+        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
+    else:
+        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, value
+    return Parameter(name=name, value=pv)
+
+
+class Params:
+    """rclpy's parameter clients for one node of the graph."""
+
+    def __init__(self, node, target):
+        self.node = node
+        self.target = target
+        self.list = node.create_client(ListParameters, f"{target}/list_parameters")
+        self.get_ = node.create_client(GetParameters, f"{target}/get_parameters")
+        self.set_ = node.create_client(SetParameters, f"{target}/set_parameters")
+
+    def wait(self):
+        return all(wait_for_service(self.node, c) for c in (self.list, self.get_, self.set_))
+
+    def names(self):
+        r = call(self.node, self.list, ListParameters.Request())
+        return None if r is None else list(r.result.names)
+
+    def get(self, names):
+        r = call(self.node, self.get_, GetParameters.Request(names=names))
+        return None if r is None else [value_of(v) for v in r.values]
+
+    def set(self, name, value):
+        r = call(self.node, self.set_, SetParameters.Request(parameters=[parameter(name, value)]))
+        return None if r is None else (r.results[0].successful, r.results[0].reason)
+
+
+# ---------------------------------------------------------------------------------------
+# watch: a training run seen from rclpy, every topic checked against the others
+
+
+def watch(args):
+    expect_nodes = [tuple(n.rsplit("/", 1)) for n in args["nodes"]]
+    expect_nodes = [(a or "/", b) for a, b in expect_nodes]
+    episodes_wanted = args["episodes"]
+    rep = Report("watch")
+    rclpy.init()
+    node = Node("interop_watch")
+    got = {k: [] for k in ["clock", "markers", "rosout", "transitions", "episodes", "status"]}
+    per = {a: {"obs": [], "cmd": [], "odom": [], "weights": []} for a in AGENTS}
+    node.create_subscription(Clock, "/clock", lambda m: got["clock"].append(ns(m.clock)), qos(100, reliable=False))
+    node.create_subscription(MarkerArray, "/world/markers", lambda m: got["markers"].append(m), qos(100))
+    node.create_subscription(Log, "/rosout", lambda m: got["rosout"].append((m.name, m.msg, m.level)), qos())
+    node.create_subscription(TransitionBatch, "/maddpg/transitions", lambda m: got["transitions"].append(m), qos())
+    node.create_subscription(Episode, "/maddpg/episodes", lambda m: got["episodes"].append(m), qos())
+    node.create_subscription(TrainingStatus, "/maddpg/training_status", lambda m: got["status"].append(m), qos(100))
+    for a in AGENTS:
+        node.create_subscription(AgentObservation, f"/{a}/observation", lambda m, a=a: per[a]["obs"].append(m), qos())
+        node.create_subscription(TwistStamped, f"/{a}/cmd_vel", lambda m, a=a: per[a]["cmd"].append(m), qos())
+        node.create_subscription(Odometry, f"/{a}/odom", lambda m, a=a: per[a]["odom"].append(m), qos())
+        node.create_subscription(
+            PolicyWeights, f"/{a}/policy_weights", lambda m, a=a: per[a]["weights"].append(m), qos(1, latched=True)
+        )
+    ready()
+
+    # The graph as ROS 2 tools list it, once everything is up.
+    names = set()
+    topics = {}
+    def graph_complete():
+        nonlocal names, topics
+        names = set((n_ns, n) for n, n_ns in node.get_node_names_and_namespaces())
+        topics = dict(node.get_topic_names_and_types())
+        return all(e in names for e in expect_nodes) and len(per["uav"]["obs"]) > 0
+    spin_until(node, graph_complete, 60)
+    missing = [e for e in expect_nodes if e not in names]
+    rep.add("every node listed with its namespace", not missing, f"missing {missing}; listed {sorted(names)}")
+    expect_topics = {
+        "/clock": "rosgraph_msgs/msg/Clock",
+        "/world/markers": "visualization_msgs/msg/MarkerArray",
+        "/maddpg/transitions": "maddpg_msgs/msg/TransitionBatch",
+        "/maddpg/episodes": "maddpg_msgs/msg/Episode",
+        "/maddpg/training_status": "maddpg_msgs/msg/TrainingStatus",
+        "/rosout": "rcl_interfaces/msg/Log",
+        "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
+    }
+    for a in AGENTS:
+        expect_topics[f"/{a}/observation"] = "maddpg_msgs/msg/AgentObservation"
+        expect_topics[f"/{a}/cmd_vel"] = "geometry_msgs/msg/TwistStamped"
+        expect_topics[f"/{a}/odom"] = "nav_msgs/msg/Odometry"
+        expect_topics[f"/{a}/policy_weights"] = "maddpg_msgs/msg/PolicyWeights"
+    wrong = {t: topics.get(t) for t, ty in expect_topics.items() if ty not in topics.get(t, [])}
+    rep.add("every topic listed with its ROS type", not wrong, f"wrong or missing: {wrong}")
+
+    finished = lambda: any(s.state == "finished" for s in got["status"])
+    spin_until(node, finished, args["timeout"])
+    spin_until(node, lambda: False, 1.0)  # the last messages in flight
+    rep.add("training status reached 'finished'", finished(), [s.state for s in got["status"]][-5:])
+
+    # /clock: simulated time in whole steps, never going back.
+    c = got["clock"]
+    rep.add(
+        "/clock received, whole 0.1 s steps, never decreasing",
+        len(c) > 0 and all(t % STEP_NS == 0 for t in c) and all(b >= a for a, b in zip(c, c[1:])),
+        f"{len(c)} ticks, first {c[:3]}",
+    )
+
+    for a in AGENTS:
+        obs = {ns(m.header.stamp): m for m in per[a]["obs"]}
+        cmds = per[a]["cmd"]
+        # Observations published before rclpy's reader was matched are not ours to see.
+        first = min(obs, default=0)
+        unmatched = [ns(m.header.stamp) for m in cmds if ns(m.header.stamp) >= first and ns(m.header.stamp) not in obs]
+        rep.add(
+            f"{a}: every cmd_vel stamp is one of its observations' stamps",
+            len(cmds) >= 50 and not unmatched,
+            f"{len(cmds)} commands, {len(obs)} observations, unmatched {unmatched[:5]}",
+        )
+        frames = {m.header.frame_id for m in cmds}
+        rep.add(f"{a}: cmd_vel in the world frame, planar", frames == {"world"} and all(m.twist.linear.z == 0 for m in cmds), frames)
+        odom = {ns(m.header.stamp): m for m in per[a]["odom"]}
+        same, differ = 0, []
+        for t, m in odom.items():
+            o = obs.get(t)
+            if o is None or o.step == 0:  # after a reset the observation is the new episode's
+                continue
+            p = m.pose.pose.position
+            if (p.x, p.y) == (o.position.x, o.position.y) and (m.twist.twist.linear.x, m.twist.twist.linear.y) == (o.velocity.x, o.velocity.y):
+                same += 1
+            else:
+                differ.append(t)
+        rep.add(f"{a}: odometry equals the observation of the same stamp", same >= 50 and not differ, f"{same} equal, differ at {differ[:5]}")
+        # The world moves a body by its new velocity: p(t+1) - p(t) = v(t+1) * dt.
+        moved, bad = 0, []
+        for t, m in odom.items():
+            n1 = odom.get(t + STEP_NS)
+            o0, o1 = obs.get(t), obs.get(t + STEP_NS)
+            if n1 is None or o0 is None or o1 is None or o0.step < 1 or o1.step != o0.step + 1:
+                continue
+            p0, p1, v1 = m.pose.pose.position, n1.pose.pose.position, n1.twist.twist.linear
+            err = max(abs(p1.x - p0.x - v1.x * DT), abs(p1.y - p0.y - v1.y * DT))
+            moved += 1
+            if err > 1e-9:
+                bad.append((t, err))
+        rep.add(f"{a}: odometry follows the physics (p' = p + v' dt)", moved >= 40 and not bad, f"{moved} steps, off {bad[:3]}")
+
+    odom_at = {(a, ns(m.header.stamp)): m.pose.pose.position for a in AGENTS for m in per[a]["odom"]}
+    checked, off = 0, []
+    for arr in got["markers"]:
+        if not arr.markers:
+            continue
+        t = ns(arr.markers[0].header.stamp)
+        pts = [(mk.pose.position.x, mk.pose.position.y) for mk in arr.markers]
+        for a in AGENTS:
+            p = odom_at.get((a, t))
+            if p is None:
+                continue
+            checked += 1
+            if min(math.hypot(p.x - x, p.y - y) for x, y in pts) > 1e-9:
+                off.append((a, t))
+    rep.add("markers: each agent's disc is at its odometry", checked >= 30 and not off, f"{checked} checked, off {off[:5]}")
+
+    loggers = {n for n, _, _ in got["rosout"]}
+    want = {"simulator", "trainer", "poacher.policy", "ranger.policy", "uav.policy"}
+    rep.add("/rosout carries every node's lines under its logger name", want <= loggers, f"loggers {sorted(loggers)}")
+    rep.add(
+        "/rosout has the trainer's final line",
+        any(n == "trainer" and m.startswith("finished after") for n, m, _ in got["rosout"]),
+        [m for n, m, _ in got["rosout"] if n == "trainer"][-2:],
+    )
+
+    # Transitions: shapes, continuity inside a batch, one episode per batch.
+    trs = [t for b in got["transitions"] for t in b.transitions]
+    shape_bad = [
+        (t.episode, t.step)
+        for t in trs
+        if list(t.obs_dims) != [34, 34, 34] or len(t.obs) != 102 or len(t.next_obs) != 102
+        or len(t.actions) != 6 or max(abs(x) for x in t.actions) > 1.0 or len(t.rewards) != 3
+        or len(t.original_rewards) != 3
+    ]
+    rep.add("transitions: the game's shapes, actions in [-1, 1]", trs and not shape_bad, f"{len(trs)} steps, bad {shape_bad[:5]}")
+    broken = []
+    for b in got["transitions"]:
+        ts = b.transitions
+        if len({t.episode for t in ts}) != 1 or len(ts) > 25:
+            broken.append(("spans", ts[0].episode))
+        for x, y in zip(ts, ts[1:]):
+            if y.step != x.step + 1 or not np.array_equal(np.asarray(y.obs), np.asarray(x.next_obs)):
+                broken.append((x.episode, x.step))
+    rep.add("transitions: a batch is one episode's consecutive steps (obs = previous next_obs)", not broken, broken[:5])
+    final = [s for s in got["status"] if s.state == "finished"]
+    rep.add(
+        "transitions: every step the trainer learned from was seen",
+        final and len(trs) == final[-1].train_step,
+        f"{len(trs)} seen, trainer {final[-1].train_step if final else None}",
+    )
+
+    # Episodes against the transitions: returns are the sums of the original rewards.
+    by_ep = {}
+    for t in trs:
+        by_ep.setdefault((t.stream_id, t.episode), []).append(t)
+    ep_bad = []
+    for e in got["episodes"]:
+        steps = by_ep.get((e.stream_id, e.episode), [])
+        sums = np.sum([t.original_rewards for t in steps], axis=0) if steps else np.zeros(3)
+        if e.steps != len(steps) or not steps[-1].episode_over or np.max(np.abs(sums - np.asarray(e.returns))) > 1e-4:
+            ep_bad.append((e.episode, e.steps, len(steps), list(e.returns), list(sums)))
+        if steps and steps[-1].done != (e.outcome != Episode.TIMEOUT):
+            ep_bad.append((e.episode, "done flag vs outcome", e.outcome))
+    rep.add(
+        "episodes: steps and returns agree with the transitions",
+        len(got["episodes"]) >= episodes_wanted and not ep_bad,
+        f"{len(got['episodes'])} episodes, disagree {ep_bad[:3]}",
+    )
+
+    for a in AGENTS:
+        ws = per[a]["weights"]
+        bad = []
+        for w in ws:
+            sizes = list(w.layer_sizes)
+            n = sum(i * o + o for i, o in zip(sizes, sizes[1:]))
+            if w.agent_name != a or sizes[0] != 34 or len(w.params) != n or not np.all(np.isfinite(w.params)):
+                bad.append((w.version, sizes, len(w.params)))
+        versions = [w.version for w in ws]
+        rep.add(
+            f"{a}: weights messages well-formed, versions increasing",
+            len(ws) >= 2 and not bad and versions == sorted(versions),
+            f"{len(ws)} messages, versions {versions[:3]}..{versions[-2:]}, bad {bad[:2]}",
+        )
+    st = got["status"]
+    rep.add(
+        "training status: episodes never decrease, states known",
+        st and all(b.episodes >= a.episodes for a, b in zip(st, st[1:]))
+        and {s.state for s in st} <= {"waiting", "warming_up", "training", "finished"},
+        [(s.state, s.episodes) for s in st][-3:],
+    )
+    node.destroy_node()
+    rclpy.shutdown()
+    rep.finish()
+
+
+# ---------------------------------------------------------------------------------------
+# params: list, get and set the parameters of every node; a set takes effect
+
+
+def params(args):
+    rep = Report("params")
+    rclpy.init()
+    node = Node("interop_params")
+    obs = []
+    node.create_subscription(AgentObservation, "/poacher/observation", lambda m: obs.append(time.time()), qos(100))
+    ready()
+    clients = {n: Params(node, n) for n in args["nodes"]}
+    for n, c in clients.items():
+        ok = c.wait()
+        names = c.names() if ok else None
+        rep.add(f"{n}: parameters listed", names and all(k in names for k in args["expect"][n]), f"{names}")
+    sim = clients["/simulator"]
+    got = sim.get(["mode", "rate", "scenario"])
+    rep.add("/simulator: parameters read", got == ["realtime", 20.0, "ranger_poacher_uav"], got)
+
+    def rate_over(seconds):
+        spin_until(node, lambda: False, 0.5)  # let the new rate settle
+        start = len(obs)
+        t0 = time.time()
+        spin_until(node, lambda: False, seconds)
+        return (len(obs) - start) / (time.time() - t0)
+
+    before = rate_over(2.0)
+    res = sim.set("rate", 60.0)
+    after = rate_over(2.0)
+    rep.add("/simulator: set rate 20 -> 60 accepted", res and res[0], res)
+    rep.add("/simulator: the new rate takes effect", 15 <= before <= 25 and 45 <= after <= 70, f"{before:.1f} -> {after:.1f} observations/s")
+    rep.add("/simulator: parameter read back", sim.get(["rate"]) == [60.0], sim.get(["rate"]))
+    res = sim.set("scenario", "simple")
+    rep.add("/simulator: a read-only parameter is refused", res and not res[0] and res[1], res)
+    res = sim.set("rate", -5.0)
+    rep.add("/simulator: an out-of-range value is refused", res and not res[0] and res[1], res)
+    res = sim.set("rate", "fast")
+    rep.add("/simulator: a value of the wrong type is refused", res and not res[0], res)
+    rep.add("/simulator: refused sets leave the value", sim.get(["rate", "scenario"]) == [60.0, "ranger_poacher_uav"], sim.get(["rate", "scenario"]))
+    pol = clients["/poacher/policy"]
+    rep.add("/poacher/policy: explore read", pol.get(["explore"]) == [True], pol.get(["explore"]))
+    res = pol.set("explore", False)
+    rep.add("/poacher/policy: explore set to false", res and res[0] and pol.get(["explore"]) == [False], res)
+    node.destroy_node()
+    rclpy.shutdown()
+    rep.finish()
+
+
+# ---------------------------------------------------------------------------------------
+# policy: an rclpy node drives one agent of the Rust simulator
+
+
+def policy(args):
+    agent, vx, vy = args["agent"], args["velocity"][0], args["velocity"][1]
+    rep = Report("policy")
+    rclpy.init()
+    node = Node("policy", namespace=f"/{agent}")
+    pub = node.create_publisher(TwistStamped, f"/{agent}/cmd_vel", qos(10))
+    answered = []
+    odom = []
+
+    def answer(o):
+        cmd = TwistStamped()
+        cmd.header.stamp = o.header.stamp
+        cmd.header.frame_id = "world"
+        cmd.twist.linear.x, cmd.twist.linear.y = vx, vy
+        pub.publish(cmd)
+        answered.append((o.episode, o.step, o.velocity.x, o.velocity.y))
+
+    node.create_subscription(AgentObservation, f"/{agent}/observation", answer, qos(10))
+    node.create_subscription(Odometry, f"/{agent}/odom", lambda m: odom.append(m), qos(1000))
+    ready()
+    seen = []
+
+    def quiet():
+        seen.append((time.time(), len(answered)))
+        recent = [n for t, n in seen if t > time.time() - 1.5]
+        return len(answered) > 0 and len(recent) > 5 and recent[0] == recent[-1]
+
+    spin_until(node, quiet, args["timeout"])
+    rep.add(f"rclpy answered {agent}'s observations", len(answered) >= 20 * args["episodes"], f"{len(answered)} answers")
+    # A held command v: the agent's velocity settles at v (the documented mapping), seen in
+    # the observations late in each episode. Every body collides in this game (the UAV too,
+    # with the animals), so a contact may push it off for a step: most steps must be at v.
+    late = [(x, y) for e, s, x, y in answered if s >= 20]
+    errors = sorted(math.hypot(x - vx, y - vy) / math.hypot(vx, vy) for x, y in late)
+    within = sum(e < 0.01 for e in errors)
+    rep.add(
+        f"{agent}'s velocity settles at the commanded {vx:.3f}, {vy:.3f} m/s",
+        late and within >= 0.8 * len(late),
+        f"{within} of {len(late)} late steps within 1%; median error {errors[len(errors) // 2] if errors else None}",
+    )
+    node.destroy_node()
+    rclpy.shutdown()
+    rep.finish()
+
+
+# ---------------------------------------------------------------------------------------
+# world: rclpy publishes observations, the Rust policy answers each for the same stamp
+
+
+def world(args):
+    root = Path(__file__).resolve().parents[2]
+    sys.path[:0] = [str(root / "examples"), str(root / "msgs" / "tests")]
+    from cdr_check import from_plain  # fills a message from serde's JSON of the Rust struct
+    from policy_numpy import control, load  # the README's numpy example
+
+    agent = args["agent"]
+    rep = Report("world")
+    rclpy.init()
+    node = Node("interop_world")
+    obs_msg = from_plain(AgentObservation, args["observation"])
+    pub = node.create_publisher(AgentObservation, f"/{agent}/observation", qos(10))
+    cmds = {}
+    node.create_subscription(TwistStamped, f"/{agent}/cmd_vel", lambda m: cmds.setdefault(ns(m.header.stamp), m), qos(100))
+    ready()
+    spin_until(node, lambda: pub.get_subscription_count() > 0, 30)
+
+    def ask(step):
+        obs_msg.header.stamp.sec, obs_msg.header.stamp.nanosec = divmod(step * STEP_NS, 1_000_000_000)
+        t = step * STEP_NS
+        for _ in range(40):  # best effort: ask again until answered
+            pub.publish(obs_msg)
+            if spin_until(node, lambda: t in cmds, 0.25):
+                break
+        return cmds.get(t)
+
+    exploring = [ask(k) for k in range(1, 6)]
+    rep.add("the Rust policy answers every observation with a command of its stamp", all(exploring), [c is not None for c in exploring])
+    vs = [(c.twist.linear.x, c.twist.linear.y) for c in exploring if c]
+    rep.add("exploring: the same observation gets different commands", len(set(vs)) == len(vs) == 5, vs)
+    p = Params(node, f"/{agent}/policy")
+    res = p.set("explore", False) if p.wait() else None
+    rep.add("explore set to false from rclpy", res and res[0], res)
+    spin_until(node, lambda: False, 0.3)
+    det = [ask(k) for k in range(10, 14)]
+    dv = [(c.twist.linear.x, c.twist.linear.y) for c in det if c]
+    rep.add("deterministic: the same command every time", len(dv) == 4 and len(set(dv)) == 1, dv)
+    if dv:
+        tensors, meta = load(args["weights"])
+        u = control(tensors, meta, agent, args["network_input"])
+        expect = [float(x) * args["command_speed"] for x in u]
+        err = max(abs(dv[0][0] - expect[0]), abs(dv[0][1] - expect[1]))
+        rep.add("the command is numpy's action of the run's weights times the command speed", err < 1e-5, f"{dv[0]} vs {expect}: {err:.2e}")
+    node.destroy_node()
+    rclpy.shutdown()
+    rep.finish()
+
+
+def main():
+    check = sys.argv[1]
+    args = json.loads(sys.argv[2]) if len(sys.argv) > 2 else {}
+    {"watch": watch, "params": params, "policy": policy, "world": world}[check](args)
+
+
+if __name__ == "__main__":
+    main()
