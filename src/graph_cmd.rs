@@ -74,6 +74,10 @@ pub struct LaunchArgs {
     /// Training: any other trainer parameter, `name:=value` (repeatable).
     #[arg(long = "set", value_name = "NAME:=VALUE")]
     set: Vec<String>,
+    /// Record the run as a rosbag2 bag (MCAP) in this new folder (`<folder>_s<k>` per
+    /// stream): what `ros2 bag play` and Foxglove open.
+    #[arg(long)]
+    record: Option<PathBuf>,
 }
 
 pub fn launch(args: &LaunchArgs) -> Result<()> {
@@ -111,6 +115,7 @@ pub fn launch(args: &LaunchArgs) -> Result<()> {
         } else {
             0
         },
+        record: args.record.clone(),
     };
     let (children, train) = plan(&spec)?;
     on_ctrl_c()?;

@@ -117,31 +117,35 @@ impl Rclpy {
                 self.stderr_text()
             )
         });
-        let report: Value = serde_json::from_str(&line)
-            .unwrap_or_else(|e| panic!("rclpy's report is not JSON ({e}): {line}"));
-        let results: Vec<(String, bool, String)> = report["results"]
-            .as_array()
-            .expect("results")
-            .iter()
-            .map(|r| {
-                (
-                    r[0].as_str().unwrap_or_default().to_string(),
-                    r[1].as_bool().unwrap_or(false),
-                    r[2].as_str().unwrap_or_default().to_string(),
-                )
-            })
-            .collect();
-        for (name, ok, detail) in &results {
-            println!("{} {name}: {detail}", if *ok { "PASS" } else { "FAIL" });
-        }
-        let failed: Vec<_> = results.iter().filter(|r| !r.1).collect();
-        assert!(
-            !results.is_empty() && failed.is_empty(),
-            "rclpy checks failed: {failed:#?}\n--- rclpy stderr:\n{}\n--- graph:\n{context}",
-            self.stderr_text()
-        );
-        results
+        assert_report(&line, &self.stderr_text(), context)
     }
+}
+
+/// Prints every check of rclpy's (or a reader's) JSON report and asserts that all passed.
+fn assert_report(line: &str, stderr: &str, context: &str) -> Vec<(String, bool, String)> {
+    let report: Value = serde_json::from_str(line)
+        .unwrap_or_else(|e| panic!("the report is not JSON ({e}): {line}\n{stderr}"));
+    let results: Vec<(String, bool, String)> = report["results"]
+        .as_array()
+        .expect("results")
+        .iter()
+        .map(|r| {
+            (
+                r[0].as_str().unwrap_or_default().to_string(),
+                r[1].as_bool().unwrap_or(false),
+                r[2].as_str().unwrap_or_default().to_string(),
+            )
+        })
+        .collect();
+    for (name, ok, detail) in &results {
+        println!("{} {name}: {detail}", if *ok { "PASS" } else { "FAIL" });
+    }
+    let failed: Vec<_> = results.iter().filter(|r| !r.1).collect();
+    assert!(
+        !results.is_empty() && failed.is_empty(),
+        "checks failed: {failed:#?}\n--- python stderr:\n{stderr}\n--- graph:\n{context}"
+    );
+    results
 }
 
 fn path(p: &Path) -> &str {
@@ -172,6 +176,24 @@ fn stop(mut c: Child) -> String {
     interrupt(&mut c);
     let out = c.wait_with_output().expect("child output");
     text(&out)
+}
+
+/// Rust policy nodes for `agents`, playing the weights of `run`.
+fn spawn_policies(domain: u16, run: &Path, agents: &[&str]) -> Vec<Child> {
+    agents
+        .iter()
+        .map(|agent| {
+            spawn(maddpg_cmd(domain).args([
+                "node",
+                "policy",
+                "--ros-args",
+                "-r",
+                &format!("__ns:=/{agent}"),
+                "-p",
+                &format!("weights_file:={}", path(run)),
+            ]))
+        })
+        .collect()
 }
 
 fn spawn(cmd: &mut Command) -> Child {
@@ -252,17 +274,7 @@ fn rclpy_lists_reads_and_sets_every_nodes_parameters_and_a_set_takes_effect() {
         "-p",
         "rate:=20.0",
     ]))];
-    for agent in ["poacher", "ranger", "uav"] {
-        children.push(spawn(maddpg_cmd(72).args([
-            "node",
-            "policy",
-            "--ros-args",
-            "-r",
-            &format!("__ns:=/{agent}"),
-            "-p",
-            &format!("weights_file:={}", path(&run)),
-        ])));
-    }
+    children.extend(spawn_policies(72, &run, &["poacher", "ranger", "uav"]));
     children.push(spawn(maddpg_cmd(72).args([
         "node",
         "trainer",
@@ -301,18 +313,7 @@ fn an_rclpy_node_is_the_uav_policy_and_the_simulator_plays_with_it() {
         json!({"agent": "uav", "velocity": velocity, "episodes": 3, "timeout": 60}),
         &dir,
     );
-    let mut rust = Vec::new();
-    for agent in ["poacher", "ranger"] {
-        rust.push(spawn(maddpg_cmd(73).args([
-            "node",
-            "policy",
-            "--ros-args",
-            "-r",
-            &format!("__ns:=/{agent}"),
-            "-p",
-            &format!("weights_file:={}", path(&run)),
-        ])));
-    }
+    let rust = spawn_policies(73, &run, &["poacher", "ranger"]);
     let sim = maddpg_cmd(73)
         .args(["node", "simulator", "--ros-args"])
         .args(["-p", "mode:=lockstep", "-p", "episodes:=3"])
@@ -380,4 +381,50 @@ fn a_rust_policy_node_answers_observations_published_by_rclpy() {
     let rclpy = Rclpy { lines: rx, ..rclpy };
     rclpy.assert_all(Duration::from_secs(1), &log);
     assert!(log.contains("0 messages refused"), "{log}");
+}
+
+#[test]
+fn the_simulator_records_a_rosbag2_bag_that_readers_we_did_not_write_decode() {
+    let Some(venv) = venv() else { return };
+    let _g = lock();
+    let dir = scratch("interop-bag");
+    let run = small_run(&dir);
+    let bag = dir.join("bag");
+    let agents = ["poacher", "ranger", "uav"];
+    let policies = spawn_policies(75, &run, &agents);
+    let sim = maddpg_cmd(75)
+        .args(["node", "simulator", "--ros-args"])
+        .args(["-p", "mode:=lockstep", "-p", "episodes:=3"])
+        .args([
+            "-p",
+            "visualization_every:=1",
+            "-p",
+            "clock_rate_limit:=0.0",
+        ])
+        .args(["-p", &format!("record:={}", path(&bag))])
+        .output()
+        .expect("simulator runs");
+    let log = text(&sim);
+    let logs: Vec<String> = policies.into_iter().map(stop).collect();
+    let context = format!("{log}\n{}", logs.join("\n"));
+    assert!(sim.status.success(), "{context}");
+    assert!(log.contains("(rosbag2, MCAP)"), "{context}");
+    let steps: u64 = log
+        .split("stopped after ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no step count in:\n{log}"));
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/read_bag.py");
+    let out = Command::new(venv.join("bin/python"))
+        .arg(script)
+        .arg(
+            json!({"bag": path(&bag), "steps": steps, "episodes": 3, "agents": agents}).to_string(),
+        )
+        .env("AMENT_PREFIX_PATH", &venv)
+        .output()
+        .expect("the venv's python runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let line = stdout.lines().last().unwrap_or_default();
+    assert_report(line, &String::from_utf8_lossy(&out.stderr), &context);
 }

@@ -20,10 +20,12 @@ pub mod convert;
 pub mod fixed;
 pub mod idl;
 pub mod msg;
+pub mod ros2msg;
 mod standard;
 
 pub use convert::{ObservationError, StepMeta, TransitionError, WeightsError, agent_names};
 pub use msg::*;
+pub use ros2msg::ros2msg_schema;
 pub use standard::{
     builtin_interfaces, geometry_msgs, nav_msgs, rosgraph_msgs, sensor_msgs, std_msgs,
     visualization_msgs,

@@ -59,6 +59,9 @@ pub struct LaunchSpec {
     pub trainer_overrides: Vec<String>,
     /// Episodes to play per simulator in deployment (0: the file's).
     pub deploy_episodes: u64,
+    /// Record each simulator's run as a rosbag2 bag: this folder, or `<folder>_s<k>` per
+    /// stream when there are several.
+    pub record: Option<PathBuf>,
 }
 
 /// One process of the plan.
@@ -194,6 +197,14 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
         } else if spec.deploy_episodes > 0 {
             sim.push(format!("episodes:={}", spec.deploy_episodes));
         }
+        if let Some(dir) = &spec.record {
+            let dir = if streams == 1 {
+                dir.display().to_string()
+            } else {
+                format!("{}_s{}", dir.display(), s + 1)
+            };
+            sim.push(format!("record:={dir}"));
+        }
         let label = if ns == "/" {
             "/simulator".to_string()
         } else {
@@ -325,6 +336,7 @@ mod tests {
             weights: None,
             trainer_overrides: vec!["episodes:=11".into(), "seed:=5".into()],
             deploy_episodes: 0,
+            record: Some(PathBuf::from("bags/run")),
         };
         let (plan, train) = plan(&spec).unwrap();
         let train = train.unwrap();
@@ -339,6 +351,7 @@ mod tests {
         assert!(sims[0].args.contains(&"episodes:=6".to_string()));
         assert!(sims[1].args.contains(&"episodes:=5".to_string()));
         assert!(sims[1].args.contains(&"stream_index:=1".to_string()));
+        assert!(sims[1].args.contains(&"record:=bags/run_s2".to_string()));
         assert!(
             sims.iter()
                 .all(|s| s.args.contains(&"seed:=5".to_string()) && !s.main)
@@ -355,6 +368,7 @@ mod tests {
             weights: None,
             trainer_overrides: vec![],
             deploy_episodes: 0,
+            record: None,
         };
         let e = plan(&spec).unwrap_err().to_string();
         assert!(e.contains("--weights"), "{e}");

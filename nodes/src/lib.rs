@@ -15,6 +15,7 @@ pub mod launch;
 pub mod names;
 pub mod params;
 pub mod policy;
+pub mod record;
 pub mod ros_args;
 pub mod simulator;
 pub mod trainer;

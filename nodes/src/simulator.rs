@@ -3,6 +3,7 @@
 //! experience for the trainer. The physics is the world crate's; this module only moves
 //! messages.
 
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -15,12 +16,14 @@ use maddpg_msgs::rosgraph_msgs::Clock;
 use maddpg_msgs::std_msgs::{ColorRGBA, Header};
 use maddpg_msgs::visualization_msgs::{Marker, MarkerArray};
 use maddpg_msgs::{
-    AgentObservation, Episode, StepMeta, TrainingStatus, Transition, TransitionBatch, agent_names,
+    AgentObservation, Episode, RosMessage, StepMeta, TrainingStatus, Transition, TransitionBatch,
+    agent_names,
 };
 use maddpg_world::{AgentId, Control, Env, GameName, Vec2};
 use ros2_client::{Publisher, Subscription};
 
 use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
+use crate::record::{RecordError, RecordQos, RecordedTopic, Recorder};
 use crate::{ParamDecl, ParamTable, ParameterValue};
 
 /// How long lock-step waits for an agent's command before sending its observation again.
@@ -96,6 +99,9 @@ pub fn params() -> ParamTable {
         ParamDecl::new("transitions_per_message", ParameterValue::Integer(25))
             .integer_range(1, 50, 1)
             .description("Steps per /maddpg/transitions message (a batch also ends with its episode)"),
+        ParamDecl::new("record", ParameterValue::String(String::new()))
+            .read_only(true)
+            .description("rosbag2 folder (MCAP) to record into: observations, commands, odometry, markers, clock, transitions, episodes; empty: none"),
         ParamDecl::new("clock_rate_limit", ParameterValue::Double(200.0))
             .double_range(0.0, 1.0e6, 0.0)
             .description("Most /clock messages per wall-clock second (every step when stepping slower); 0: every step"),
@@ -156,12 +162,119 @@ fn build_env(t: &ParamTable) -> Result<Env, NodeError> {
 
 struct AgentLink {
     name: String,
+    /// Resolved names of its observation, cmd_vel and odom topics.
+    topics: [String; 3],
     observation: Publisher<AgentObservation>,
     cmd_vel: Subscription<TwistStamped>,
     odom: Publisher<Odometry>,
     command_speed: f64,
     latest: Option<(Control, Instant)>,
     answered: bool,
+}
+
+/// The recording of a run, if one was asked for (`-p record:=DIR`).
+struct Tape {
+    bag: Option<(Recorder, TapeTopics)>,
+    fqn: String,
+}
+
+struct TapeTopics {
+    observations: Vec<RecordedTopic>,
+    commands: Vec<RecordedTopic>,
+    odometry: Vec<RecordedTopic>,
+    clock: RecordedTopic,
+    markers: RecordedTopic,
+    transitions: RecordedTopic,
+    episodes: RecordedTopic,
+}
+
+impl Tape {
+    fn open(node: &RosNode, dir: &str, agents: &[AgentLink]) -> Result<Self, NodeError> {
+        let fqn = node.fqn();
+        if dir.is_empty() {
+            return Ok(Self { bag: None, fqn });
+        }
+        let bad = |e: RecordError| NodeError::Param {
+            name: "record".into(),
+            message: e.to_string(),
+        };
+        let mut r = Recorder::create(Path::new(dir)).map_err(bad)?;
+        let q = |reliable, depth| RecordQos {
+            reliable,
+            transient_local: false,
+            depth,
+        };
+        let mut topics = TapeTopics {
+            observations: Vec::new(),
+            commands: Vec::new(),
+            odometry: Vec::new(),
+            clock: r
+                .topic::<Clock>(&node.resolve("clock"), q(false, 1))
+                .map_err(bad)?,
+            markers: r
+                .topic::<MarkerArray>(&node.resolve("world/markers"), q(true, 1))
+                .map_err(bad)?,
+            transitions: r
+                .topic::<TransitionBatch>("/maddpg/transitions", q(true, qos::TRANSITION_DEPTH))
+                .map_err(bad)?,
+            episodes: r
+                .topic::<Episode>("/maddpg/episodes", q(true, 100))
+                .map_err(bad)?,
+        };
+        for a in agents {
+            let [obs, cmd, odom] = &a.topics;
+            topics
+                .observations
+                .push(r.topic::<AgentObservation>(obs, q(true, 10)).map_err(bad)?);
+            topics
+                .commands
+                .push(r.topic::<TwistStamped>(cmd, q(true, 10)).map_err(bad)?);
+            topics
+                .odometry
+                .push(r.topic::<Odometry>(odom, q(true, 10)).map_err(bad)?);
+        }
+        Ok(Self {
+            bag: Some((r, topics)),
+            fqn,
+        })
+    }
+
+    /// Records `msg` on the topic `pick` chooses. A write that fails (a full disk, say)
+    /// ends the recording with a warning, keeping what was written; the run goes on.
+    fn put<M: RosMessage>(&mut self, pick: impl FnOnce(&TapeTopics) -> RecordedTopic, msg: &M) {
+        let Some((r, topics)) = self.bag.as_mut() else {
+            return;
+        };
+        let topic = pick(topics);
+        if let Err(e) = r.write(topic, msg) {
+            crate::dds::log_line(&format!("[{}] recording stopped: {e}", self.fqn));
+            if let Some((r, _)) = self.bag.take() {
+                let _ = r.finish();
+            }
+        }
+    }
+
+    fn finish(&mut self, node: &RosNode) {
+        if let Some((r, _)) = self.bag.take() {
+            match r.finish() {
+                Ok(s) => node.log(&format!(
+                    "recorded {} messages into {} (rosbag2, MCAP)",
+                    s.counts.values().sum::<u64>(),
+                    s.dir.display()
+                )),
+                Err(e) => node.warn(&format!("recording: {e}")),
+            }
+        }
+    }
+}
+
+impl Drop for Tape {
+    /// An error path that leaves the run still closes the bag, so it stays readable.
+    fn drop(&mut self) {
+        if let Some((r, _)) = self.bag.take() {
+            let _ = r.finish();
+        }
+    }
 }
 
 /// Counters of one simulator run.
@@ -200,6 +313,11 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         let odom = node.publisher(&format!("{ns}/odom"), qos::reliable(10))?;
         agents.push(AgentLink {
             name: name.to_string(),
+            topics: [
+                node.resolve(&obs_topic),
+                node.resolve(&format!("{ns}/cmd_vel")),
+                node.resolve(&format!("{ns}/odom")),
+            ],
             observation,
             cmd_vel,
             odom,
@@ -217,6 +335,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     let status: Subscription<TrainingStatus> =
         node.subscription("/maddpg/training_status", qos::reliable(10))?;
 
+    let mut tape = Tape::open(&node, &string(&t, "record"), &agents)?;
     let startup_timeout = secs(&t, "startup_timeout");
     wait_for_graph(
         &node,
@@ -270,7 +389,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         let timeout = secs(&live, "command_timeout");
         if realtime {
             let period = Duration::from_secs_f64(1.0 / float(&live, "rate"));
-            publish_observations(&env, &agents, &meta)?;
+            publish_observations(&env, &agents, &meta, &mut tape)?;
             // From the previous step's time, so a new rate applies at once; a simulator
             // far behind (stopped in a debugger, say) starts afresh instead of racing.
             let now = Instant::now();
@@ -280,10 +399,10 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             };
             next_due = Some(due);
             while Instant::now() < due && !stop.load(Ordering::Relaxed) {
-                take_commands(&mut agents, None, &mut stats);
+                take_commands(&mut agents, None, &mut stats, &mut tape);
                 waiter.wait(due.saturating_duration_since(Instant::now()));
             }
-            take_commands(&mut agents, None, &mut stats);
+            take_commands(&mut agents, None, &mut stats, &mut tape);
             for (c, a) in controls.iter_mut().zip(&agents) {
                 *c = match a.latest {
                     Some((u, at)) if at.elapsed() <= timeout => u,
@@ -301,6 +420,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
                 first,
                 stop,
                 &mut stats,
+                &mut tape,
             )?;
             for (c, a) in controls.iter_mut().zip(&agents) {
                 *c = if a.answered {
@@ -340,6 +460,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         batch.transitions.push(transition);
         if episode_over || batch.transitions.len() >= int(&live, "transitions_per_message") as usize
         {
+            tape.put(|t| t.transitions, &batch);
             publish(
                 &transitions,
                 std::mem::take(&mut batch),
@@ -348,7 +469,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         }
         let every = int(&live, "visualization_every") as u64;
         if every > 0 && sim_step.is_multiple_of(every) {
-            publish_visualization(&env, &agents, &markers, stamp_of(sim_step))?;
+            publish_visualization(&env, &agents, &markers, stamp_of(sim_step), &mut tape)?;
         }
         // Every ros2-client node's spinner subscribes to /clock, so a tick per lock-step
         // step costs each node a message: past a few hundred steps per second, tools get a
@@ -358,17 +479,17 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             last_clock.is_none_or(|at| limit <= 0.0 || at.elapsed().as_secs_f64() * limit >= 1.0);
         if clock_due {
             last_clock = Some(Instant::now());
-            // Best effort: a lost tick is replaced by the next one.
-            let _ = clock.publish(Clock {
+            let tick = Clock {
                 clock: stamp_of(sim_step),
-            });
+            };
+            tape.put(|t| t.clock, &tick);
+            // Best effort: a lost tick is replaced by the next one.
+            let _ = clock.publish(tick);
         }
         if let Some(o) = outcome {
-            publish(
-                &episodes_pub,
-                Episode::from_outcome(&stream_id, &o),
-                "/maddpg/episodes",
-            )?;
+            let episode = Episode::from_outcome(&stream_id, &o);
+            tape.put(|t| t.episodes, &episode);
+            publish(&episodes_pub, episode, "/maddpg/episodes")?;
             stats.episodes += 1;
             env.reset();
             encode_all(&env, &mut obs64, &mut obs);
@@ -378,8 +499,10 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     }
     stats.seconds = start.elapsed().as_secs_f64();
     if !batch.transitions.is_empty() {
+        tape.put(|t| t.transitions, &batch);
         publish(&transitions, batch, "/maddpg/transitions")?;
     }
+    tape.finish(&node);
     // ros2-client does not expose RustDDS's wait for acknowledgements, and a trainer busy
     // with an update round may be behind: when training, stay until the trainer says it
     // has finished (or is gone), so no transition is lost with this participant.
@@ -455,9 +578,15 @@ fn wait_for_graph(
 }
 
 /// Publishes the observation of every agent that has not answered this step yet.
-fn publish_observations(env: &Env, agents: &[AgentLink], meta: &StepMeta) -> Result<(), NodeError> {
+fn publish_observations(
+    env: &Env,
+    agents: &[AgentLink],
+    meta: &StepMeta,
+    tape: &mut Tape,
+) -> Result<(), NodeError> {
     for (i, a) in agents.iter().enumerate().filter(|(_, a)| !a.answered) {
         let msg = AgentObservation::from_observation(&env.game().observation(AgentId(i)), meta);
+        tape.put(|t| t.observations[i], &msg);
         // A full send window means a subscriber that stopped answering acknowledgements
         // (a killed policy node, until its lease runs out): the step goes on without it.
         let _ = a.observation.publish(msg);
@@ -467,9 +596,15 @@ fn publish_observations(env: &Env, agents: &[AgentLink], meta: &StepMeta) -> Res
 
 /// Reads every waiting command; keeps the latest per agent. With `stamp`, only commands
 /// answering that stamp count (and mark the agent as answered).
-fn take_commands(agents: &mut [AgentLink], stamp: Option<Time>, stats: &mut SimulatorStats) {
-    for a in agents.iter_mut() {
+fn take_commands(
+    agents: &mut [AgentLink],
+    stamp: Option<Time>,
+    stats: &mut SimulatorStats,
+    tape: &mut Tape,
+) {
+    for (i, a) in agents.iter_mut().enumerate() {
         while let Ok(Some((cmd, _))) = a.cmd_vel.take() {
+            tape.put(|t| t.commands[i], &cmd);
             let v = Vec2::new(cmd.twist.linear.x, cmd.twist.linear.y);
             let fresh = stamp.is_none_or(|s| cmd.header.stamp == s);
             if !fresh || !v.x.is_finite() || !v.y.is_finite() {
@@ -494,15 +629,16 @@ fn lockstep_commands(
     first: bool,
     stop: &AtomicBool,
     stats: &mut SimulatorStats,
+    tape: &mut Tape,
 ) -> Result<(), NodeError> {
     for a in agents.iter_mut() {
         a.answered = false;
     }
-    publish_observations(env, agents, meta)?;
+    publish_observations(env, agents, meta, tape)?;
     let start = Instant::now();
     let mut last_publish = start;
     loop {
-        take_commands(agents, Some(meta.stamp), stats);
+        take_commands(agents, Some(meta.stamp), stats, tape);
         if agents.iter().all(|a| a.answered) || stop.load(Ordering::Relaxed) {
             return Ok(());
         }
@@ -526,7 +662,7 @@ fn lockstep_commands(
         // Our policies read observations best effort (no acknowledgement per step), and at
         // start a policy may still be waiting for its weights: ask the silent ones again.
         if last_publish.elapsed() > RESEND_AFTER {
-            publish_observations(env, agents, meta)?;
+            publish_observations(env, agents, meta, tape)?;
             last_publish = Instant::now();
         }
         waiter.wait((patience - waited).min(RESEND_AFTER));
@@ -538,6 +674,7 @@ fn publish_visualization(
     agents: &[AgentLink],
     markers: &Publisher<MarkerArray>,
     stamp: Time,
+    tape: &mut Tape,
 ) -> Result<(), NodeError> {
     let header = || Header {
         stamp,
@@ -553,6 +690,7 @@ fn publish_visualization(
         };
         odom.pose.pose.position = maddpg_msgs::geometry_msgs::Point::planar(body.pos.x, body.pos.y);
         odom.twist.twist.linear = Vector3::planar(body.vel.x, body.vel.y);
+        tape.put(|t| t.odometry[i], &odom);
         let _ = a.odom.publish(odom);
     }
     let scene = env.game().scene();
@@ -586,6 +724,7 @@ fn publish_visualization(
             })
             .collect(),
     };
+    tape.put(|t| t.markers, &array);
     let _ = markers.publish(array);
     Ok(())
 }
