@@ -32,6 +32,10 @@ pub enum Kind {
 pub struct NodeArgs {
     /// The node to run.
     kind: Kind,
+    /// Print every parameter with the value it would run with (a commented ROS 2
+    /// parameter file) and exit.
+    #[arg(long)]
+    list_params: bool,
     /// ROS 2 arguments: --ros-args -p name:=value -r __ns:=/x -r __node:=y --params-file F.
     #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
     ros_args: Vec<OsString>,
@@ -44,6 +48,11 @@ pub fn node(args: &NodeArgs) -> Result<()> {
         Kind::Policy => NodeKind::Policy,
         Kind::Trainer => NodeKind::Trainer,
     };
+    if args.list_params {
+        let env = maddpg_nodes::RosEnv::from_env()?;
+        print!("{}", kind.parameter_reference(args.ros_args.clone(), env)?);
+        return Ok(());
+    }
     kind.run(args.ros_args.clone(), &STOP)?;
     Ok(())
 }

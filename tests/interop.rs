@@ -74,6 +74,9 @@ impl Rclpy {
             .arg(args.to_string())
             .env("AMENT_PREFIX_PATH", venv)
             .env("HOME", home)
+            // Fast DDS's shared-memory transport only serves other Fast DDS processes,
+            // and segments left by a killed one can stall discovery: UDP only.
+            .env("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
             .stdout(Stdio::piped())
             .stderr(std::fs::File::create(&stderr).unwrap())
             .spawn()
@@ -109,8 +112,7 @@ impl Rclpy {
     /// Waits for the report and asserts every check in it; `context` goes with a failure.
     fn assert_all(mut self, timeout: Duration, context: &str) -> Vec<(String, bool, String)> {
         let line = self.lines.recv_timeout(timeout);
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        interrupt(&mut self.child);
         let line = line.unwrap_or_else(|_| {
             panic!(
                 "rclpy sent no report within {timeout:?}:\n{}\n{context}",

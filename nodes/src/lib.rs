@@ -148,6 +148,17 @@ impl NodeKind {
         }
     }
 
+    /// Every parameter the node would run with for these arguments, as a commented ROS 2
+    /// parameter file (see [`ParamTable::reference_yaml`]).
+    pub fn parameter_reference(
+        self,
+        args: Vec<OsString>,
+        env: RosEnv,
+    ) -> Result<String, StartupError> {
+        let startup = self.startup(args, env)?;
+        Ok(startup.params.reference_yaml(&startup.identity.name))
+    }
+
     /// Starts the node and runs it until it is done or `stop` is set.
     pub fn run(
         self,

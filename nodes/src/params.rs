@@ -791,6 +791,29 @@ impl ParamTable {
         self.entries.iter().map(|(n, (_, v))| (n.as_str(), v))
     }
 
+    /// The table as a ROS 2 parameter file for node `node` (`--params-file` reads it back):
+    /// every parameter at its current value, under a comment saying what it is, what it
+    /// allows and whether it is read-only at run time.
+    pub fn reference_yaml(&self, node: &str) -> String {
+        let mut y = format!("{node}:\n  ros__parameters:\n");
+        for (name, (decl, value)) in &self.entries {
+            let mut notes = vec![decl.description.clone()];
+            if decl.constraint != Constraint::None {
+                notes.push(format!("allowed: {}", decl.constraint));
+            }
+            if !decl.additional_constraints.is_empty() {
+                notes.push(decl.additional_constraints.clone());
+            }
+            if decl.read_only {
+                notes.push("read-only once running".into());
+            }
+            let notes: Vec<String> = notes.into_iter().filter(|n| !n.is_empty()).collect();
+            y.push_str(&format!("    # {}\n", notes.join("; ")));
+            y.push_str(&format!("    {name}: {}\n", value.to_json()));
+        }
+        y
+    }
+
     /// The current values as a flat JSON object.
     pub fn to_json(&self) -> Value {
         Value::Object(

@@ -60,6 +60,8 @@ class Report:
 
     def add(self, name, ok, detail=""):
         self.results.append([name, bool(ok), str(detail)[:600]])
+        # Progress on stderr, which the harness shows when a check hangs or fails.
+        print(f"{'PASS' if ok else 'FAIL'} {name}", file=sys.stderr, flush=True)
 
     def finish(self):
         print(json.dumps({"check": self.check, "results": self.results}), flush=True)
@@ -126,6 +128,7 @@ class Params:
         self.set_ = node.create_client(SetParameters, f"{target}/set_parameters")
 
     def wait(self):
+        print(f"waiting for {self.target}'s parameter services", file=sys.stderr, flush=True)
         return all(wait_for_service(self.node, c) for c in (self.list, self.get_, self.set_))
 
     def names(self):
@@ -169,15 +172,22 @@ def watch(args):
         )
     ready()
 
-    # The graph as ROS 2 tools list it, once everything is up.
+    # The graph as ROS 2 tools list it, gathered while the run goes on (a short run may
+    # end before discovery of every node has reached us at any single moment).
     names = set()
     topics = {}
-    def graph_complete():
-        nonlocal names, topics
-        names = set((n_ns, n) for n, n_ns in node.get_node_names_and_namespaces())
-        topics = dict(node.get_topic_names_and_types())
-        return all(e in names for e in expect_nodes) and len(per["uav"]["obs"]) > 0
-    spin_until(node, graph_complete, 60)
+    last_look = [0.0]
+
+    def look():
+        if time.time() - last_look[0] > 0.2:
+            last_look[0] = time.time()
+            names.update((n_ns, n) for n, n_ns in node.get_node_names_and_namespaces())
+            for t, types in node.get_topic_names_and_types():
+                topics.setdefault(t, set()).update(types)
+
+    finished = lambda: any(s.state == "finished" for s in got["status"])
+    spin_until(node, lambda: look() or finished(), args["timeout"])
+    spin_until(node, lambda: look(), 1.0)  # the last messages in flight
     missing = [e for e in expect_nodes if e not in names]
     rep.add("every node listed with its namespace", not missing, f"missing {missing}; listed {sorted(names)}")
     expect_topics = {
@@ -197,9 +207,6 @@ def watch(args):
     wrong = {t: topics.get(t) for t, ty in expect_topics.items() if ty not in topics.get(t, [])}
     rep.add("every topic listed with its ROS type", not wrong, f"wrong or missing: {wrong}")
 
-    finished = lambda: any(s.state == "finished" for s in got["status"])
-    spin_until(node, finished, args["timeout"])
-    spin_until(node, lambda: False, 1.0)  # the last messages in flight
     rep.add("training status reached 'finished'", finished(), [s.state for s in got["status"]][-5:])
 
     # /clock: simulated time in whole steps, never going back.
