@@ -251,22 +251,6 @@ fn rclpy_lists_reads_and_sets_every_nodes_parameters_and_a_set_takes_effect() {
     let _g = lock();
     let dir = scratch("interop-params");
     let run = small_run(&dir);
-    let rclpy = Rclpy::start(
-        &venv,
-        72,
-        "params",
-        json!({
-            "nodes": ["/simulator", "/poacher/policy", "/ranger/policy", "/uav/policy", "/trainer"],
-            "expect": {
-                "/simulator": ["scenario", "seed", "mode", "rate", "command_timeout", "episodes"],
-                "/poacher/policy": ["scenario", "explore", "weights_file"],
-                "/ranger/policy": ["scenario", "explore", "weights_file"],
-                "/uav/policy": ["scenario", "explore", "weights_file"],
-                "/trainer": ["scenario", "lr", "gamma", "batch_size", "episodes", "run_dir"],
-            },
-        }),
-        &dir,
-    );
     let mut children = vec![spawn(maddpg_cmd(72).args([
         "node",
         "simulator",
@@ -284,6 +268,24 @@ fn rclpy_lists_reads_and_sets_every_nodes_parameters_and_a_set_takes_effect() {
         "-p",
         &format!("run_dir:={}", path(&dir.join("trainer-run"))),
     ])));
+    // As a user runs `ros2 param` against a graph that is up.
+    std::thread::sleep(Duration::from_secs(2));
+    let rclpy = Rclpy::start(
+        &venv,
+        72,
+        "params",
+        json!({
+            "nodes": ["/simulator", "/poacher/policy", "/ranger/policy", "/uav/policy", "/trainer"],
+            "expect": {
+                "/simulator": ["scenario", "seed", "mode", "rate", "command_timeout", "episodes"],
+                "/poacher/policy": ["scenario", "explore", "weights_file"],
+                "/ranger/policy": ["scenario", "explore", "weights_file"],
+                "/uav/policy": ["scenario", "explore", "weights_file"],
+                "/trainer": ["scenario", "lr", "gamma", "batch_size", "episodes", "run_dir"],
+            },
+        }),
+        &dir,
+    );
     let started = Instant::now();
     let report = rclpy.lines.recv_timeout(Duration::from_secs(90));
     let logs: Vec<String> = children.into_iter().map(stop).collect();

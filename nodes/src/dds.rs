@@ -141,11 +141,41 @@ fn lock(t: &Mutex<ParamTable>) -> MutexGuard<'_, ParamTable> {
     t.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+/// ros2-client's and RustDDS's own log lines on stderr, at the level `MADDPG_DDS_LOG`
+/// names (`error`, `warn`, `info`, `debug`, `trace`); off when it is unset. For diagnosing
+/// DDS (discovery, services) beside another stack.
+struct DdsLog(log::LevelFilter);
+
+impl log::Log for DdsLog {
+    fn enabled(&self, m: &log::Metadata) -> bool {
+        m.level() <= self.0
+    }
+    fn log(&self, r: &log::Record) {
+        if self.enabled(r.metadata()) {
+            log_line(&format!("[dds {} {}] {}", r.level(), r.target(), r.args()));
+        }
+    }
+    fn flush(&self) {}
+}
+
+fn start_dds_log() {
+    let Some(level) = std::env::var("MADDPG_DDS_LOG")
+        .ok()
+        .and_then(|v| v.parse::<log::LevelFilter>().ok())
+    else {
+        return;
+    };
+    if log::set_boxed_logger(Box::new(DdsLog(level))).is_ok() {
+        log::set_max_level(level);
+    }
+}
+
 impl RosNode {
     /// Opens the participant (domain and discovery range from the environment), creates
     /// the node under its final name and namespace, declares its parameters and starts
     /// the parameter services.
     pub fn open(startup: NodeStartup) -> Result<Self, NodeError> {
+        start_dds_log();
         let dds = startup.dds_settings();
         if startup.env.localhost_only_deprecated {
             eprintln!(

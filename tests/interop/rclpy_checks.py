@@ -88,10 +88,19 @@ def wait_for_service(node, client, timeout=20.0):
     return False
 
 
-def call(node, client, request, timeout=10.0):
-    future = client.call_async(request)
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-    return future.result()
+def call(node, client, request, timeout=1.0, attempts=20):
+    # A service is listed once its request topic matches; the reply may still be lost
+    # while the reply topic's endpoints are being matched (the known ROS 2 race that
+    # ros2cli retries around too), so a call that gets no answer is sent again.
+    for attempt in range(attempts):
+        future = client.call_async(request)
+        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+        if future.done():
+            if attempt:
+                print(f"{client.srv_name}: answered on attempt {attempt + 1}", file=sys.stderr, flush=True)
+            return future.result()
+        client.remove_pending_request(future)
+    return None
 
 
 def value_of(pv):
@@ -361,8 +370,9 @@ def params(args):
     node = Node("interop_params")
     obs = []
     node.create_subscription(AgentObservation, "/poacher/observation", lambda m: obs.append(time.time()), qos(100))
-    ready()
+    # Made before the Rust nodes are discovered (see world()).
     clients = {n: Params(node, n) for n in args["nodes"]}
+    ready()
     for n, c in clients.items():
         ok = c.wait()
         names = c.names() if ok else None
@@ -467,6 +477,10 @@ def world(args):
     pub = node.create_publisher(AgentObservation, f"/{agent}/observation", qos(10))
     cmds = {}
     node.create_subscription(TwistStamped, f"/{agent}/cmd_vel", lambda m: cmds.setdefault(ns(m.header.stamp), m), qos(100))
+    # Service clients made before the Rust node is discovered: made after, their replies
+    # are sometimes never matched (seen with ros2-client 0.12.1 / RustDDS 0.15.1 against
+    # Fast DDS; README, "For ROS 2 users").
+    p = Params(node, f"/{agent}/policy")
     ready()
     spin_until(node, lambda: pub.get_subscription_count() > 0, 30)
 
@@ -483,7 +497,6 @@ def world(args):
     rep.add("the Rust policy answers every observation with a command of its stamp", all(exploring), [c is not None for c in exploring])
     vs = [(c.twist.linear.x, c.twist.linear.y) for c in exploring if c]
     rep.add("exploring: the same observation gets different commands", len(set(vs)) == len(vs) == 5, vs)
-    p = Params(node, f"/{agent}/policy")
     res = p.set("explore", False) if p.wait() else None
     rep.add("explore set to false from rclpy", res and res[0], res)
     spin_until(node, lambda: False, 0.3)
