@@ -150,6 +150,21 @@ fn assert_report(line: &str, stderr: &str, context: &str) -> Vec<(String, bool, 
     results
 }
 
+/// A launch parameter file for a training graph in real time at 100 steps/s, odometry
+/// every step: slow enough that rclpy (Python) takes every message and, in real time,
+/// its commands are used as they come.
+fn realtime_graph(dir: &Path) -> PathBuf {
+    let params = dir.join("graph.yaml");
+    std::fs::write(
+        &params,
+        "trainer:\n  ros__parameters:\n    scenario: ranger_poacher_uav\n\
+         /**/simulator:\n  ros__parameters:\n    mode: realtime\n    rate: 100.0\n    command_timeout: 0.5\n    visualization_every: 1\n\
+         /**/policy:\n  ros__parameters:\n    explore: true\n",
+    )
+    .unwrap();
+    params
+}
+
 fn path(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -210,15 +225,7 @@ fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
     let Some(venv) = venv() else { return };
     let _g = lock();
     let dir = scratch("interop-watch");
-    // Real time at 100 steps/s so that rclpy (Python) takes every message.
-    let params = dir.join("graph.yaml");
-    std::fs::write(
-        &params,
-        "trainer:\n  ros__parameters:\n    scenario: ranger_poacher_uav\n\
-         /**/simulator:\n  ros__parameters:\n    mode: realtime\n    rate: 100.0\n    command_timeout: 0.5\n    visualization_every: 1\n\
-         /**/policy:\n  ros__parameters:\n    explore: true\n",
-    )
-    .unwrap();
+    let params = realtime_graph(&dir);
     let nodes = [
         "/simulator",
         "/trainer",
@@ -310,6 +317,16 @@ fn an_rclpy_node_is_the_uav_policy_and_the_simulator_plays_with_it() {
     let run = small_run(&dir);
     let speed = GameName::RangerPoacherUav.build().world().command_speed(2);
     let velocity = [0.5 * speed, -0.3 * speed];
+    // The Rust nodes first, rclpy joining them (see the intruder test for why); the
+    // simulator waits for every agent's policy before its first step.
+    let rust = spawn_policies(73, &run, &["poacher", "ranger"]);
+    let sim = spawn(
+        maddpg_cmd(73)
+            .args(["node", "simulator", "--ros-args"])
+            .args(["-p", "mode:=lockstep", "-p", "episodes:=3"])
+            .args(["-p", "command_timeout:=2.0", "-p", "visualization_every:=1"]),
+    );
+    std::thread::sleep(Duration::from_millis(1500));
     let rclpy = Rclpy::start(
         &venv,
         73,
@@ -317,13 +334,7 @@ fn an_rclpy_node_is_the_uav_policy_and_the_simulator_plays_with_it() {
         json!({"agent": "uav", "velocity": velocity, "episodes": 3, "timeout": 60}),
         &dir,
     );
-    let rust = spawn_policies(73, &run, &["poacher", "ranger"]);
-    let sim = maddpg_cmd(73)
-        .args(["node", "simulator", "--ros-args"])
-        .args(["-p", "mode:=lockstep", "-p", "episodes:=3"])
-        .args(["-p", "command_timeout:=2.0", "-p", "visualization_every:=1"])
-        .output()
-        .expect("simulator runs");
+    let sim = sim.wait_with_output().expect("simulator runs");
     let sim_log = text(&sim);
     let logs: Vec<String> = rust.into_iter().map(stop).collect();
     let context = format!("{sim_log}\n{}", logs.join("\n"));
@@ -352,6 +363,18 @@ fn a_rust_policy_node_answers_observations_published_by_rclpy() {
     let obs = AgentObservation::from_observation(&env.game().observation(AgentId(0)), &meta);
     let input = obs.encode().expect("a valid observation");
     let speed = env.game().world().command_speed(0);
+    let policy = spawn(maddpg_cmd(74).args([
+        "node",
+        "policy",
+        "--ros-args",
+        "-r",
+        "__ns:=/poacher",
+        "-p",
+        &format!("weights_file:={}", path(&run)),
+        "-p",
+        "explore:=true",
+    ]));
+    std::thread::sleep(Duration::from_millis(1500));
     let rclpy = Rclpy::start(
         &venv,
         74,
@@ -365,17 +388,6 @@ fn a_rust_policy_node_answers_observations_published_by_rclpy() {
         }),
         &dir,
     );
-    let policy = spawn(maddpg_cmd(74).args([
-        "node",
-        "policy",
-        "--ros-args",
-        "-r",
-        "__ns:=/poacher",
-        "-p",
-        &format!("weights_file:={}", path(&run)),
-        "-p",
-        "explore:=true",
-    ]));
     let report = rclpy.lines.recv_timeout(Duration::from_secs(60));
     let log = stop(policy);
     let (tx, rx) = channel();
@@ -431,4 +443,57 @@ fn the_simulator_records_a_rosbag2_bag_that_readers_we_did_not_write_decode() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     let line = stdout.lines().last().unwrap_or_default();
     assert_report(line, &String::from_utf8_lossy(&out.stderr), &context);
+}
+
+#[test]
+fn foreign_nan_and_too_fast_commands_and_replayed_transitions_do_not_corrupt_training() {
+    let Some(venv) = venv() else { return };
+    let _g = lock();
+    let dir = scratch("interop-hostile");
+    let params = realtime_graph(&dir);
+    // Rust endpoints made while a just-started Fast DDS participant's announcements come
+    // in are sometimes never matched to it (README, "Known gap"): the intruder joins a
+    // graph that is up, as a foreign publisher on a robot's domain would. Training at 100
+    // steps/s leaves it about 3 s of the run.
+    let launch = maddpg_cmd(76)
+        .args(["launch", "--params-file", path(&params), "--episodes", "40"])
+        .args(["--out", path(&dir.join("run"))])
+        .args(["--set", "max_episode_len:=10", "--set", "batch_size:=16"])
+        .args(["--set", "update_every:=10", "--set", "save_rate:=10"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("launch runs");
+    std::thread::sleep(Duration::from_millis(1500));
+    let rclpy = Rclpy::start(&venv, 76, "hostile", json!({"timeout": 120}), &dir);
+    let o = launch.wait_with_output().expect("launch output");
+    let log = text(&o);
+    assert!(o.status.success(), "{log}");
+    rclpy.assert_all(Duration::from_secs(30), &log);
+    // Every step the simulator took was learned from once: the replayed copies were refused.
+    let sim = log
+        .lines()
+        .find(|l| l.contains("[/simulator] stopped after"))
+        .unwrap_or_else(|| panic!("no simulator summary:\n{log}"));
+    let steps: u64 = sim
+        .split("stopped after ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap();
+    assert!(
+        log.contains(&format!(
+            "transitions per stream {{\"/simulator\": {steps}}}"
+        )),
+        "{log}"
+    );
+    let count = |what: &str| -> u64 {
+        sim.split(&format!(" {what}"))
+            .next()
+            .and_then(|r| r.rsplit(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or(0)
+    };
+    assert!(count("refused (NaN/inf)") > 0, "{sim}");
+    assert!(count("clamped") > 0, "{sim}");
 }

@@ -9,7 +9,6 @@ use std::time::Duration;
 use maddpg_msgs::RosMessage;
 use ros2_client::builtin_interfaces::Time;
 use ros2_client::log::LogLevel;
-use ros2_client::rosout::RosoutRaw;
 use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
     Subscription,
@@ -100,6 +99,7 @@ pub struct RosNode {
     startup: NodeStartup,
     params: Arc<Mutex<ParamTable>>,
     params_changed: Arc<AtomicU64>,
+    rosout: Option<Publisher<ros2_client::Log>>,
     _spinner: std::thread::JoinHandle<()>,
     _context: Context,
 }
@@ -170,6 +170,21 @@ fn start_dds_log() {
     }
 }
 
+/// A /rosout writer with rcl's QoS (reliable, transient local, the last 1000 lines for
+/// 10 s), so a tool that joins late still reads the start-up lines and warnings. None if
+/// it cannot be made: the node then logs to stderr only.
+fn rosout_publisher(node: &mut Node) -> Option<Publisher<ros2_client::Log>> {
+    let qos = QosProfile::publisher_default()
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1000 })
+        .lifespan(Some(Duration::from_secs(10)));
+    let name = Name::new("/", "rosout").ok()?;
+    let topic = node
+        .create_topic(&name, MessageTypeName::new("rcl_interfaces", "Log"), &qos)
+        .ok()?;
+    node.create_publisher(&topic, Some(qos)).ok()
+}
+
 impl RosNode {
     /// Opens the participant (domain and discovery range from the environment), creates
     /// the node under its final name and namespace, declares its parameters and starts
@@ -194,7 +209,9 @@ impl RosNode {
         let context = Context::from_domain_participant(participant)
             .map_err(|e| NodeError::dds("creating the ROS 2 context", e))?;
         let params = Arc::new(Mutex::new(startup.params.clone()));
-        let mut options = NodeOptions::new().enable_rosout(true);
+        // Our own /rosout writer (below) instead of ros2-client's, which keeps only the last
+        // line for late joiners where rcl keeps 1000.
+        let mut options = NodeOptions::new().enable_rosout(false);
         for (name, value) in startup.params.values() {
             options = options.declare_parameter(name, to_ros(value));
         }
@@ -226,6 +243,7 @@ impl RosNode {
         let mut node = context
             .new_node(name, options)
             .map_err(|e| NodeError::dds("creating the node", e))?;
+        let rosout = rosout_publisher(&mut node);
         let spinner = node
             .spinner()
             .map_err(|e| NodeError::dds("starting the node's services", e))?;
@@ -243,6 +261,7 @@ impl RosNode {
             startup,
             params,
             params_changed,
+            rosout,
             _spinner: spinner,
             _context: context,
         })
@@ -335,15 +354,18 @@ impl RosNode {
         // rclpy names a node's logger by its full name with dots: /poacher/policy logs as
         // `poacher.policy`, which is what ROS 2 tools filter /rosout by.
         let logger = self.fqn().trim_start_matches('/').replace('/', ".");
-        self.node.rosout_raw(
-            Time::now(),
-            level,
-            &logger,
-            text,
-            file!(),
-            "maddpg",
-            line!(),
-        );
+        if let Some(w) = &self.rosout {
+            // A log line that cannot be sent must not stop the node.
+            let _ = w.publish(ros2_client::Log {
+                stamp: Time::now(),
+                level: level as u8,
+                name: logger,
+                msg: text.to_string(),
+                file: file!().to_string(),
+                function: "maddpg".to_string(),
+                line: line!(),
+            });
+        }
     }
 }
 

@@ -6,7 +6,7 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
 
@@ -233,14 +233,12 @@ impl Recorder {
             .map_err(|e| self.io(e))?;
         self.writer.finish().map_err(|e| self.io(e))?;
         let yaml_path = self.dir.join("metadata.yaml");
-        let write_yaml = || -> std::io::Result<()> {
-            let mut f = File::create(&yaml_path)?;
-            f.write_all(format!("rosbag2_bagfile_information:\n{}", indent(&metadata)).as_bytes())?;
-            f.sync_all()
-        };
-        write_yaml().map_err(|e| RecordError::Io {
-            path: yaml_path.clone(),
-            message: e.to_string(),
+        let yaml = format!("rosbag2_bagfile_information:\n{}", indent(&metadata));
+        maddpg_learn::files::write_atomic(&yaml_path, yaml.as_bytes()).map_err(|e| {
+            RecordError::Io {
+                path: yaml_path.clone(),
+                message: e.to_string(),
+            }
         })?;
         Ok(BagSummary {
             dir: self.dir.clone(),

@@ -286,8 +286,12 @@ pub struct SimulatorStats {
     pub episodes: u64,
     /// Commands that did not come in time (replaced by zero).
     pub missed_commands: u64,
-    /// Commands dropped as malformed (non-finite) or answering an old stamp.
+    /// Commands answering another step's stamp (late, or repeated), ignored.
     pub stale_commands: u64,
+    /// Commands with a NaN or infinite velocity, dropped.
+    pub refused_commands: u64,
+    /// Commands faster than the agent's command speed, applied as a full control.
+    pub clamped_commands: u64,
     /// Wall-clock seconds from the first step.
     pub seconds: f64,
 }
@@ -363,6 +367,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     let start = Instant::now();
     let mut first = true;
     let mut last_clock: Option<Instant> = None;
+    let mut warned = SimulatorStats::default();
     let mut batch = TransitionBatch::default();
     encode_all(&env, &mut obs64, &mut obs);
     let mut live = node.params();
@@ -434,6 +439,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             break;
         }
         first = false;
+        warn_about_commands(&node, &stats, &mut warned);
         let result = env.step(&controls);
         let rewards: Vec<f32> = result.train_rewards.iter().map(|&r| r as f32).collect();
         let original: Vec<f32> = result.rewards.iter().map(|&r| r as f32).collect();
@@ -522,13 +528,15 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     }
     std::thread::sleep(Duration::from_millis(200));
     node.log(&format!(
-        "stopped after {} steps, {} episodes in {:.1} s ({:.0} steps/s); {} commands missed, {} stale",
+        "stopped after {} steps, {} episodes in {:.1} s ({:.0} steps/s); {} commands missed, {} stale, {} refused (NaN/inf), {} clamped",
         stats.steps,
         stats.episodes,
         stats.seconds,
         stats.steps as f64 / stats.seconds.max(1e-9),
         stats.missed_commands,
-        stats.stale_commands
+        stats.stale_commands,
+        stats.refused_commands,
+        stats.clamped_commands
     ));
     Ok(stats)
 }
@@ -594,6 +602,29 @@ fn publish_observations(
     Ok(())
 }
 
+/// Warns on /rosout when a count of bad commands reaches a power of two (1, 2, 4, ...):
+/// a publisher gone wrong is told about without flooding the log.
+fn warn_about_commands(node: &RosNode, stats: &SimulatorStats, warned: &mut SimulatorStats) {
+    if stats.refused_commands > warned.refused_commands {
+        warned.refused_commands = stats.refused_commands;
+        if stats.refused_commands.is_power_of_two() {
+            node.warn(&format!(
+                "dropped a cmd_vel with a NaN or infinite velocity ({} so far)",
+                stats.refused_commands
+            ));
+        }
+    }
+    if stats.clamped_commands > warned.clamped_commands {
+        warned.clamped_commands = stats.clamped_commands;
+        if stats.clamped_commands.is_power_of_two() {
+            node.warn(&format!(
+                "a cmd_vel was faster than the agent can be driven; applied as a full control ({} so far)",
+                stats.clamped_commands
+            ));
+        }
+    }
+}
+
 /// Reads every waiting command; keeps the latest per agent. With `stamp`, only commands
 /// answering that stamp count (and mark the agent as answered).
 fn take_commands(
@@ -606,10 +637,16 @@ fn take_commands(
         while let Ok(Some((cmd, _))) = a.cmd_vel.take() {
             tape.put(|t| t.commands[i], &cmd);
             let v = Vec2::new(cmd.twist.linear.x, cmd.twist.linear.y);
-            let fresh = stamp.is_none_or(|s| cmd.header.stamp == s);
-            if !fresh || !v.x.is_finite() || !v.y.is_finite() {
-                stats.stale_commands += u64::from(stamp.is_some() || !fresh);
+            if !v.x.is_finite() || !v.y.is_finite() {
+                stats.refused_commands += 1;
                 continue;
+            }
+            if stamp.is_some_and(|s| cmd.header.stamp != s) {
+                stats.stale_commands += 1;
+                continue;
+            }
+            if v.x.abs() > a.command_speed || v.y.abs() > a.command_speed {
+                stats.clamped_commands += 1;
             }
             a.latest = Some((Control::from_velocity(v, a.command_speed), Instant::now()));
             if stamp.is_some() {

@@ -91,6 +91,8 @@ struct Stream {
     transitions: u64,
     original: Vec<f64>,
     shaped: Vec<f64>,
+    /// The (episode, step) of the newest transition taken from this stream.
+    last_step: Option<(u64, u32)>,
 }
 
 /// What one trainer run did.
@@ -200,13 +202,38 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
                 if let Err(e) = tr.validate(dims) {
                     rejected += 1;
                     if rejected.is_power_of_two() {
-                        node.log(&format!(
+                        node.warn(&format!(
                             "refused a transition from '{}' ({rejected} so far): {e}",
                             tr.stream_id
                         ));
                     }
                     continue;
                 }
+                if !streams.contains_key(&tr.stream_id) {
+                    let fresh = Stream {
+                        transitions: 0,
+                        original: vec![0.0; n],
+                        shaped: vec![0.0; n],
+                        last_step: None,
+                    };
+                    streams.insert(tr.stream_id.clone(), fresh);
+                }
+                let Some(stream) = streams.get_mut(&tr.stream_id) else {
+                    continue;
+                };
+                // A stream's steps come in order: a repeated or older one (a duplicate
+                // publisher, a replayed bag) would enter the replay buffer twice.
+                if stream.last_step.is_some_and(|l| (tr.episode, tr.step) <= l) {
+                    rejected += 1;
+                    if rejected.is_power_of_two() {
+                        node.warn(&format!(
+                            "refused a transition from '{}' for episode {} step {}, not after the last taken {:?} ({rejected} refused so far)",
+                            tr.stream_id, tr.episode, tr.step, stream.last_step
+                        ));
+                    }
+                    continue;
+                }
+                stream.last_step = Some((tr.episode, tr.step));
                 actions.clear();
                 actions.extend(
                     tr.actions
@@ -231,17 +258,6 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
                         &mut (),
                     )
                     .map_err(|e| NodeError::Run(e.to_string()))?;
-                if !streams.contains_key(&tr.stream_id) {
-                    let fresh = Stream {
-                        transitions: 0,
-                        original: vec![0.0; n],
-                        shaped: vec![0.0; n],
-                    };
-                    streams.insert(tr.stream_id.clone(), fresh);
-                }
-                let Some(stream) = streams.get_mut(&tr.stream_id) else {
-                    continue;
-                };
                 stream.transitions += 1;
                 for i in 0..n {
                     stream.original[i] += f64::from(tr.original_rewards[i]);

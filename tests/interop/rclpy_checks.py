@@ -168,7 +168,7 @@ def watch(args):
     per = {a: {"obs": [], "cmd": [], "odom": [], "weights": []} for a in AGENTS}
     node.create_subscription(Clock, "/clock", lambda m: got["clock"].append(ns(m.clock)), qos(100, reliable=False))
     node.create_subscription(MarkerArray, "/world/markers", lambda m: got["markers"].append(m), qos(100))
-    node.create_subscription(Log, "/rosout", lambda m: got["rosout"].append((m.name, m.msg, m.level)), qos())
+    node.create_subscription(Log, "/rosout", lambda m: got["rosout"].append((m.name, m.msg, m.level)), qos(latched=True))
     node.create_subscription(TransitionBatch, "/maddpg/transitions", lambda m: got["transitions"].append(m), qos())
     node.create_subscription(Episode, "/maddpg/episodes", lambda m: got["episodes"].append(m), qos())
     node.create_subscription(TrainingStatus, "/maddpg/training_status", lambda m: got["status"].append(m), qos(100))
@@ -514,10 +514,59 @@ def world(args):
     rep.finish()
 
 
+# ---------------------------------------------------------------------------------------
+# hostile: a foreign publisher sends bad commands and replays transitions during training
+
+
+def hostile(args):
+    rep = Report("hostile")
+    rclpy.init()
+    node = Node("intruder")
+    nan_pub = node.create_publisher(TwistStamped, "/uav/cmd_vel", qos(10))
+    fast_pub = node.create_publisher(TwistStamped, "/ranger/cmd_vel", qos(10))
+    replay = node.create_publisher(TransitionBatch, "/maddpg/transitions", qos(100))
+    sent = {"nan": 0, "fast": 0, "replayed": 0}
+    warnings = []
+    status = []
+
+    def on_obs(o, pub, value, key):
+        cmd = TwistStamped()
+        cmd.header.stamp = o.header.stamp
+        cmd.header.frame_id = "world"
+        cmd.twist.linear.x = value
+        pub.publish(cmd)
+        sent[key] += 1
+
+    def on_batch(b):
+        # The same batch again, as a second recorder or a replayed bag would send it.
+        if sent["replayed"] < 200:
+            replay.publish(b)
+            sent["replayed"] += 1
+
+    node.create_subscription(AgentObservation, "/uav/observation", lambda o: on_obs(o, nan_pub, float("nan"), "nan"), qos(10))
+    node.create_subscription(AgentObservation, "/ranger/observation", lambda o: on_obs(o, fast_pub, 1.0e9, "fast"), qos(10))
+    node.create_subscription(TransitionBatch, "/maddpg/transitions", on_batch, qos(100))
+    node.create_subscription(Log, "/rosout", lambda m: warnings.append((m.name, m.level, m.msg)) if m.level >= Log.WARN else None, qos(latched=True))
+    node.create_subscription(TrainingStatus, "/maddpg/training_status", lambda m: status.append(m), qos(100))
+    ready()
+    spin_until(node, lambda: any(s.state == "finished" for s in status), args["timeout"])
+    spin_until(node, lambda: False, 0.5)
+    rep.add("sent NaN commands, too-fast commands and replayed transitions", all(v > 0 for v in sent.values()), sent)
+    sim_warn = [m for n, _, m in warnings if n == "simulator"]
+    rep.add("the simulator warned on /rosout about NaN commands", any("NaN" in m for m in sim_warn), sim_warn[:3])
+    rep.add("the simulator warned on /rosout about too-fast commands", any("faster" in m for m in sim_warn), sim_warn[:3])
+    rep.add("the trainer warned on /rosout about replayed transitions", any(n == "trainer" and "not after the last taken" in m for n, _, m in warnings), [m for n, _, m in warnings if n == "trainer"][:2])
+    final = [s for s in status if s.state == "finished"]
+    rep.add("the training status counts the refused transitions", final and final[-1].rejected_messages > 0, [s.rejected_messages for s in final])
+    node.destroy_node()
+    rclpy.shutdown()
+    rep.finish()
+
+
 def main():
     check = sys.argv[1]
     args = json.loads(sys.argv[2]) if len(sys.argv) > 2 else {}
-    {"watch": watch, "params": params, "policy": policy, "world": world}[check](args)
+    {"watch": watch, "params": params, "policy": policy, "world": world, "hostile": hostile}[check](args)
 
 
 if __name__ == "__main__":
