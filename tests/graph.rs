@@ -338,3 +338,98 @@ fn a_policy_node_killed_mid_run_rejoins_and_gets_the_latest_weights() {
     assert!(commands > 100, "the restarted ranger drove: {r2}");
     assert!(slog.contains(" 1500 episodes in "), "{slog}");
 }
+
+#[test]
+fn a_realtime_simulator_keeps_running_through_a_dead_policy_and_picks_it_up_again() {
+    let _g = lock();
+    let domain = 65;
+    let dir = scratch("graph-realtime-death");
+    let run = dir.join("trained");
+    let o = common::maddpg(&[
+        "train",
+        "--episodes",
+        "4",
+        "--max-episode-len",
+        "5",
+        "--out",
+        path(&run),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let weights = format!("weights_file:={}", path(&run));
+    let policy = |agent: &str, log: &str| {
+        let ns = format!("__ns:=/{agent}");
+        spawn_node(
+            domain,
+            &["policy", "--ros-args", "-r", &ns, "-p", &weights],
+            &dir.join(log),
+        )
+    };
+    let mut poacher = policy("poacher", "poacher.log");
+    let mut ranger = policy("ranger", "ranger1.log");
+    let mut uav = policy("uav", "uav.log");
+    // 400 steps at 50 per second: 8 s, of which the ranger misses about 2.
+    let mut sim = spawn_node(
+        domain,
+        &[
+            "simulator",
+            "--ros-args",
+            "-p",
+            "mode:=realtime",
+            "-p",
+            "rate:=50.0",
+            "-p",
+            "command_timeout:=0.2",
+            "-p",
+            "max_episode_len:=50",
+            "-p",
+            "episodes:=8",
+        ],
+        &dir.join("simulator.log"),
+    );
+    let slog = || std::fs::read_to_string(dir.join("simulator.log")).unwrap_or_default();
+    let start = Instant::now();
+    while !slog().contains("agents connected") {
+        assert!(start.elapsed() < Duration::from_secs(30), "{}", slog());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(1500));
+    ranger.kill().unwrap();
+    ranger.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(2000));
+    assert!(
+        sim.try_wait().unwrap().is_none(),
+        "the simulator kept running without the ranger:\n{}",
+        slog()
+    );
+    let mut ranger2 = policy("ranger", "ranger2.log");
+    let status = {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            if let Some(s) = sim.try_wait().unwrap() {
+                break s;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "simulator did not finish:\n{}",
+                slog()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    for c in [&mut poacher, &mut ranger2, &mut uav] {
+        interrupt(c);
+    }
+    let log = slog();
+    assert!(status.success(), "{log}");
+    assert!(log.contains("no cmd_vel from ranger"), "{log}");
+    assert!(log.contains("ranger is commanding again"), "{log}");
+    assert!(log.contains(" 8 episodes in "), "{log}");
+    let r2 = std::fs::read_to_string(dir.join("ranger2.log")).unwrap_or_default();
+    let commands: u64 = r2
+        .split("stopped: ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!(commands > 20, "the restarted ranger drove again: {r2}");
+}

@@ -170,6 +170,8 @@ struct AgentLink {
     command_speed: f64,
     latest: Option<(Control, Instant)>,
     answered: bool,
+    /// Real time: its last command has gone past `command_timeout` (warned once).
+    silent: bool,
 }
 
 /// The recording of a run, if one was asked for (`-p record:=DIR`).
@@ -328,6 +330,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             command_speed: env.game().world().command_speed(i),
             latest: None,
             answered: false,
+            silent: false,
         });
     }
     let clock: Publisher<Clock> = node.publisher("clock", qos::best_effort(1))?;
@@ -408,11 +411,26 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
                 waiter.wait(due.saturating_duration_since(Instant::now()));
             }
             take_commands(&mut agents, None, &mut stats, &mut tape);
-            for (c, a) in controls.iter_mut().zip(&agents) {
-                *c = match a.latest {
-                    Some((u, at)) if at.elapsed() <= timeout => u,
-                    _ => Control::ZERO,
-                };
+            for (c, a) in controls.iter_mut().zip(agents.iter_mut()) {
+                let fresh = a.latest.filter(|(_, at)| at.elapsed() <= timeout);
+                *c = fresh.map_or(Control::ZERO, |(u, _)| u);
+                // Say once when an agent falls silent (a dead policy node) and once when
+                // it is back; in between it drifts under zero control.
+                match (fresh.is_some(), a.silent) {
+                    (false, false) if a.latest.is_some() => {
+                        a.silent = true;
+                        node.warn(&format!(
+                            "no cmd_vel from {} for {:.2} s (command_timeout): driving it with zero until it is back",
+                            a.name,
+                            timeout.as_secs_f64()
+                        ));
+                    }
+                    (true, true) => {
+                        a.silent = false;
+                        node.log(&format!("{} is commanding again", a.name));
+                    }
+                    _ => {}
+                }
             }
         } else {
             let patience = if first { startup_timeout } else { timeout };
