@@ -82,6 +82,10 @@ fn simulator_steps(log: &str) -> Vec<(String, u64)> {
     steps
 }
 
+fn as_refs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
 /// The latest weights version each policy node reported when it stopped.
 fn final_versions(log: &str) -> Vec<(String, Option<u64>)> {
     log.lines()
@@ -432,4 +436,116 @@ fn a_realtime_simulator_keeps_running_through_a_dead_policy_and_picks_it_up_agai
         .and_then(|n| n.parse().ok())
         .unwrap_or(0);
     assert!(commands > 20, "the restarted ranger drove again: {r2}");
+}
+
+#[test]
+fn a_trainer_killed_mid_run_resumes_from_its_checkpoint_and_the_curve_has_no_gap() {
+    let _g = lock();
+    let domain = 66;
+    let dir = scratch("graph-trainer-resume");
+    let run = dir.join("run");
+    let run_p = format!("run_dir:={}", path(&run));
+    let trainer_args = |resume: bool| {
+        let mut a = vec![
+            "trainer".to_string(),
+            "--ros-args".into(),
+            "-p".into(),
+            "max_episode_len:=10".into(),
+            "-p".into(),
+            "episodes:=200".into(),
+            "-p".into(),
+            "batch_size:=16".into(),
+            "-p".into(),
+            "update_every:=10".into(),
+            "-p".into(),
+            "save_rate:=20".into(),
+            "-p".into(),
+            "hidden:=[16, 16]".into(),
+            "-p".into(),
+            run_p.clone(),
+        ];
+        if resume {
+            a.extend(["-p".into(), "resume:=true".into()]);
+        }
+        a
+    };
+    let first = trainer_args(false);
+    let mut trainer = spawn_node(domain, &as_refs(&first), &dir.join("trainer1.log"));
+    // The simulator plays until stopped; the trainer decides when the run is over.
+    let mut sim = spawn_node(
+        domain,
+        &[
+            "simulator",
+            "--ros-args",
+            "-p",
+            "max_episode_len:=10",
+            "-p",
+            "wait_for_trainer:=true",
+        ],
+        &dir.join("simulator.log"),
+    );
+    let mut policies: Vec<Child> = ["poacher", "ranger", "uav"]
+        .iter()
+        .map(|a| {
+            let ns = format!("__ns:=/{a}");
+            spawn_node(
+                domain,
+                &["policy", "--ros-args", "-r", &ns],
+                &dir.join(format!("{a}.log")),
+            )
+        })
+        .collect();
+    let blocks = || {
+        std::fs::read_to_string(run.join("curve.csv"))
+            .map(|c| c.lines().count().saturating_sub(1))
+            .unwrap_or(0)
+    };
+    let start = Instant::now();
+    while blocks() < 3 {
+        assert!(start.elapsed() < Duration::from_secs(60), "no progress");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    trainer.kill().unwrap();
+    trainer.wait().unwrap();
+    let at_kill = blocks();
+    let second = trainer_args(true);
+    let mut trainer2 = spawn_node(domain, &as_refs(&second), &dir.join("trainer2.log"));
+    let status = {
+        let deadline = Instant::now() + Duration::from_secs(120);
+        loop {
+            if let Some(s) = trainer2.try_wait().unwrap() {
+                break s;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "the resumed trainer did not finish"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    interrupt(&mut sim);
+    for p in policies.iter_mut() {
+        interrupt(p);
+    }
+    let t2 = std::fs::read_to_string(dir.join("trainer2.log")).unwrap_or_default();
+    assert!(status.success(), "{t2}");
+    assert!(
+        t2.contains("resumed") && t2.contains("finished after 200 episodes"),
+        "{t2}"
+    );
+    // One row per block of 20 episodes, 20 to 200: the blocks before the kill kept, none
+    // repeated, none missing.
+    let curve = std::fs::read_to_string(run.join("curve.csv")).unwrap();
+    let episodes: Vec<u64> = curve
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(
+        episodes,
+        (1..=10).map(|k| 20 * k).collect::<Vec<_>>(),
+        "{curve}"
+    );
+    assert!(at_kill >= 3, "killed after {at_kill} blocks");
+    assert!(run.join("policy.safetensors").is_file());
 }

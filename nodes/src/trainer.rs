@@ -8,7 +8,9 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use maddpg_learn::run::{ensure_run_dir, new_run_dir, write_final, write_params, write_progress};
+use maddpg_learn::run::{
+    ensure_run_dir, new_run_dir, read_checkpoint, write_final, write_params, write_progress,
+};
 use maddpg_learn::settings::TrainParams;
 use maddpg_learn::train::Learning;
 use maddpg_learn::{Action, CriticAction};
@@ -49,6 +51,9 @@ pub fn params(game: GameName) -> ParamTable {
             .description("Publish the actors' weights after every this many update rounds"),
         ParamDecl::new("progress", ParameterValue::Bool(false))
             .description("Print a progress line per curve block to stderr"),
+        ParamDecl::new("resume", ParameterValue::Bool(false))
+            .read_only(true)
+            .description("Continue the run in run_dir from its checkpoint.json (after a crash, say); its curve goes on where the checkpoint ends"),
     ];
     for d in own {
         t.declare(d).expect("trainer parameters are well-formed");
@@ -119,15 +124,56 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
     let t = node.params();
     let params = train_params(&t)?;
     let run_dir = t.get_string("run_dir").unwrap_or_default().to_string();
-    let dir = if run_dir.is_empty() {
-        new_run_dir(std::path::Path::new("runs"), params.scenario.as_str())
+    let resume = t.get_bool("resume") == Some(true);
+    let run_err = |e: &dyn std::fmt::Display| NodeError::Run(e.to_string());
+    let (dir, mut learning) = if resume {
+        if run_dir.is_empty() {
+            return Err(NodeError::Param {
+                name: "resume".into(),
+                message: "resume needs run_dir: the run folder whose checkpoint.json to continue"
+                    .into(),
+            });
+        }
+        let dir = PathBuf::from(&run_dir);
+        let ck = read_checkpoint(&dir).map_err(|e| run_err(&e))?;
+        if ck.params.scenario != params.scenario {
+            return Err(NodeError::Param {
+                name: "resume".into(),
+                message: format!(
+                    "{} holds a run of {}, this trainer plays {}",
+                    dir.display(),
+                    ck.params.scenario,
+                    params.scenario
+                ),
+            });
+        }
+        let learning = Learning::resume(
+            params.clone(),
+            ck.learner,
+            ck.log,
+            ck.shaped_log,
+            ck.train_step,
+        )
+        .map_err(|e| run_err(&e))?;
+        node.log(&format!(
+            "resumed {} from its checkpoint: episode {}, step {} (the replay buffer warms up again)",
+            dir.display(),
+            learning.episodes_done(),
+            learning.train_step()
+        ));
+        (dir, learning)
     } else {
-        let d = PathBuf::from(&run_dir);
-        ensure_run_dir(&d).map(|()| d)
-    }
-    .map_err(|e| NodeError::Run(e.to_string()))?;
-    write_params(&dir, &params).map_err(|e| NodeError::Run(e.to_string()))?;
-    let mut learning = Learning::new(params.clone()).map_err(|e| NodeError::Run(e.to_string()))?;
+        let dir = if run_dir.is_empty() {
+            new_run_dir(std::path::Path::new("runs"), params.scenario.as_str())
+        } else {
+            let d = PathBuf::from(&run_dir);
+            ensure_run_dir(&d).map(|()| d)
+        }
+        .map_err(|e| run_err(&e))?;
+        let learning = Learning::new(params.clone()).map_err(|e| run_err(&e))?;
+        (dir, learning)
+    };
+    write_params(&dir, &params).map_err(|e| run_err(&e))?;
     let names = agent_names(params.scenario);
     let dims = params.scenario.obs_dims();
     let n = names.len();
