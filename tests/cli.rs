@@ -263,3 +263,79 @@ fn smoke_training_on_simple_beats_random_play() {
     assert!(learned > -10.0, "learned {learned}");
     assert!(start.elapsed().as_secs() < 60);
 }
+
+#[test]
+fn a_training_run_killed_again_and_again_resumes_each_time_without_gap_or_duplicate() {
+    use std::time::{Duration, Instant};
+    let d = scratch("kill-resume");
+    let run = d.join("run");
+    let spawn = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_maddpg"))
+            .args(args)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("maddpg starts")
+    };
+    let blocks = || curve_rows(&run);
+    let total = 400u64;
+    let train_args = [
+        "--scenario",
+        "simple",
+        "--episodes",
+        "400",
+        "--save-rate",
+        "10",
+        "--batch-size",
+        "32",
+        "--quiet",
+    ];
+    let mut first = vec!["train", "--out", path(&run)];
+    first.extend(train_args);
+    let mut child = spawn(&first);
+    // Kills at moments spread over the run (a different delay each time: between block
+    // writes, inside one, during an update), each followed by a resume.
+    let mut kills = 0;
+    let mut seen_before_kill = Vec::new();
+    for delay_ms in [37u64, 113, 71, 149, 53] {
+        let start = Instant::now();
+        while blocks().is_empty() && start.elapsed() < Duration::from_secs(30) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        std::thread::sleep(Duration::from_millis(delay_ms));
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        child.kill().unwrap();
+        child.wait().unwrap();
+        kills += 1;
+        // What the kill left is a loadable run: its checkpoint and a consistent curve.
+        let rows = blocks();
+        assert!(!rows.is_empty());
+        seen_before_kill.push(rows.len());
+        let mut resume = vec!["train", "--resume", path(&run)];
+        resume.extend(["--episodes", "400", "--quiet"]);
+        child = spawn(&resume);
+    }
+    let status = child.wait().unwrap();
+    assert!(status.success());
+    assert!(kills >= 2, "the run was killed {kills} times");
+    let episodes: Vec<u64> = blocks();
+    assert_eq!(
+        episodes,
+        (1..=total / 10).map(|k| 10 * k).collect::<Vec<_>>(),
+        "every block once after {kills} kills (blocks seen at each kill: {seen_before_kill:?})"
+    );
+}
+
+/// The episode column of a run's curve, or nothing while it has none.
+fn curve_rows(run: &Path) -> Vec<u64> {
+    std::fs::read_to_string(run.join("curve.csv"))
+        .map(|c| {
+            c.lines()
+                .skip(1)
+                .filter_map(|l| l.split(',').nth(1)?.parse().ok())
+                .collect()
+        })
+        .unwrap_or_default()
+}
