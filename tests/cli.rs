@@ -339,3 +339,64 @@ fn curve_rows(run: &Path) -> Vec<u64> {
         })
         .unwrap_or_default()
 }
+
+#[test]
+fn a_full_disk_is_an_error_that_keeps_the_last_checkpoint() {
+    // A 3.3 MB filesystem holds the first block's files and checkpoint (1.7 MB) but not
+    // the second checkpoint beside it. Mounting needs root, which CI has.
+    let d = scratch("full-disk");
+    let mnt = d.join("mnt");
+    std::fs::create_dir_all(&mnt).unwrap();
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=3300k", "tmpfs", path(&mnt)])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI runs as root and must be able to mount a small tmpfs"
+        );
+        println!("NOTICE: cannot mount a tmpfs (not root): full-disk test skipped");
+        return;
+    }
+    let run = mnt.join("run");
+    let o = maddpg(&[
+        "train",
+        "--episodes",
+        "100",
+        "--save-rate",
+        "20",
+        "--out",
+        path(&run),
+        "--quiet",
+    ]);
+    let out = text(&o);
+    let kept = std::fs::read(run.join("checkpoint.json"));
+    let _ = Command::new("umount").arg(path(&mnt)).status();
+    assert_eq!(o.status.code(), Some(2), "{out}");
+    assert!(
+        out.contains("No space left on device") && out.contains("the disk is full"),
+        "{out}"
+    );
+    // The checkpoint of the first block is whole: a run elsewhere continues from it.
+    let elsewhere = d.join("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    std::fs::write(
+        elsewhere.join("checkpoint.json"),
+        kept.expect("a checkpoint"),
+    )
+    .unwrap();
+    let o = maddpg(&[
+        "train",
+        "--resume",
+        path(&elsewhere),
+        "--episodes",
+        "40",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(
+        curve(&elsewhere).iter().map(|b| b.0).collect::<Vec<_>>(),
+        vec![20, 40]
+    );
+}

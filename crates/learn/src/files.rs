@@ -30,7 +30,19 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         let _ = std::fs::remove_file(&tmp);
     }
     result.map_err(|e: std::io::Error| {
-        std::io::Error::new(e.kind(), format!("cannot write {}: {e}", path.display()))
+        let hint = if e.kind() == std::io::ErrorKind::StorageFull {
+            format!(
+                "; the disk is full: free space or write elsewhere; the previous {} is intact",
+                path.file_name()
+                    .map_or(String::new(), |n| n.to_string_lossy().into_owned())
+            )
+        } else {
+            String::new()
+        };
+        std::io::Error::new(
+            e.kind(),
+            format!("cannot write {}: {e}{hint}", path.display()),
+        )
     })
 }
 
