@@ -328,16 +328,13 @@ fn a_training_run_killed_again_and_again_resumes_each_time_without_gap_or_duplic
     );
 }
 
-/// The episode column of a run's curve, or nothing while it has none.
+/// The episode column of a run's curve, or nothing while it has none (the file is
+/// replaced whole, never seen half-written).
 fn curve_rows(run: &Path) -> Vec<u64> {
-    std::fs::read_to_string(run.join("curve.csv"))
-        .map(|c| {
-            c.lines()
-                .skip(1)
-                .filter_map(|l| l.split(',').nth(1)?.parse().ok())
-                .collect()
-        })
-        .unwrap_or_default()
+    if !run.join("curve.csv").is_file() {
+        return Vec::new();
+    }
+    curve(run).into_iter().map(|(episode, _)| episode).collect()
 }
 
 #[test]
