@@ -91,6 +91,20 @@ pub struct PolicyStats {
     pub repeated: u64,
 }
 
+/// The `cmd_vel` answering the observation of `stamp`: velocity `linear`, world frame.
+fn command(stamp: maddpg_msgs::builtin_interfaces::Time, linear: Vector3) -> TwistStamped {
+    TwistStamped {
+        header: Header {
+            stamp,
+            frame_id: maddpg_msgs::convert::WORLD_FRAME.to_string(),
+        },
+        twist: Twist {
+            linear,
+            angular: Vector3::default(),
+        },
+    }
+}
+
 /// Runs the policy node until `stop` is set.
 pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
     let t = node.params();
@@ -152,7 +166,8 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
     let mut input64 = vec![0.0f64; obs_dim];
     let mut input = vec![0.0f32; obs_dim];
     let mut version = None;
-    let mut last_command: Option<TwistStamped> = None;
+    // The stamp and velocity of the last command, to repeat it for a resent observation.
+    let mut last_command: Option<(maddpg_msgs::builtin_interfaces::Time, Vector3)> = None;
     node.log(&format!(
         "driving {name} of {game}; weights from {}",
         if file.is_empty() {
@@ -205,11 +220,8 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
             let Some(p) = policy.as_mut() else { continue };
             // The lock-step simulator sends an observation again when our command was
             // lost: answer it with the same command.
-            if let Some(last) = last_command
-                .as_ref()
-                .filter(|c| c.header.stamp == obs.header.stamp)
-            {
-                publish(&cmd_vel, last.clone(), &cmd_topic)?;
+            if let Some((stamp, linear)) = last_command.filter(|(s, _)| *s == obs.header.stamp) {
+                publish(&cmd_vel, command(stamp, linear), &cmd_topic)?;
                 stats.repeated += 1;
                 answered = true;
                 continue;
@@ -242,18 +254,9 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
                 .map_err(|e| NodeError::Run(format!("actor of {name}: {e}")))?
                 .control();
             let v = Control(Vec2::new(f64::from(u[0]), f64::from(u[1]))).to_velocity(command_speed);
-            let cmd = TwistStamped {
-                header: Header {
-                    stamp: obs.header.stamp,
-                    frame_id: maddpg_msgs::convert::WORLD_FRAME.to_string(),
-                },
-                twist: Twist {
-                    linear: Vector3::planar(v.x, v.y),
-                    angular: Vector3::default(),
-                },
-            };
-            publish(&cmd_vel, cmd.clone(), &cmd_topic)?;
-            last_command = Some(cmd);
+            let linear = Vector3::planar(v.x, v.y);
+            last_command = Some((obs.header.stamp, linear));
+            publish(&cmd_vel, command(obs.header.stamp, linear), &cmd_topic)?;
             stats.commands += 1;
             answered = true;
         }

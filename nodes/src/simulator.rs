@@ -174,6 +174,33 @@ struct AgentLink {
     silent: bool,
 }
 
+/// The parameters that may change while the simulator runs, read from the table once
+/// per change rather than looked up by name in every step.
+struct Live {
+    episodes: u64,
+    realtime: bool,
+    command_timeout: Duration,
+    period: Duration,
+    transitions_per_message: usize,
+    visualization_every: u64,
+    clock_rate_limit: f64,
+}
+
+impl From<&ParamTable> for Live {
+    fn from(t: &ParamTable) -> Self {
+        Self {
+            episodes: int(t, "episodes") as u64,
+            realtime: string(t, "mode") == "realtime",
+            command_timeout: secs(t, "command_timeout"),
+            // The declared range keeps the rate at 0.1 or more.
+            period: Duration::from_secs_f64(1.0 / float(t, "rate")),
+            transitions_per_message: int(t, "transitions_per_message") as usize,
+            visualization_every: int(t, "visualization_every") as u64,
+            clock_rate_limit: float(t, "clock_rate_limit"),
+        }
+    }
+}
+
 /// The recording of a run, if one was asked for (`-p record:=DIR`).
 struct Tape {
     bag: Option<(Recorder, TapeTopics)>,
@@ -373,16 +400,16 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     let mut warned = SimulatorStats::default();
     let mut batch = TransitionBatch::default();
     encode_all(&env, &mut obs64, &mut obs);
-    let mut live = node.params();
+    let mut live = Live::from(&node.params());
     let mut params_seen = node.params_generation();
     let mut next_due: Option<Instant> = None;
     while !stop.load(Ordering::Relaxed) {
         // A parameter set from outside (rclpy, say) takes effect from the next step on.
         if node.params_generation() != params_seen {
             params_seen = node.params_generation();
-            live = node.params();
+            live = Live::from(&node.params());
         }
-        let max_episodes = int(&live, "episodes") as u64;
+        let max_episodes = live.episodes;
         if max_episodes > 0 && stats.episodes >= max_episodes {
             break;
         }
@@ -393,10 +420,9 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             step: env.step_in_episode(),
             stream_id: stream_id.clone(),
         };
-        let realtime = string(&live, "mode") == "realtime";
-        let timeout = secs(&live, "command_timeout");
+        let (realtime, timeout) = (live.realtime, live.command_timeout);
         if realtime {
-            let period = Duration::from_secs_f64(1.0 / float(&live, "rate"));
+            let period = live.period;
             publish_observations(&env, &agents, &meta, &mut tape)?;
             // From the previous step's time, so a new rate applies at once; a simulator
             // far behind (stopped in a debugger, say) starts afresh instead of racing.
@@ -482,8 +508,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             episode_over,
         };
         batch.transitions.push(transition);
-        if episode_over || batch.transitions.len() >= int(&live, "transitions_per_message") as usize
-        {
+        if episode_over || batch.transitions.len() >= live.transitions_per_message {
             tape.put(|t| t.transitions, &batch);
             publish(
                 &transitions,
@@ -491,14 +516,14 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
                 "/maddpg/transitions",
             )?;
         }
-        let every = int(&live, "visualization_every") as u64;
+        let every = live.visualization_every;
         if every > 0 && sim_step.is_multiple_of(every) {
             publish_visualization(&env, &agents, &markers, stamp_of(sim_step), &mut tape)?;
         }
         // Every ros2-client node's spinner subscribes to /clock, so a tick per lock-step
         // step costs each node a message: past a few hundred steps per second, tools get a
         // tick at the limited rate (it is there for `use_sim_time` nodes, not for learning).
-        let limit = float(&live, "clock_rate_limit");
+        let limit = live.clock_rate_limit;
         let clock_due =
             last_clock.is_none_or(|at| limit <= 0.0 || at.elapsed().as_secs_f64() * limit >= 1.0);
         if clock_due {
