@@ -450,14 +450,27 @@ fn train(args: &TrainArgs) -> Result<()> {
     }
     let (params, dir, resume) = match &args.resume {
         Some(dir) => {
-            let ck = run::read_checkpoint(dir)?;
-            let mut params = ck.params.clone();
+            let ck = run::resume_checkpoint(dir)?;
+            let mut params = match &ck {
+                Some(ck) => ck.params.clone(),
+                None => {
+                    println!(
+                        "{} has no checkpoint yet (stopped before its first block): starting it again from its params.yaml",
+                        dir.display()
+                    );
+                    settings::resolve(
+                        Some(&dir.join("params.yaml")),
+                        run::TRAINER_NODE,
+                        &Default::default(),
+                    )?
+                }
+            };
             if let Some(file) = &args.config {
                 let from_file = settings::read_ros_params(file, run::TRAINER_NODE)?;
                 params = params.with_overrides(&from_file, &file.display().to_string())?;
             }
             params = params.with_overrides(&overrides, "command line")?;
-            (params, dir.clone(), Some(ck))
+            (params, dir.clone(), ck)
         }
         None => {
             let params = settings::resolve(args.config.as_deref(), run::TRAINER_NODE, &overrides)?;

@@ -5,7 +5,7 @@ use std::process::Command;
 
 mod common;
 
-use common::{maddpg, scratch, text};
+use common::{kill_moments, maddpg, scratch, text};
 
 fn path(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -269,11 +269,18 @@ fn a_training_run_killed_again_and_again_resumes_each_time_without_gap_or_duplic
     use std::time::{Duration, Instant};
     let d = scratch("kill-resume");
     let run = d.join("run");
+    // Every run's errors, in order, for the failure message.
+    let errors = d.join("stderr.log");
     let spawn = |args: &[&str]| {
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&errors)
+            .unwrap();
         Command::new(env!("CARGO_BIN_EXE_maddpg"))
             .args(args)
             .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
+            .stderr(log)
             .spawn()
             .expect("maddpg starts")
     };
@@ -293,11 +300,11 @@ fn a_training_run_killed_again_and_again_resumes_each_time_without_gap_or_duplic
     let mut first = vec!["train", "--out", path(&run)];
     first.extend(train_args);
     let mut child = spawn(&first);
-    // Kills at moments spread over the run (a different delay each time: between block
-    // writes, inside one, during an update), each followed by a resume.
+    // Kills at random moments after each start (between block writes, inside one, during
+    // an update), each followed by a resume.
     let mut kills = 0;
     let mut seen_before_kill = Vec::new();
-    for delay_ms in [37u64, 113, 71, 149, 53] {
+    for delay_ms in kill_moments(5, 150) {
         let start = Instant::now();
         while blocks().is_empty() && start.elapsed() < Duration::from_secs(30) {
             std::thread::sleep(Duration::from_millis(5));
@@ -318,7 +325,8 @@ fn a_training_run_killed_again_and_again_resumes_each_time_without_gap_or_duplic
         child = spawn(&resume);
     }
     let status = child.wait().unwrap();
-    assert!(status.success());
+    let said = std::fs::read_to_string(&errors).unwrap_or_default();
+    assert!(status.success(), "{status} after {kills} kills: {said}");
     assert!(kills >= 2, "the run was killed {kills} times");
     let episodes: Vec<u64> = blocks();
     assert_eq!(
@@ -326,6 +334,37 @@ fn a_training_run_killed_again_and_again_resumes_each_time_without_gap_or_duplic
         (1..=total / 10).map(|k| 10 * k).collect::<Vec<_>>(),
         "every block once after {kills} kills (blocks seen at each kill: {seen_before_kill:?})"
     );
+}
+
+#[test]
+fn a_run_stopped_before_its_first_checkpoint_resumes_from_the_start() {
+    let d = scratch("resume-early");
+    let run = d.join("run");
+    let o = maddpg(&[
+        "train",
+        "--scenario",
+        "simple",
+        "--episodes",
+        "20",
+        "--save-rate",
+        "10",
+        "--quiet",
+        "--out",
+        path(&run),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    // What a kill before the first block leaves: the folder and its params.yaml.
+    for f in std::fs::read_dir(&run).unwrap() {
+        let f = f.unwrap().path();
+        if f.file_name().unwrap() != "params.yaml" {
+            std::fs::remove_file(f).unwrap();
+        }
+    }
+    let o = maddpg(&["train", "--resume", path(&run), "--quiet"]);
+    let said = text(&o);
+    assert!(o.status.success(), "{said}");
+    assert!(said.contains("has no checkpoint yet"), "{said}");
+    assert_eq!(curve_rows(&run), vec![10, 20]);
 }
 
 /// The episode column of a run's curve, or nothing while it has none (the file is

@@ -45,3 +45,22 @@ pub fn interrupt(c: &mut Child) {
     let _ = c.kill();
     let _ = c.wait();
 }
+
+/// `n` moments to kill a process at, each in `0..max_ms` ms, drawn from `KILL_SEED` (or
+/// the clock, printed so that a failure can be replayed with it).
+#[allow(dead_code)] // only the kill tests use it
+pub fn kill_moments(n: usize, max_ms: u64) -> Vec<u64> {
+    use rand::{Rng, SeedableRng};
+    let seed = std::env::var("KILL_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_nanos() as u64)
+        });
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let moments: Vec<u64> = (0..n).map(|_| rng.random_range(0..max_ms)).collect();
+    eprintln!("kill moments {moments:?} ms (KILL_SEED={seed})");
+    moments
+}

@@ -61,15 +61,17 @@ impl From<Mlp> for MlpData {
 impl TryFrom<MlpData> for Mlp {
     type Error = LearnError;
     fn try_from(d: MlpData) -> Result<Self, LearnError> {
-        let mut m = Mlp::zeros(&d.sizes).map_err(|e| LearnError::Checkpoint(e.to_string()))?;
-        if d.params.len() != m.params.len() {
+        // Checked before allocating: the sizes come from a file.
+        let want = Mlp::param_count(&d.sizes);
+        if want != Some(d.params.len()) {
             return Err(LearnError::Checkpoint(format!(
                 "network with sizes {:?} needs {} parameters, the checkpoint has {}",
                 d.sizes,
-                m.params.len(),
+                want.map_or("more".to_string(), |n| n.to_string()),
                 d.params.len()
             )));
         }
+        let mut m = Mlp::zeros(&d.sizes).map_err(|e| LearnError::Checkpoint(e.to_string()))?;
         if let Some(i) = d.params.iter().position(|v| !v.is_finite()) {
             return Err(LearnError::Checkpoint(format!(
                 "parameter {i} of the network with sizes {:?} is {}; the checkpoint is corrupt or training diverged",
@@ -116,6 +118,11 @@ impl Mlp {
                 "every layer size must be positive, got {sizes:?}"
             )));
         }
+        let count = Self::param_count(sizes).ok_or_else(|| {
+            LearnError::Config(format!(
+                "a network of sizes {sizes:?} has more parameters than this machine can address"
+            ))
+        })?;
         let mut layers = Vec::with_capacity(sizes.len() - 1);
         let mut off = 0;
         for win in sizes.windows(2) {
@@ -128,10 +135,19 @@ impl Mlp {
             });
             off += fan_in * fan_out + fan_out;
         }
+        debug_assert_eq!(off, count);
         Ok(Self {
             sizes: sizes.to_vec(),
-            params: vec![0.0; off],
+            params: vec![0.0; count],
             layers,
+        })
+    }
+
+    /// Parameters of a network of `sizes` (per layer `fan_in * fan_out + fan_out`), or
+    /// `None` when that overflows.
+    pub fn param_count(sizes: &[usize]) -> Option<usize> {
+        sizes.windows(2).try_fold(0usize, |n, w| {
+            n.checked_add(w[0].checked_mul(w[1])?.checked_add(w[1])?)
         })
     }
 

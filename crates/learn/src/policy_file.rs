@@ -147,16 +147,22 @@ pub fn read_policy_file(path: &Path) -> Result<PolicySet, PolicyFileError> {
     } else {
         path.to_path_buf()
     };
-    let err = |m: String| PolicyFileError {
+    let bytes = std::fs::read(&file).map_err(|e| PolicyFileError {
         path: file.display().to_string(),
+        message: format!(
+            "cannot read policy file: {e}; give a run folder or its policy.safetensors"
+        ),
+    })?;
+    policy_set_from_bytes(&bytes, &file.display().to_string())
+}
+
+/// [`read_policy_file`] on a file's bytes; `origin` names the file in errors.
+pub fn policy_set_from_bytes(bytes: &[u8], origin: &str) -> Result<PolicySet, PolicyFileError> {
+    let err = |m: String| PolicyFileError {
+        path: origin.to_string(),
         message: m,
     };
-    let bytes = std::fs::read(&file).map_err(|e| {
-        err(format!(
-            "cannot read policy file: {e}; give a run folder or its policy.safetensors"
-        ))
-    })?;
-    let (_, header) = SafeTensors::read_metadata(&bytes)
+    let (_, header) = SafeTensors::read_metadata(bytes)
         .map_err(|e| err(format!("not a safetensors file: {e}")))?;
     let meta = header.metadata().clone().unwrap_or_default();
     let get = |k: &str| {
@@ -187,13 +193,21 @@ pub fn read_policy_file(path: &Path) -> Result<PolicySet, PolicyFileError> {
     };
     let hidden: Vec<usize> = serde_json::from_str(&get("hidden")?)
         .map_err(|e| err(format!("hidden is not a list of sizes: {e}")))?;
-    let tensors = SafeTensors::deserialize(&bytes)
-        .map_err(|e| err(format!("not a safetensors file: {e}")))?;
+    let tensors =
+        SafeTensors::deserialize(bytes).map_err(|e| err(format!("not a safetensors file: {e}")))?;
     let mut policies = Vec::new();
     for (i, name) in agent_names(scenario).iter().enumerate() {
         let mut sizes = vec![scenario.obs_dims()[i]];
         sizes.extend(&hidden);
         sizes.push(head.output_dim());
+        // Every parameter is an f32 of the file: larger sizes cannot be right, and are
+        // refused before allocating.
+        if Mlp::param_count(&sizes).is_none_or(|n| n > bytes.len() / 4) {
+            return Err(err(format!(
+                "hidden sizes {hidden:?} need more weights than the file's {} bytes hold",
+                bytes.len()
+            )));
+        }
         let mut net = Mlp::zeros(&sizes).map_err(|e| err(e.to_string()))?;
         for t in net.tensor_names() {
             let key = format!("{name}.{t}");

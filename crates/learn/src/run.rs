@@ -250,17 +250,22 @@ pub fn read_checkpoint(path: &Path) -> Result<Checkpoint, RunError> {
     } else {
         path.to_path_buf()
     };
-    let bad = |m: String| RunError::Checkpoint {
-        path: file.clone(),
-        message: m,
-    };
     let bytes = std::fs::read(&file).map_err(|e| {
         io_err(
             &file,
             format!("cannot read checkpoint: {e}; give a run folder or its checkpoint.json"),
         )
     })?;
-    let ck: Checkpoint = serde_json::from_slice(&bytes).map_err(|e| {
+    checkpoint_from_bytes(&bytes, &file)
+}
+
+/// [`read_checkpoint`] on a file's bytes; `file` names it in errors.
+pub fn checkpoint_from_bytes(bytes: &[u8], file: &Path) -> Result<Checkpoint, RunError> {
+    let bad = |m: String| RunError::Checkpoint {
+        path: file.to_path_buf(),
+        message: m,
+    };
+    let ck: Checkpoint = serde_json::from_slice(bytes).map_err(|e| {
         bad(format!(
             "not a checkpoint of this program (format {CHECKPOINT_FORMAT}): {e}"
         ))
@@ -281,6 +286,19 @@ pub fn read_checkpoint(path: &Path) -> Result<Checkpoint, RunError> {
         )));
     }
     Ok(ck)
+}
+
+/// The checkpoint to resume a run folder from: `None` when the run was stopped before
+/// its first checkpoint (its `params.yaml` is there, its `checkpoint.json` is not), so
+/// it starts again from the first episode.
+pub fn resume_checkpoint(path: &Path) -> Result<Option<Checkpoint>, RunError> {
+    let stopped_early = path.is_dir()
+        && !path.join("checkpoint.json").exists()
+        && path.join("params.yaml").is_file();
+    if stopped_early {
+        return Ok(None);
+    }
+    read_checkpoint(path).map(Some)
 }
 
 /// Checks that a checkpoint can continue a run of `params` (same game and network sizes).
@@ -326,14 +344,15 @@ pub struct RunSummary {
     pub last_block: Option<crate::curve::Block>,
 }
 
-/// Writes what a run has so far: its curves and its checkpoint (at every curve block).
+/// Writes what a run has so far: its checkpoint, then its curves (at every curve block).
+/// In that order, a block in `curve.csv` is always in the checkpoint beside it.
 pub fn write_progress(
     dir: &Path,
     params: &TrainParams,
     learning: &Learning,
 ) -> Result<(), RunError> {
-    write_curves(dir, params, learning)?;
-    write_checkpoint(dir, params, learning)
+    write_checkpoint(dir, params, learning)?;
+    write_curves(dir, params, learning)
 }
 
 /// Writes a finished run: curves, checkpoint and the policy file.

@@ -296,13 +296,30 @@ impl ParamError {
 /// a `/**` entry applies to every node and is read first, then `/**/<name>` for a node of
 /// that name in any namespace, then the node's own entry).
 pub fn read_ros_params(path: &Path, node: &str) -> Result<BTreeMap<String, Value>, ParamError> {
-    let file_err = |message: String| ParamError::File {
+    let bytes = std::fs::read(path).map_err(|e| ParamError::File {
         path: path.display().to_string(),
+        message: format!("cannot read: {e}"),
+    })?;
+    parse_ros_params(&bytes, &path.display().to_string(), node)
+}
+
+/// [`read_ros_params`] on a file's bytes; `origin` names the file in errors.
+pub fn parse_ros_params(
+    bytes: &[u8],
+    origin: &str,
+    node: &str,
+) -> Result<BTreeMap<String, Value>, ParamError> {
+    let file_err = |message: String| ParamError::File {
+        path: origin.to_string(),
         message,
     };
-    let text = std::fs::read_to_string(path).map_err(|e| file_err(format!("cannot read: {e}")))?;
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        file_err(format!(
+            "not UTF-8 text: {e}; expected a YAML parameter file"
+        ))
+    })?;
     let doc: Value =
-        serde_norway::from_str(&text).map_err(|e| file_err(format!("not valid YAML: {e}")))?;
+        serde_norway::from_str(text).map_err(|e| file_err(format!("not valid YAML: {e}")))?;
     let Value::Object(nodes) = doc else {
         return Err(file_err(format!(
             "expected a table of nodes like `{node}: {{ros__parameters: {{...}}}}`"
@@ -378,6 +395,16 @@ pub fn resolve(
         Some(p) => read_ros_params(p, node)?,
         None => BTreeMap::new(),
     };
+    let origin = file.map(|p| p.display().to_string()).unwrap_or_default();
+    resolve_values(&from_file, &origin, overrides)
+}
+
+/// [`resolve`] from a parameter file's values already read; `origin` names the file.
+pub fn resolve_values(
+    from_file: &BTreeMap<String, Value>,
+    origin: &str,
+    overrides: &BTreeMap<String, Value>,
+) -> Result<TrainParams, ParamError> {
     let scenario_value = overrides
         .get("scenario")
         .or_else(|| from_file.get("scenario"))
@@ -387,7 +414,7 @@ pub fn resolve(
             let origin = if overrides.contains_key("scenario") {
                 "command line".to_string()
             } else {
-                file.map(|p| p.display().to_string()).unwrap_or_default()
+                origin.to_string()
             };
             serde_json::from_value::<GameName>(v.clone()).map_err(|e| ParamError::BadValue {
                 origin,
@@ -398,9 +425,8 @@ pub fn resolve(
         }
         None => GameName::RangerPoacherUav,
     };
-    let origin = file.map(|p| p.display().to_string()).unwrap_or_default();
     TrainParams::for_game(game)
-        .with_overrides(&from_file, &origin)?
+        .with_overrides(from_file, origin)?
         .with_overrides(overrides, "command line")
 }
 

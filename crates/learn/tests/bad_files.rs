@@ -79,6 +79,51 @@ fn truncated_and_corrupted_real_files_are_errors_naming_the_file() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// A safetensors file with its metadata string `from` replaced by `to` (the header's
+/// length prefix rewritten to match).
+fn edit_header(file: &[u8], from: &str, to: &str) -> Vec<u8> {
+    let n = u64::from_le_bytes(file[..8].try_into().unwrap()) as usize;
+    let header = std::str::from_utf8(&file[8..8 + n]).unwrap();
+    assert!(header.contains(from), "{header}");
+    let header = header.replacen(from, to, 1);
+    let mut out = (header.len() as u64).to_le_bytes().to_vec();
+    out.extend_from_slice(header.as_bytes());
+    out.extend_from_slice(&file[8 + n..]);
+    out
+}
+
+#[test]
+fn network_sizes_beyond_what_the_file_holds_are_refused_before_allocating() {
+    let dir = scratch("sizes");
+    let (policy, checkpoint) = real_files(&dir);
+    // 10^10 weights (40 GB) named by a 3.7 KB file: refused, not allocated.
+    let big = edit_header(
+        &policy,
+        r#""hidden":"[4,4]""#,
+        r#""hidden":"[100000,100000]""#,
+    );
+    let e = read_policy_file(&write(&dir, "big.safetensors", &big))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("need more weights than the file's"), "{e}");
+    // Sizes whose parameter count overflows: an error, not an overflow.
+    let text = String::from_utf8(checkpoint).unwrap();
+    let first = text.find(r#""sizes":["#).unwrap();
+    let end = first + text[first..].find(']').unwrap() + 1;
+    let huge = format!(
+        "{}\"sizes\":[{m},{m},{m}]{}",
+        &text[..first],
+        &text[end..],
+        m = usize::MAX / 2
+    );
+    let e = read_checkpoint(&write(&dir, "huge.json", huge.as_bytes()))
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("needs more parameters"), "{e}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
 
