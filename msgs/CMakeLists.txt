@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Episode.msg"
   "msg/PolicyWeights.msg"
   "msg/TrainingStatus.msg"
+  "msg/SimulatorStatus.msg"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

@@ -9,7 +9,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use common::{interrupt, scratch, text};
+use common::{interrupt, kill_moments, scratch, text};
 
 /// One graph at a time: each is several processes on a 2-core machine.
 static GRAPH: Mutex<()> = Mutex::new(());
@@ -37,6 +37,40 @@ fn spawn_node(domain: u16, args: &[&str], log: &Path) -> Child {
         .stderr(file)
         .spawn()
         .expect("a node starts")
+}
+
+/// A policy node for each agent of ranger_poacher_uav, each logging to `dir/<agent>.log`.
+fn spawn_policies(domain: u16, dir: &Path) -> Vec<Child> {
+    ["poacher", "ranger", "uav"]
+        .iter()
+        .map(|a| {
+            let ns = format!("__ns:=/{a}");
+            spawn_node(
+                domain,
+                &["policy", "--ros-args", "-r", &ns],
+                &dir.join(format!("{a}.log")),
+            )
+        })
+        .collect()
+}
+
+/// The exit status of `child`, which must end within two minutes (else `what` fails the test).
+fn wait_for_exit(child: &mut Child, what: &str) -> std::process::ExitStatus {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(Instant::now() < deadline, "{what}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Blocks in a run folder's curve so far (0 before the first).
+fn curve_blocks(run: &Path) -> usize {
+    std::fs::read_to_string(run.join("curve.csv"))
+        .map(|c| c.lines().count().saturating_sub(1))
+        .unwrap_or(0)
 }
 
 fn path(p: &Path) -> &str {
@@ -304,16 +338,7 @@ fn a_policy_node_killed_mid_run_rejoins_and_gets_the_latest_weights() {
     ranger.wait().unwrap();
     std::thread::sleep(Duration::from_millis(500));
     let mut ranger2 = policy("ranger", "ranger2.log");
-    let status = {
-        let deadline = Instant::now() + Duration::from_secs(120);
-        loop {
-            if let Some(s) = trainer.try_wait().unwrap() {
-                break s;
-            }
-            assert!(Instant::now() < deadline, "the trainer did not finish");
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    };
+    let status = wait_for_exit(&mut trainer, "the trainer did not finish");
     let _ = sim.wait();
     for c in [&mut poacher, &mut ranger2, &mut uav] {
         interrupt(c);
@@ -439,38 +464,39 @@ fn a_realtime_simulator_keeps_running_through_a_dead_policy_and_picks_it_up_agai
 }
 
 #[test]
-fn a_trainer_killed_mid_run_resumes_from_its_checkpoint_and_the_curve_has_no_gap() {
+fn a_trainer_killed_again_and_again_resumes_from_its_checkpoint_and_the_curve_has_no_gap() {
     let _g = lock();
     let domain = 66;
     let dir = scratch("graph-trainer-resume");
     let run = dir.join("run");
     let run_p = format!("run_dir:={}", path(&run));
     let trainer_args = |resume: bool| {
-        let mut a = vec![
-            "trainer".to_string(),
-            "--ros-args".into(),
-            "-p".into(),
-            "max_episode_len:=10".into(),
-            "-p".into(),
-            "episodes:=200".into(),
-            "-p".into(),
-            "batch_size:=16".into(),
-            "-p".into(),
-            "update_every:=10".into(),
-            "-p".into(),
-            "save_rate:=20".into(),
-            "-p".into(),
-            "hidden:=[16, 16]".into(),
-            "-p".into(),
-            run_p.clone(),
-        ];
+        let mut a: Vec<String> = [
+            "trainer",
+            "--ros-args",
+            "-p",
+            "max_episode_len:=10",
+            "-p",
+            "episodes:=400",
+            "-p",
+            "batch_size:=16",
+            "-p",
+            "update_every:=10",
+            "-p",
+            "save_rate:=20",
+            "-p",
+            "hidden:=[16, 16]",
+        ]
+        .map(String::from)
+        .into();
+        a.extend(["-p".into(), run_p.clone()]);
         if resume {
             a.extend(["-p".into(), "resume:=true".into()]);
         }
         a
     };
     let first = trainer_args(false);
-    let mut trainer = spawn_node(domain, &as_refs(&first), &dir.join("trainer1.log"));
+    let mut trainer = spawn_node(domain, &as_refs(&first), &dir.join("trainer0.log"));
     // The simulator plays until stopped; the trainer decides when the run is over.
     let mut sim = spawn_node(
         domain,
@@ -484,57 +510,48 @@ fn a_trainer_killed_mid_run_resumes_from_its_checkpoint_and_the_curve_has_no_gap
         ],
         &dir.join("simulator.log"),
     );
-    let mut policies: Vec<Child> = ["poacher", "ranger", "uav"]
-        .iter()
-        .map(|a| {
-            let ns = format!("__ns:=/{a}");
-            spawn_node(
-                domain,
-                &["policy", "--ros-args", "-r", &ns],
-                &dir.join(format!("{a}.log")),
-            )
-        })
-        .collect();
-    let blocks = || {
-        std::fs::read_to_string(run.join("curve.csv"))
-            .map(|c| c.lines().count().saturating_sub(1))
-            .unwrap_or(0)
-    };
-    let start = Instant::now();
-    while blocks() < 3 {
-        assert!(start.elapsed() < Duration::from_secs(60), "no progress");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    trainer.kill().unwrap();
-    trainer.wait().unwrap();
-    let at_kill = blocks();
-    let second = trainer_args(true);
-    let mut trainer2 = spawn_node(domain, &as_refs(&second), &dir.join("trainer2.log"));
-    let status = {
-        let deadline = Instant::now() + Duration::from_secs(120);
-        loop {
-            if let Some(s) = trainer2.try_wait().unwrap() {
-                break s;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "the resumed trainer did not finish"
-            );
-            std::thread::sleep(Duration::from_millis(50));
+    let mut policies = spawn_policies(domain, &dir);
+    let blocks = || curve_blocks(&run);
+    // Each trainer is killed at a random moment once it has written a block more than
+    // the one before it left, then started again with resume:=true.
+    let mut kills = 0;
+    let mut at_kills = Vec::new();
+    for delay_ms in kill_moments(3, 400) {
+        let before = blocks();
+        let start = Instant::now();
+        while blocks() <= before && trainer.try_wait().unwrap().is_none() {
+            assert!(start.elapsed() < Duration::from_secs(60), "no progress");
+            std::thread::sleep(Duration::from_millis(10));
         }
-    };
+        std::thread::sleep(Duration::from_millis(delay_ms));
+        if trainer.try_wait().unwrap().is_some() {
+            break;
+        }
+        trainer.kill().unwrap();
+        trainer.wait().unwrap();
+        kills += 1;
+        at_kills.push(blocks());
+        let again = trainer_args(true);
+        let log = dir.join(format!("trainer{kills}.log"));
+        trainer = spawn_node(domain, &as_refs(&again), &log);
+    }
+    let status = wait_for_exit(&mut trainer, "the last trainer did not finish");
     interrupt(&mut sim);
     for p in policies.iter_mut() {
         interrupt(p);
     }
-    let t2 = std::fs::read_to_string(dir.join("trainer2.log")).unwrap_or_default();
-    assert!(status.success(), "{t2}");
+    let last = std::fs::read_to_string(dir.join(format!("trainer{kills}.log"))).unwrap_or_default();
+    assert!(status.success(), "{last}");
     assert!(
-        t2.contains("resumed") && t2.contains("finished after 200 episodes"),
-        "{t2}"
+        kills >= 2,
+        "killed {kills} times (blocks at each kill {at_kills:?})"
     );
-    // One row per block of 20 episodes, 20 to 200: the blocks before the kill kept, none
-    // repeated, none missing.
+    assert!(
+        last.contains("resumed") && last.contains("finished after 400 episodes"),
+        "{last}"
+    );
+    // One row per block of 20 episodes, 20 to 400: the blocks before each kill kept,
+    // none repeated, none missing.
     let curve = std::fs::read_to_string(run.join("curve.csv")).unwrap();
     let episodes: Vec<u64> = curve
         .lines()
@@ -543,9 +560,78 @@ fn a_trainer_killed_mid_run_resumes_from_its_checkpoint_and_the_curve_has_no_gap
         .collect();
     assert_eq!(
         episodes,
-        (1..=10).map(|k| 20 * k).collect::<Vec<_>>(),
-        "{curve}"
+        (1..=20).map(|k| 20 * k).collect::<Vec<_>>(),
+        "after {kills} kills at blocks {at_kills:?}: {curve}"
     );
-    assert!(at_kill >= 3, "killed after {at_kill} blocks");
     assert!(run.join("policy.safetensors").is_file());
+}
+
+#[test]
+fn a_simulator_killed_mid_run_is_replaced_and_the_trainer_takes_the_new_one() {
+    let _g = lock();
+    let domain = 67;
+    let dir = scratch("graph-simulator-restart");
+    let run = dir.join("run");
+    let run_p = format!("run_dir:={}", path(&run));
+    let mut trainer = spawn_node(
+        domain,
+        &[
+            "trainer",
+            "--ros-args",
+            "-p",
+            "max_episode_len:=10",
+            "-p",
+            "episodes:=300",
+            "-p",
+            "batch_size:=16",
+            "-p",
+            "update_every:=10",
+            "-p",
+            "save_rate:=20",
+            "-p",
+            "hidden:=[16, 16]",
+            "-p",
+            "stream_handover:=0.5",
+            "-p",
+            &run_p,
+        ],
+        &dir.join("trainer.log"),
+    );
+    let sim_args = [
+        "simulator",
+        "--ros-args",
+        "-p",
+        "max_episode_len:=10",
+        "-p",
+        "wait_for_trainer:=true",
+    ];
+    let mut sim = spawn_node(domain, &sim_args, &dir.join("simulator1.log"));
+    let mut policies = spawn_policies(domain, &dir);
+    let blocks = || curve_blocks(&run);
+    let start = Instant::now();
+    while blocks() < 2 {
+        assert!(start.elapsed() < Duration::from_secs(60), "no progress");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // Mid-episode, most likely: the new simulator plays the same stream id from its first
+    // episode, and the trainer drops the dead one's open episode.
+    sim.kill().unwrap();
+    sim.wait().unwrap();
+    let at_kill = blocks();
+    let mut sim2 = spawn_node(domain, &sim_args, &dir.join("simulator2.log"));
+    let status = wait_for_exit(&mut trainer, "the trainer did not finish");
+    interrupt(&mut sim2);
+    for p in policies.iter_mut() {
+        interrupt(p);
+    }
+    let log = std::fs::read_to_string(dir.join("trainer.log")).unwrap_or_default();
+    assert!(status.success(), "{log}");
+    assert!(log.contains("finished after 300 episodes"), "{log}");
+    assert!(log.contains("has a new publisher"), "{log}");
+    assert!(
+        at_kill < 15,
+        "the first simulator played {at_kill} of 15 blocks"
+    );
+    let curve = std::fs::read_to_string(run.join("curve.csv")).unwrap();
+    assert_eq!(curve.lines().count(), 16, "{curve}");
 }

@@ -153,13 +153,16 @@ fn assert_report(line: &str, stderr: &str, context: &str) -> Vec<(String, bool, 
 /// A launch parameter file for a training graph in real time at 100 steps/s, odometry
 /// every step: slow enough that rclpy (Python) takes every message and, in real time,
 /// its commands are used as they come.
-fn realtime_graph(dir: &Path) -> PathBuf {
+/// A real-time graph's parameter file; `paused`: the simulator holds before its first step.
+fn realtime_graph(dir: &Path, paused: bool) -> PathBuf {
     let params = dir.join("graph.yaml");
     std::fs::write(
         &params,
-        "trainer:\n  ros__parameters:\n    scenario: ranger_poacher_uav\n\
-         /**/simulator:\n  ros__parameters:\n    mode: realtime\n    rate: 100.0\n    command_timeout: 0.5\n    visualization_every: 1\n\
-         /**/policy:\n  ros__parameters:\n    explore: true\n",
+        format!(
+            "trainer:\n  ros__parameters:\n    scenario: ranger_poacher_uav\n\
+             /**/simulator:\n  ros__parameters:\n    mode: realtime\n    rate: 100.0\n    command_timeout: 0.5\n    visualization_every: 1\n    paused: {paused}\n\
+             /**/policy:\n  ros__parameters:\n    explore: true\n"
+        ),
     )
     .unwrap();
     params
@@ -167,6 +170,23 @@ fn realtime_graph(dir: &Path) -> PathBuf {
 
 fn path(p: &Path) -> &str {
     p.to_str().unwrap()
+}
+
+/// A 40-episode training launch of the graph in `params` on `domain`, writing `dir/run`,
+/// given 1.5 s to come up before rclpy joins it (rclpy joining a graph that is up is
+/// what always matched: README, "Known gap").
+fn start_short_training(domain: u16, params: &Path, dir: &Path) -> Child {
+    let launch = maddpg_cmd(domain)
+        .args(["launch", "--params-file", path(params), "--episodes", "40"])
+        .args(["--out", path(&dir.join("run"))])
+        .args(["--set", "max_episode_len:=10", "--set", "batch_size:=16"])
+        .args(["--set", "update_every:=10", "--set", "save_rate:=10"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("launch runs");
+    std::thread::sleep(Duration::from_millis(1500));
+    launch
 }
 
 /// A small trained run folder to deploy (trained in process: a second or two).
@@ -225,7 +245,10 @@ fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
     let Some(venv) = venv() else { return };
     let _g = lock();
     let dir = scratch("interop-watch");
-    let params = realtime_graph(&dir);
+    // The graph starts paused and rclpy joins it, as `ros2 topic echo` joins a running
+    // graph (see the intruder test for why), then sets `paused` false: rclpy sees the
+    // run from its first step.
+    let params = realtime_graph(&dir, true);
     let nodes = [
         "/simulator",
         "/trainer",
@@ -233,6 +256,7 @@ fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
         "/ranger/policy",
         "/uav/policy",
     ];
+    let launch = start_short_training(71, &params, &dir);
     let rclpy = Rclpy::start(
         &venv,
         71,
@@ -240,13 +264,7 @@ fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
         json!({"nodes": nodes, "episodes": 40, "timeout": 120}),
         &dir,
     );
-    let o = maddpg_cmd(71)
-        .args(["launch", "--params-file", path(&params), "--episodes", "40"])
-        .args(["--out", path(&dir.join("run"))])
-        .args(["--set", "max_episode_len:=10", "--set", "batch_size:=16"])
-        .args(["--set", "update_every:=10", "--set", "save_rate:=10"])
-        .output()
-        .expect("launch runs");
+    let o = launch.wait_with_output().expect("launch output");
     let log = text(&o);
     assert!(o.status.success(), "{log}");
     rclpy.assert_all(Duration::from_secs(30), &log);
@@ -450,24 +468,23 @@ fn foreign_nan_and_too_fast_commands_and_replayed_transitions_do_not_corrupt_tra
     let Some(venv) = venv() else { return };
     let _g = lock();
     let dir = scratch("interop-hostile");
-    let params = realtime_graph(&dir);
+    let params = realtime_graph(&dir, false);
     // Rust endpoints made while a just-started Fast DDS participant's announcements come
     // in are sometimes never matched to it (README, "Known gap"): the intruder joins a
     // graph that is up, as a foreign publisher on a robot's domain would. Training at 100
     // steps/s leaves it about 3 s of the run.
-    let launch = maddpg_cmd(76)
-        .args(["launch", "--params-file", path(&params), "--episodes", "40"])
-        .args(["--out", path(&dir.join("run"))])
-        .args(["--set", "max_episode_len:=10", "--set", "batch_size:=16"])
-        .args(["--set", "update_every:=10", "--set", "save_rate:=10"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("launch runs");
-    std::thread::sleep(Duration::from_millis(1500));
-    let rclpy = Rclpy::start(&venv, 76, "hostile", json!({"timeout": 120}), &dir);
+    let launch = start_short_training(76, &params, &dir);
+    let status_out = dir.join("simulator_status.json");
+    let rclpy = Rclpy::start(
+        &venv,
+        76,
+        "hostile",
+        json!({"timeout": 120, "status_out": path(&status_out)}),
+        &dir,
+    );
     let o = launch.wait_with_output().expect("launch output");
     let log = text(&o);
+    std::fs::write(dir.join("launch.log"), &log).unwrap();
     assert!(o.status.success(), "{log}");
     rclpy.assert_all(Duration::from_secs(30), &log);
     // Every step the simulator took was learned from once: the replayed copies were refused.
@@ -496,4 +513,34 @@ fn foreign_nan_and_too_fast_commands_and_replayed_transitions_do_not_corrupt_tra
     };
     assert!(count("refused (NaN/inf)") > 0, "{sim}");
     assert!(count("clamped") > 0, "{sim}");
+    // The UAV's policy refused the NaN weights and kept the trainer's: its latest
+    // version is one the trainer sent, not the intruder's 10^9.
+    let uav = log
+        .lines()
+        .find(|l| l.contains("[/uav/policy] stopped:"))
+        .unwrap_or_else(|| panic!("no UAV policy summary:\n{log}"));
+    let refused: u64 = uav
+        .split(" messages refused")
+        .next()
+        .and_then(|r| r.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!(refused > 0, "{uav}");
+    assert!(!uav.contains("latest version 1000000000"), "{uav}");
+    assert!(log.contains("refused weights"), "{log}");
+    // The last /maddpg/simulator_status rclpy read holds the simulator's own final counts.
+    let status: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&status_out).unwrap()).unwrap();
+    for (field, what) in [
+        ("steps", "steps"),
+        ("refused_commands", "refused (NaN/inf)"),
+        ("clamped_commands", "clamped"),
+    ] {
+        let want = if field == "steps" { steps } else { count(what) };
+        assert_eq!(
+            status[field].as_u64(),
+            Some(want),
+            "{field}: {status} vs {sim}"
+        );
+    }
 }

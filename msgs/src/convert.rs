@@ -450,12 +450,13 @@ pub enum WeightsError {
 }
 
 impl PolicyWeights {
-    /// Parameters of a dense network of `layer_sizes`: per layer `fan_in * fan_out + fan_out`.
+    /// Parameters of a dense network of `layer_sizes`: per layer `fan_in * fan_out + fan_out`
+    /// (`usize::MAX` when that overflows, so no message can match it).
     pub fn param_count(layer_sizes: &[u32]) -> usize {
-        layer_sizes
-            .windows(2)
-            .map(|w| w[0] as usize * w[1] as usize + w[1] as usize)
-            .sum()
+        layer_sizes.windows(2).fold(0usize, |n, w| {
+            let (fan_in, fan_out) = (w[0] as usize, w[1] as usize);
+            n.saturating_add(fan_in.saturating_mul(fan_out).saturating_add(fan_out))
+        })
     }
 
     /// Checks the layer sizes, the parameter count, finiteness and the head name.
@@ -757,6 +758,10 @@ mod tests {
         let mut w = ok;
         w.layer_sizes = vec![34];
         assert!(matches!(w.validate(), Err(WeightsError::LayerSizes(_))));
+        // Sizes whose parameter count overflows match no message.
+        w.layer_sizes = vec![u32::MAX; 5];
+        assert_eq!(PolicyWeights::param_count(&w.layer_sizes), usize::MAX);
+        assert!(matches!(w.validate(), Err(WeightsError::ParamCount { .. })));
     }
 
     #[test]

@@ -154,6 +154,7 @@ pub fn all_messages() -> Vec<MessageInfo> {
         MessageInfo::of::<Episode>(),
         MessageInfo::of::<PolicyWeights>(),
         MessageInfo::of::<TrainingStatus>(),
+        MessageInfo::of::<SimulatorStatus>(),
         MessageInfo::of::<Time>(),
         MessageInfo::of::<Duration>(),
         MessageInfo::of::<std_msgs::Header>(),

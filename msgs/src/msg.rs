@@ -164,3 +164,28 @@ ros_message! {
         pub state: String => "string",
     }
 }
+
+ros_message! {
+    /// What a simulator has done and refused (`/maddpg/simulator_status`).
+    #[derive(Default)]
+    pub struct SimulatorStatus: "maddpg_msgs" / "SimulatorStatus" {
+        /// The stream this simulator plays.
+        pub stream_id: String => "string",
+        /// `running`, `paused`, `finished` or `stopped`.
+        pub state: String => "string",
+        /// Steps taken.
+        pub steps: u64 => "uint64",
+        /// Episodes finished.
+        pub episodes: u64 => "uint64",
+        /// Commands that did not come in time (the agent got zero).
+        pub missed_commands: u64 => "uint64",
+        /// Commands answering another step's stamp, ignored.
+        pub stale_commands: u64 => "uint64",
+        /// Commands with a NaN or infinite velocity, dropped.
+        pub refused_commands: u64 => "uint64",
+        /// Commands faster than the agent can be driven, applied as a full control.
+        pub clamped_commands: u64 => "uint64",
+        /// Agents driven with zero for want of a fresh command (realtime mode).
+        pub silent_agents: Vec<String> => "string[]",
+    }
+}

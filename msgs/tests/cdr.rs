@@ -248,6 +248,17 @@ fn cases() -> Vec<Case> {
             rejected_messages: 2,
             state: "training".to_string(),
         }),
+        case(SimulatorStatus {
+            stream_id: "/s1/simulator".to_string(),
+            state: "running".to_string(),
+            steps: 4_000_000_000,
+            episodes: 80_000,
+            missed_commands: 3,
+            stale_commands: 1,
+            refused_commands: 382,
+            clamped_commands: 7,
+            silent_agents: vec!["ranger".to_string(), "uav".to_string()],
+        }),
         case(Time {
             sec: -2,
             nanosec: 300_000_000,

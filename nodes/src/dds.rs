@@ -413,6 +413,12 @@ impl Waiter {
     }
 }
 
+/// How long a node keeps its participant after its last sample. RustDDS heartbeats each
+/// writer at least once a second, so a reader that lost one of the last samples (an
+/// rclpy tool, say) asks for it again and gets it before the writer is gone: the node
+/// cannot wait for acknowledgements, which ros2-client does not expose.
+pub const FINAL_LINGER: Duration = Duration::from_millis(1200);
+
 /// Publishes `message`, turning a DDS error into a [`NodeError`] naming the topic.
 pub fn publish<M: RosMessage>(
     publisher: &Publisher<M>,

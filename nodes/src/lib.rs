@@ -11,6 +11,7 @@
 
 pub mod dds;
 pub mod env;
+pub mod intake;
 pub mod launch;
 pub mod names;
 pub mod params;
@@ -19,6 +20,7 @@ pub mod record;
 pub mod ros_args;
 pub mod simulator;
 pub mod trainer;
+pub mod untrusted;
 pub mod weights;
 
 pub use env::{DdsSettings, DiscoveryRange, EnvError, RosEnv};

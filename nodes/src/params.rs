@@ -808,7 +808,9 @@ impl ParamTable {
                 notes.push("read-only once running".into());
             }
             let notes: Vec<String> = notes.into_iter().filter(|n| !n.is_empty()).collect();
-            y.push_str(&format!("    # {}\n", notes.join("; ")));
+            if !notes.is_empty() {
+                y.push_str(&format!("    # {}\n", notes.join("; ")));
+            }
             y.push_str(&format!("    {name}: {}\n", value.to_json()));
         }
         y
@@ -934,21 +936,36 @@ impl ParamTable {
     /// changed; [`Self::load`] keeps it whole.
     pub fn load_file(&mut self, path: &Path, node: &NodeIdentity) -> Result<(), ParamsError> {
         let origin = path.display().to_string();
-        let fqn = node.fully_qualified_name();
-        // read_ros_params(path, key) reads the `/**`, `key` and `/key` entries, so the
-        // relative spelling of the fully qualified name covers both forms of the key.
-        let values = maddpg_learn::settings::read_ros_params(path, &fqn[1..]).map_err(|e| {
-            use maddpg_learn::settings::ParamError;
-            match e {
-                ParamError::File { path, message } => ParamsError::File { path, message },
-                other => ParamsError::File {
-                    path: origin.clone(),
-                    message: other.to_string(),
-                },
-            }
+        let bytes = std::fs::read(path).map_err(|e| ParamsError::File {
+            path: origin.clone(),
+            message: format!("cannot read: {e}"),
         })?;
+        self.load_file_bytes(&bytes, &origin, node)
+    }
+
+    /// [`Self::load_file`] on a file's bytes; `origin` names the file in errors.
+    pub fn load_file_bytes(
+        &mut self,
+        bytes: &[u8],
+        origin: &str,
+        node: &NodeIdentity,
+    ) -> Result<(), ParamsError> {
+        let fqn = node.fully_qualified_name();
+        // parse_ros_params(.., key) reads the `/**`, `key` and `/key` entries, so the
+        // relative spelling of the fully qualified name covers both forms of the key.
+        let values =
+            maddpg_learn::settings::parse_ros_params(bytes, origin, &fqn[1..]).map_err(|e| {
+                use maddpg_learn::settings::ParamError;
+                match e {
+                    ParamError::File { path, message } => ParamsError::File { path, message },
+                    other => ParamsError::File {
+                        path: origin.to_string(),
+                        message: other.to_string(),
+                    },
+                }
+            })?;
         for (name, value) in &values {
-            self.apply_json(name, value, &origin)?;
+            self.apply_json(name, value, origin)?;
         }
         Ok(())
     }

@@ -91,6 +91,31 @@ pub struct PolicyStats {
     pub repeated: u64,
 }
 
+/// The network input of an observation message, written into `input` (its length is the
+/// agent's observation size): refused, with the reason, when the message does not fit
+/// the game, has another size, or holds a value that is not finite as f64 or as the f32
+/// the network takes (1e300 is a finite f64 but an infinite f32).
+pub fn network_input(obs: &AgentObservation, input: &mut [f32]) -> Result<(), String> {
+    let v = obs.encode().map_err(|e| e.to_string())?;
+    if v.len() != input.len() {
+        return Err(format!(
+            "an observation of {} values; the agent needs {}",
+            v.len(),
+            input.len()
+        ));
+    }
+    for (d, s) in input.iter_mut().zip(&v) {
+        *d = *s as f32;
+    }
+    match input.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(format!(
+            "network input {i} is {}, beyond what an f32 holds",
+            v[i]
+        )),
+        None => Ok(()),
+    }
+}
+
 /// The `cmd_vel` answering the observation of `stamp`: velocity `linear`, world frame.
 fn command(stamp: maddpg_msgs::builtin_interfaces::Time, linear: Vector3) -> TwistStamped {
     TwistStamped {
@@ -163,7 +188,6 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
         (t.get_integer("seed").unwrap_or(0) as u64).wrapping_add(agent as u64),
     );
     let mut stats = PolicyStats::default();
-    let mut input64 = vec![0.0f64; obs_dim];
     let mut input = vec![0.0f32; obs_dim];
     let mut version = None;
     // The stamp and velocity of the last command, to repeat it for a resent observation.
@@ -218,6 +242,10 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
         let mut answered = false;
         while let Ok(Some((obs, _))) = observations.take() {
             let Some(p) = policy.as_mut() else { continue };
+            if usize::from(obs.agent_id) != agent {
+                stats.rejected += 1;
+                continue;
+            }
             // The lock-step simulator sends an observation again when our command was
             // lost: answer it with the same command.
             if let Some((stamp, linear)) = last_command.filter(|(s, _)| *s == obs.header.stamp) {
@@ -226,33 +254,17 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
                 answered = true;
                 continue;
             }
-            if usize::from(obs.agent_id) != agent {
-                stats.rejected += 1;
-                continue;
-            }
-            match obs.encode() {
-                Ok(v) if v.len() == obs_dim => input64.copy_from_slice(&v),
-                Ok(v) => {
-                    stats.rejected += 1;
-                    node.log(&format!(
-                        "refused an observation of {} values; {name} needs {obs_dim}",
-                        v.len()
-                    ));
-                    continue;
-                }
+            // A message that cannot be acted on is refused, never the end of the node.
+            let action = network_input(&obs, &mut input)
+                .and_then(|()| p.act(&input, explore, &mut rng).map_err(|e| e.to_string()));
+            let u = match action {
+                Ok(a) => a.control(),
                 Err(e) => {
                     stats.rejected += 1;
-                    node.log(&format!("refused an observation: {e}"));
+                    node.log(&format!("refused an observation for {name}: {e}"));
                     continue;
                 }
-            }
-            for (d, s) in input.iter_mut().zip(&input64) {
-                *d = *s as f32;
-            }
-            let u = p
-                .act(&input, explore, &mut rng)
-                .map_err(|e| NodeError::Run(format!("actor of {name}: {e}")))?
-                .control();
+            };
             let v = Control(Vec2::new(f64::from(u[0]), f64::from(u[1]))).to_velocity(command_speed);
             let linear = Vector3::planar(v.x, v.y);
             last_command = Some((obs.header.stamp, linear));
@@ -273,4 +285,43 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
         stats.rejected
     ));
     Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use maddpg_msgs::StepMeta;
+    use maddpg_world::{AgentId, Env};
+
+    fn uav_observation() -> AgentObservation {
+        let env = Env::new(GameName::RangerPoacherUav, 3, 50);
+        let meta = StepMeta {
+            stamp: Default::default(),
+            episode: 0,
+            step: 0,
+            stream_id: "/simulator".into(),
+        };
+        AgentObservation::from_observation(&env.game().observation(AgentId(2)), &meta)
+    }
+
+    #[test]
+    fn a_real_observation_is_the_networks_input() {
+        let mut input = vec![0.0f32; 34];
+        network_input(&uav_observation(), &mut input).unwrap();
+        assert!(input.iter().all(|x| x.is_finite()) && input.iter().any(|&x| x != 0.0));
+    }
+
+    #[test]
+    fn finite_values_beyond_f32_and_wrong_sizes_are_refused() {
+        // 1e300 m is a finite f64, so the message itself is well-formed; the network's
+        // f32 input would be infinite, which the actor refuses: the node must not act.
+        let mut far = uav_observation();
+        far.position.x = 1e300;
+        let mut input = vec![0.0f32; 34];
+        let e = network_input(&far, &mut input).unwrap_err();
+        assert!(e.contains("beyond what an f32 holds"), "{e}");
+        let mut short = vec![0.0f32; 4];
+        let e = network_input(&uav_observation(), &mut short).unwrap_err();
+        assert!(e.contains("the agent needs 4"), "{e}");
+    }
 }

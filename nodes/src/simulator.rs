@@ -16,8 +16,8 @@ use maddpg_msgs::rosgraph_msgs::Clock;
 use maddpg_msgs::std_msgs::{ColorRGBA, Header};
 use maddpg_msgs::visualization_msgs::{Marker, MarkerArray};
 use maddpg_msgs::{
-    AgentObservation, Episode, RosMessage, StepMeta, TrainingStatus, Transition, TransitionBatch,
-    agent_names,
+    AgentObservation, Episode, RosMessage, SimulatorStatus, StepMeta, TrainingStatus, Transition,
+    TransitionBatch, agent_names,
 };
 use maddpg_world::{AgentId, Control, Env, GameName, Vec2};
 use ros2_client::{Publisher, Subscription};
@@ -102,6 +102,11 @@ pub fn params() -> ParamTable {
         ParamDecl::new("record", ParameterValue::String(String::new()))
             .read_only(true)
             .description("rosbag2 folder (MCAP) to record into: observations, commands, odometry, markers, clock, transitions, episodes; empty: none"),
+        ParamDecl::new("paused", ParameterValue::Bool(false))
+            .description("Hold the game before its next step until set false (by `ros2 param set`, rclpy...): a tool that must see a run from its first step starts the graph paused, joins it, then lets it go"),
+        ParamDecl::new("status_period", ParameterValue::Double(1.0))
+            .double_range(0.05, 3600.0, 0.0)
+            .description("Seconds between /maddpg/simulator_status messages (counts of steps and of commands not taken as sent)"),
         ParamDecl::new("clock_rate_limit", ParameterValue::Double(200.0))
             .double_range(0.0, 1.0e6, 0.0)
             .description("Most /clock messages per wall-clock second (every step when stepping slower); 0: every step"),
@@ -184,6 +189,8 @@ struct Live {
     transitions_per_message: usize,
     visualization_every: u64,
     clock_rate_limit: f64,
+    status_period: Duration,
+    paused: bool,
 }
 
 impl From<&ParamTable> for Live {
@@ -197,6 +204,8 @@ impl From<&ParamTable> for Live {
             transitions_per_message: int(t, "transitions_per_message") as usize,
             visualization_every: int(t, "visualization_every") as u64,
             clock_rate_limit: float(t, "clock_rate_limit"),
+            status_period: secs(t, "status_period"),
+            paused: t.get_bool("paused") == Some(true),
         }
     }
 }
@@ -368,6 +377,8 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         node.publisher("/maddpg/episodes", qos::reliable(100))?;
     let status: Subscription<TrainingStatus> =
         node.subscription("/maddpg/training_status", qos::reliable(10))?;
+    let own_status: Publisher<SimulatorStatus> =
+        node.publisher("/maddpg/simulator_status", qos::reliable(10))?;
 
     let mut tape = Tape::open(&node, &string(&t, "record"), &agents)?;
     let startup_timeout = secs(&t, "startup_timeout");
@@ -403,6 +414,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     let mut live = Live::from(&node.params());
     let mut params_seen = node.params_generation();
     let mut next_due: Option<Instant> = None;
+    let mut last_status = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         // A parameter set from outside (rclpy, say) takes effect from the next step on.
         if node.params_generation() != params_seen {
@@ -412,6 +424,22 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         let max_episodes = live.episodes;
         if max_episodes > 0 && stats.episodes >= max_episodes {
             break;
+        }
+        if live.paused {
+            // The real-time schedule and the agents' commands start afresh when the game
+            // goes on, as at the first step.
+            next_due = None;
+            for a in agents.iter_mut() {
+                a.latest = None;
+                a.silent = false;
+            }
+            if last_status.elapsed() >= live.status_period {
+                last_status = Instant::now();
+                let report = status_message(&stream_id, "paused", &stats, &agents);
+                publish(&own_status, report, "/maddpg/simulator_status")?;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+            continue;
         }
         let stamp = stamp_of(sim_step);
         let meta = StepMeta {
@@ -535,6 +563,11 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             // Best effort: a lost tick is replaced by the next one.
             let _ = clock.publish(tick);
         }
+        if last_status.elapsed() >= live.status_period {
+            last_status = Instant::now();
+            let report = status_message(&stream_id, "running", &stats, &agents);
+            publish(&own_status, report, "/maddpg/simulator_status")?;
+        }
         if let Some(o) = outcome {
             let episode = Episode::from_outcome(&stream_id, &o);
             tape.put(|t| t.episodes, &episode);
@@ -552,6 +585,10 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         publish(&transitions, batch, "/maddpg/transitions")?;
     }
     tape.finish(&node);
+    let finished = live.episodes > 0 && stats.episodes >= live.episodes;
+    let state = if finished { "finished" } else { "stopped" };
+    let report = status_message(&stream_id, state, &stats, &agents);
+    publish(&own_status, report, "/maddpg/simulator_status")?;
     // ros2-client does not expose RustDDS's wait for acknowledgements, and a trainer busy
     // with an update round may be behind: when training, stay until the trainer says it
     // has finished (or is gone), so no transition is lost with this participant.
@@ -569,7 +606,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             std::thread::sleep(Duration::from_millis(20));
         }
     }
-    std::thread::sleep(Duration::from_millis(200));
+    std::thread::sleep(crate::dds::FINAL_LINGER);
     node.log(&format!(
         "stopped after {} steps, {} episodes in {:.1} s ({:.0} steps/s); {} commands missed, {} stale, {} refused (NaN/inf), {} clamped",
         stats.steps,
@@ -582,6 +619,30 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         stats.clamped_commands
     ));
     Ok(stats)
+}
+
+/// The status report of a simulator: its counts so far and its silent agents.
+fn status_message(
+    stream_id: &str,
+    state: &str,
+    stats: &SimulatorStats,
+    agents: &[AgentLink],
+) -> SimulatorStatus {
+    SimulatorStatus {
+        stream_id: stream_id.to_string(),
+        state: state.to_string(),
+        steps: stats.steps,
+        episodes: stats.episodes,
+        missed_commands: stats.missed_commands,
+        stale_commands: stats.stale_commands,
+        refused_commands: stats.refused_commands,
+        clamped_commands: stats.clamped_commands,
+        silent_agents: agents
+            .iter()
+            .filter(|a| a.silent)
+            .map(|a| a.name.clone())
+            .collect(),
+    }
 }
 
 fn encode_all(env: &Env, obs64: &mut [f64], out: &mut Vec<f32>) {

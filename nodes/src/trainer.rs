@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use maddpg_learn::run::{
-    ensure_run_dir, new_run_dir, read_checkpoint, write_final, write_params, write_progress,
+    ensure_run_dir, new_run_dir, resume_checkpoint, write_final, write_params, write_progress,
 };
 use maddpg_learn::settings::TrainParams;
 use maddpg_learn::train::Learning;
@@ -20,6 +20,7 @@ use ros2_client::{Publisher, Subscription};
 use serde_json::Value;
 
 use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
+use crate::intake::{Admitted, StreamGate};
 use crate::simulator::agent_namespace;
 use crate::{ParamDecl, ParamTable, ParameterValue};
 
@@ -51,6 +52,9 @@ pub fn params(game: GameName) -> ParamTable {
             .description("Publish the actors' weights after every this many update rounds"),
         ParamDecl::new("progress", ParameterValue::Bool(false))
             .description("Print a progress line per curve block to stderr"),
+        ParamDecl::new("stream_handover", ParameterValue::Double(5.0))
+            .double_range(0.1, 3600.0, 0.0)
+            .description("Seconds a stream's publisher must have sent nothing before another publisher of the same stream_id is taken (a restarted simulator); until then the other's transitions are refused. Keep it above the time between two of a stream's batches (a paused or slow real-time simulator)"),
         ParamDecl::new("resume", ParameterValue::Bool(false))
             .read_only(true)
             .description("Continue the run in run_dir from its checkpoint.json (after a crash, say); its curve goes on where the checkpoint ends"),
@@ -96,8 +100,6 @@ struct Stream {
     transitions: u64,
     original: Vec<f64>,
     shaped: Vec<f64>,
-    /// The (episode, step) of the newest transition taken from this stream.
-    last_step: Option<(u64, u32)>,
 }
 
 /// What one trainer run did.
@@ -135,33 +137,17 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
             });
         }
         let dir = PathBuf::from(&run_dir);
-        let ck = read_checkpoint(&dir).map_err(|e| run_err(&e))?;
-        if ck.params.scenario != params.scenario {
-            return Err(NodeError::Param {
-                name: "resume".into(),
-                message: format!(
-                    "{} holds a run of {}, this trainer plays {}",
-                    dir.display(),
-                    ck.params.scenario,
-                    params.scenario
-                ),
-            });
+        match resume_checkpoint(&dir).map_err(|e| run_err(&e))? {
+            Some(ck) => (dir.clone(), resumed(&node, &dir, ck, &params)?),
+            None => {
+                node.log(&format!(
+                    "{} has no checkpoint yet (stopped before its first block): starting it again",
+                    dir.display()
+                ));
+                let learning = Learning::new(params.clone()).map_err(|e| run_err(&e))?;
+                (dir, learning)
+            }
         }
-        let learning = Learning::resume(
-            params.clone(),
-            ck.learner,
-            ck.log,
-            ck.shaped_log,
-            ck.train_step,
-        )
-        .map_err(|e| run_err(&e))?;
-        node.log(&format!(
-            "resumed {} from its checkpoint: episode {}, step {} (the replay buffer warms up again)",
-            dir.display(),
-            learning.episodes_done(),
-            learning.train_step()
-        ));
-        (dir, learning)
     } else {
         let dir = if run_dir.is_empty() {
             new_run_dir(std::path::Path::new("runs"), params.scenario.as_str())
@@ -226,6 +212,9 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
     let status_period = Duration::from_secs_f64(t.get_double("status_period").unwrap_or(1.0));
     let progress = t.get_bool("progress") == Some(true);
     let mut streams: BTreeMap<String, Stream> = BTreeMap::new();
+    let mut gate = StreamGate::new(Duration::from_secs_f64(
+        t.get_double("stream_handover").unwrap_or(5.0),
+    ));
     let mut updates = 0u64;
     let mut rejected = 0u64;
     let mut last_loss: Option<(Vec<f32>, Vec<f32>)> = None;
@@ -236,9 +225,11 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
     while !stop.load(Ordering::Relaxed) && learning.episodes_done() < params.episodes {
         let mut took = false;
         while learning.episodes_done() < params.episodes {
-            let Ok(Some((batch, _))) = transitions.take() else {
+            let Ok(Some((batch, info))) = transitions.take() else {
                 break;
             };
+            let writer = info.publisher_gid();
+            let heard = Instant::now();
             took = true;
             started.get_or_insert_with(Instant::now);
             for tr in &batch.transitions {
@@ -255,31 +246,37 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
                     }
                     continue;
                 }
-                if !streams.contains_key(&tr.stream_id) {
-                    let fresh = Stream {
+                let admitted = match gate.admit(&tr.stream_id, &writer, tr.episode, tr.step, heard)
+                {
+                    Ok(a) => a,
+                    Err(e) => {
+                        rejected += 1;
+                        if rejected.is_power_of_two() {
+                            node.warn(&format!(
+                                    "refused a transition of stream '{}': {e} ({rejected} refused so far)",
+                                    tr.stream_id
+                                ));
+                        }
+                        continue;
+                    }
+                };
+                if admitted == Admitted::HandedOver {
+                    node.warn(&format!(
+                        "stream '{}' has a new publisher (a restarted simulator?): its open episode is dropped and the stream starts afresh",
+                        tr.stream_id
+                    ));
+                }
+                let stream = streams
+                    .entry(tr.stream_id.clone())
+                    .or_insert_with(|| Stream {
                         transitions: 0,
                         original: vec![0.0; n],
                         shaped: vec![0.0; n],
-                        last_step: None,
-                    };
-                    streams.insert(tr.stream_id.clone(), fresh);
+                    });
+                if admitted == Admitted::HandedOver {
+                    stream.original.fill(0.0);
+                    stream.shaped.fill(0.0);
                 }
-                let Some(stream) = streams.get_mut(&tr.stream_id) else {
-                    continue;
-                };
-                // A stream's steps come in order: a repeated or older one (a duplicate
-                // publisher, a replayed bag) would enter the replay buffer twice.
-                if stream.last_step.is_some_and(|l| (tr.episode, tr.step) <= l) {
-                    rejected += 1;
-                    if rejected.is_power_of_two() {
-                        node.warn(&format!(
-                            "refused a transition from '{}' for episode {} step {}, not after the last taken {:?} ({rejected} refused so far)",
-                            tr.stream_id, tr.episode, tr.step, stream.last_step
-                        ));
-                    }
-                    continue;
-                }
-                stream.last_step = Some((tr.episode, tr.step));
                 actions.clear();
                 actions.extend(
                     tr.actions
@@ -390,9 +387,43 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
         summary.rejected,
         summary.dir.display()
     ));
-    // Give late subscribers a moment to take the final status and weights.
-    std::thread::sleep(Duration::from_millis(300));
+    std::thread::sleep(crate::dds::FINAL_LINGER);
     Ok(summary)
+}
+
+/// The learning a checkpoint continues, after checking it is of this trainer's game.
+fn resumed(
+    node: &RosNode,
+    dir: &std::path::Path,
+    ck: maddpg_learn::run::Checkpoint,
+    params: &TrainParams,
+) -> Result<Learning, NodeError> {
+    if ck.params.scenario != params.scenario {
+        return Err(NodeError::Param {
+            name: "resume".into(),
+            message: format!(
+                "{} holds a run of {}, this trainer plays {}",
+                dir.display(),
+                ck.params.scenario,
+                params.scenario
+            ),
+        });
+    }
+    let learning = Learning::resume(
+        params.clone(),
+        ck.learner,
+        ck.log,
+        ck.shaped_log,
+        ck.train_step,
+    )
+    .map_err(|e| NodeError::Run(e.to_string()))?;
+    node.log(&format!(
+        "resumed {} from its checkpoint: episode {}, step {} (the replay buffer warms up again)",
+        dir.display(),
+        learning.episodes_done(),
+        learning.train_step()
+    ));
+    Ok(learning)
 }
 
 fn status_message(

@@ -1,49 +1,35 @@
 //! Messages from the network never panic a node: arbitrary bytes, and real messages cut
 //! short or with flipped bits, go through the CDR decoder RustDDS uses and then through
-//! every check a node applies before using a message. A property test in place of a
-//! fuzzer (the issue allows either); each case is seeded from a real message.
+//! every check a node applies before using a message. Property tests beside the
+//! libFuzzer target `fuzz/fuzz_targets/message.rs`; both start from the seed corpus.
 
-use byteorder::LittleEndian;
 use maddpg_msgs::geometry_msgs::TwistStamped;
 use maddpg_msgs::{AgentObservation, PolicyWeights, RosMessage, StepMeta, TransitionBatch};
 use maddpg_nodes::RosArgs;
+use maddpg_nodes::untrusted::{decode, message};
 use maddpg_world::{AgentId, Env, GameName};
 use proptest::prelude::*;
-
-fn decode<M: RosMessage>(bytes: &[u8]) -> Option<M> {
-    cdr_encoding::from_bytes::<M, LittleEndian>(bytes)
-        .ok()
-        .map(|(m, _)| m)
-}
+use std::path::PathBuf;
 
 fn encode<M: RosMessage>(m: &M) -> Vec<u8> {
-    cdr_encoding::to_vec::<M, LittleEndian>(m).expect("a real message encodes")
+    cdr_encoding::to_vec::<M, byteorder::LittleEndian>(m).expect("a real message encodes")
 }
 
-/// Everything the nodes do with a received message before acting on it.
-fn take_all_checks(bytes: &[u8]) {
-    if let Some(o) = decode::<AgentObservation>(bytes) {
-        let _ = o.encode();
-    }
-    if let Some(b) = decode::<TransitionBatch>(bytes) {
-        for t in &b.transitions {
-            let _ = t.validate(&[34, 34, 34]);
-            let _ = t.validate(&[4]);
-        }
-    }
-    if let Some(w) = decode::<PolicyWeights>(bytes) {
-        let _ = maddpg_nodes::weights::policy_from_message(&w, 0.1);
-    }
-    if let Some(c) = decode::<TwistStamped>(bytes) {
-        let v = maddpg_world::Vec2::new(c.twist.linear.x, c.twist.linear.y);
-        if v.x.is_finite() && v.y.is_finite() {
-            let _ = maddpg_world::Control::from_velocity(v, 1.2);
-        }
-    }
+/// The fuzzers' seed corpus of messages, `fuzz/corpus/message/`.
+fn corpus_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../fuzz/corpus/message")
 }
 
-/// Real messages of each kind, encoded: the seed corpus.
-fn seeds() -> Vec<Vec<u8>> {
+/// The seed files: one real message of each kind the nodes read.
+const SEEDS: [&str; 4] = [
+    "observation.cdr",
+    "transition_batch.cdr",
+    "policy_weights.cdr",
+    "cmd_vel.cdr",
+];
+
+/// Real messages of each kind, encoded, in the order of [`SEEDS`].
+fn real_messages() -> Vec<Vec<u8>> {
     let env = Env::new(GameName::RangerPoacherUav, 3, 50);
     let meta = StepMeta {
         stamp: Default::default(),
@@ -76,22 +62,53 @@ fn seeds() -> Vec<Vec<u8>> {
         actor_head: "tanh".into(),
         params: vec![0.01; 34 * 4 + 4 + 4 * 2 + 2],
     };
-    vec![
-        encode(&obs),
-        encode(&batch),
-        encode(&weights),
-        encode(&TwistStamped::default()),
-    ]
+    let mut cmd = TwistStamped::default();
+    cmd.twist.linear.x = 0.3;
+    cmd.twist.linear.y = -0.2;
+    vec![encode(&obs), encode(&batch), encode(&weights), encode(&cmd)]
+}
+
+fn seeds() -> Vec<Vec<u8>> {
+    SEEDS
+        .iter()
+        .map(|name| {
+            let p = corpus_dir().join(name);
+            std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+        })
+        .collect()
+}
+
+/// Writes the seed files again, after a message definition changes:
+/// `cargo test -p maddpg-nodes --test network_input -- --ignored write_message_seeds`.
+#[test]
+#[ignore]
+fn write_message_seeds() {
+    std::fs::create_dir_all(corpus_dir()).unwrap();
+    for (name, bytes) in SEEDS.iter().zip(real_messages()) {
+        std::fs::write(corpus_dir().join(name), bytes).unwrap();
+    }
+    // What once stopped a policy node: a position finite as f64, infinite as f32.
+    let regressions = corpus_dir().join("../../regressions/message");
+    std::fs::create_dir_all(&regressions).unwrap();
+    let mut far = decode::<AgentObservation>(&real_messages()[0]).unwrap();
+    far.position.x = 1e300;
+    std::fs::write(regressions.join("observation_beyond_f32.cdr"), encode(&far)).unwrap();
 }
 
 #[test]
-fn the_seed_messages_decode_and_pass_the_checks() {
+fn the_seed_messages_are_todays_messages_and_pass_the_checks() {
     let s = seeds();
+    assert_eq!(
+        s,
+        real_messages(),
+        "run write_message_seeds to renew fuzz/corpus/message"
+    );
     assert!(decode::<AgentObservation>(&s[0]).unwrap().encode().is_ok());
     let b = decode::<TransitionBatch>(&s[1]).unwrap();
     assert!(b.transitions[0].validate(&[34, 34, 34]).is_ok());
     let w = decode::<PolicyWeights>(&s[2]).unwrap();
     assert!(maddpg_nodes::weights::policy_from_message(&w, 0.1).is_ok());
+    assert_eq!(decode::<TwistStamped>(&s[3]).unwrap().twist.linear.x, 0.3);
 }
 
 proptest! {
@@ -103,7 +120,7 @@ proptest! {
 
     #[test]
     fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..600)) {
-        take_all_checks(&bytes);
+        message(&bytes);
     }
 
     #[test]
@@ -118,8 +135,8 @@ proptest! {
             bytes[i] ^= x;
         }
         let n = cut.index(bytes.len() + 1);
-        take_all_checks(&bytes[..n]);
-        take_all_checks(&bytes);
+        message(&bytes[..n]);
+        message(&bytes);
     }
 
     #[test]

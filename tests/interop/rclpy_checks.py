@@ -31,6 +31,7 @@ from maddpg_msgs.msg import (
     AgentObservation,
     Episode,
     PolicyWeights,
+    SimulatorStatus,
     TrainingStatus,
     TransitionBatch,
 )
@@ -181,6 +182,19 @@ def watch(args):
         )
     ready()
 
+    # The graph waits, paused: once every node and observation publisher is seen, let it go.
+    def graph_seen():
+        listed = {(n_ns, n) for n, n_ns in node.get_node_names_and_namespaces()}
+        return all(e in listed for e in expect_nodes) and all(
+            node.count_publishers(f"/{a}/observation") > 0 for a in AGENTS
+        )
+
+    rep.add("the paused graph's nodes and publishers are seen", spin_until(node, graph_seen, 30))
+    spin_until(node, lambda: False, 0.5)
+    sim = Params(node, "/simulator")
+    went = sim.wait() and sim.set("paused", False)
+    rep.add("setting the simulator's paused to false is accepted", bool(went and went[0]), went)
+
     # The graph as ROS 2 tools list it, gathered while the run goes on (a short run may
     # end before discovery of every node has reached us at any single moment).
     names = set()
@@ -205,6 +219,7 @@ def watch(args):
         "/maddpg/transitions": "maddpg_msgs/msg/TransitionBatch",
         "/maddpg/episodes": "maddpg_msgs/msg/Episode",
         "/maddpg/training_status": "maddpg_msgs/msg/TrainingStatus",
+        "/maddpg/simulator_status": "maddpg_msgs/msg/SimulatorStatus",
         "/rosout": "rcl_interfaces/msg/Log",
         "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
     }
@@ -313,7 +328,7 @@ def watch(args):
     rep.add(
         "transitions: every step the trainer learned from was seen",
         final and len(trs) == final[-1].train_step,
-        f"{len(trs)} seen, trainer {final[-1].train_step if final else None}",
+        f"{len(trs)} seen, trainer {final[-1].train_step if final else None}; last episodes seen {sorted({t.episode for t in trs})[-3:]}",
     )
 
     # Episodes against the transitions: returns are the sums of the original rewards.
@@ -525,7 +540,8 @@ def hostile(args):
     nan_pub = node.create_publisher(TwistStamped, "/uav/cmd_vel", qos(10))
     fast_pub = node.create_publisher(TwistStamped, "/ranger/cmd_vel", qos(10))
     replay = node.create_publisher(TransitionBatch, "/maddpg/transitions", qos(100))
-    sent = {"nan": 0, "fast": 0, "replayed": 0}
+    bad_weights = node.create_publisher(PolicyWeights, "/uav/policy_weights", qos(1, latched=True))
+    sent = {"nan": 0, "fast": 0, "replayed": 0, "nan_weights": 0}
     warnings = []
     status = []
 
@@ -542,22 +558,44 @@ def hostile(args):
         if sent["replayed"] < 200:
             replay.publish(b)
             sent["replayed"] += 1
+        # Weights for the UAV of the right shape, all NaN, with a version far ahead.
+        if sent["nan_weights"] < 20:
+            w = PolicyWeights()
+            w.agent_id, w.agent_name, w.version, w.train_step = 2, "uav", 10**9, 0
+            w.layer_sizes, w.actor_head = [34, 4, 2], "tanh"
+            w.params = [float("nan")] * (34 * 4 + 4 + 4 * 2 + 2)
+            bad_weights.publish(w)
+            sent["nan_weights"] += 1
 
     node.create_subscription(AgentObservation, "/uav/observation", lambda o: on_obs(o, nan_pub, float("nan"), "nan"), qos(10))
     node.create_subscription(AgentObservation, "/ranger/observation", lambda o: on_obs(o, fast_pub, 1.0e9, "fast"), qos(10))
     node.create_subscription(TransitionBatch, "/maddpg/transitions", on_batch, qos(100))
     node.create_subscription(Log, "/rosout", lambda m: warnings.append((m.name, m.level, m.msg)) if m.level >= Log.WARN else None, qos(latched=True))
     node.create_subscription(TrainingStatus, "/maddpg/training_status", lambda m: status.append(m), qos(100))
+    sim_status = []
+    node.create_subscription(SimulatorStatus, "/maddpg/simulator_status", lambda m: sim_status.append(m), qos(100))
     ready()
     spin_until(node, lambda: any(s.state == "finished" for s in status), args["timeout"])
+    spin_until(node, lambda: any(s.state != "running" for s in sim_status), 10)
     spin_until(node, lambda: False, 0.5)
-    rep.add("sent NaN commands, too-fast commands and replayed transitions", all(v > 0 for v in sent.values()), sent)
+    rep.add("sent NaN commands, too-fast commands, replayed transitions and NaN weights", all(v > 0 for v in sent.values()), sent)
     sim_warn = [m for n, _, m in warnings if n == "simulator"]
     rep.add("the simulator warned on /rosout about NaN commands", any("NaN" in m for m in sim_warn), sim_warn[:3])
     rep.add("the simulator warned on /rosout about too-fast commands", any("faster" in m for m in sim_warn), sim_warn[:3])
-    rep.add("the trainer warned on /rosout about replayed transitions", any(n == "trainer" and "not after the last taken" in m for n, _, m in warnings), [m for n, _, m in warnings if n == "trainer"][:2])
+    rep.add("the trainer warned on /rosout about replayed transitions", any(n == "trainer" and "second publisher" in m for n, _, m in warnings), [m for n, _, m in warnings if n == "trainer"][:2])
     final = [s for s in status if s.state == "finished"]
     rep.add("the training status counts the refused transitions", final and final[-1].rejected_messages > 0, [s.rejected_messages for s in final])
+    # The simulator's own status: counts that only grow, and a last report when it stops.
+    counts = [(s.steps, s.refused_commands, s.clamped_commands) for s in sim_status]
+    rep.add("the simulator status came during the run and its counts never decrease", len(counts) >= 2 and all(a <= b for x, y in zip(counts, counts[1:]) for a, b in zip(x, y)), counts[-3:])
+    last = sim_status[-1] if sim_status else None
+    rep.add("its last report says the simulator finished", last is not None and last.state == "finished", last and last.state)
+    # A command answering the last observations may come after the simulator stopped.
+    rep.add("it counts the NaN commands as refused", last is not None and sent["nan"] - 5 <= last.refused_commands <= sent["nan"], (last and last.refused_commands, sent["nan"]))
+    rep.add("it counts the too-fast commands as clamped", last is not None and sent["fast"] - 5 <= last.clamped_commands <= sent["fast"], (last and last.clamped_commands, sent["fast"]))
+    if last is not None:
+        fields = ["steps", "episodes", "missed_commands", "stale_commands", "refused_commands", "clamped_commands"]
+        Path(args["status_out"]).write_text(json.dumps({f: getattr(last, f) for f in fields}))
     node.destroy_node()
     rclpy.shutdown()
     rep.finish()
