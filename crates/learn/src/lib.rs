@@ -21,6 +21,7 @@ pub mod settings;
 pub mod study;
 pub mod tanh_head;
 pub mod train;
+pub mod untrusted;
 
 pub use maddpg::{
     Action, ActorHead, AgentStats, Algorithm, Config, CriticAction, Maddpg, NetKind, Policy,

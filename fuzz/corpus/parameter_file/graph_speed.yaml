@@ -1,0 +1,16 @@
+# The graph's speed benchmark: lock-step steps per second over DDS with the three policy
+# nodes and no trainer (deployment of a run's weights, deterministic actions).
+#   maddpg launch --params-file params/graph_speed.yaml --weights runs/<run>
+# The simulator prints "stopped after N steps, E episodes in S s (R steps/s)"; about 4000
+# steps/s on the 2-core development machine, inside ../shared/tools/isolated-net.
+/**/simulator:
+  ros__parameters:
+    scenario: ranger_poacher_uav
+    mode: lockstep
+    command_timeout: 2.0
+    episodes: 1000
+    visualization_every: 10
+/**/policy:
+  ros__parameters:
+    scenario: ranger_poacher_uav
+    explore: false

@@ -1,0 +1,31 @@
+# The in-process trainer's and the trainer node's parameters for ranger_poacher_uav,
+# the original's defaults. Use: maddpg train --config params/trainer.yaml
+trainer:
+  ros__parameters:
+    scenario: ranger_poacher_uav
+    episodes: 3000
+    max_episode_len: 50
+    save_rate: 500
+    seed: 0
+    num_adversaries: 1
+    good_policy: maddpg
+    adv_policy: maddpg
+    reward: original
+    lr: 0.01
+    adam_beta1: 0.9
+    adam_beta2: 0.999
+    adam_eps: 1.0e-8
+    gamma: 0.95
+    tau: 0.01
+    batch_size: 1024
+    buffer_capacity: 1000000
+    update_every: 100
+    grad_clip: 0.5
+    hidden:
+    - 64
+    - 64
+    policy_reg: 0.001
+    critic_action: control
+    actor_head: gumbel
+    tanh_noise_std: 0.1
+    update_threads: 2
