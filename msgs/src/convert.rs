@@ -358,13 +358,36 @@ pub enum TransitionError {
         /// The value.
         value: f32,
     },
+    /// A finite value no game produces: it would swamp every gradient it enters.
+    #[error("transition {field}[{index}] is {value}; values of this field lie within ±{limit}")]
+    OutOfRange {
+        /// Which vector.
+        field: &'static str,
+        /// Where in it.
+        index: usize,
+        /// The value.
+        value: f32,
+        /// The largest magnitude the field allows.
+        limit: f32,
+    },
 }
 
 /// Control values per agent in a [`Transition`].
 pub const CONTROL_DIM: usize = 2;
 
+/// The largest magnitude a transition's observation or reward may have. The games stay
+/// far inside it (positions of a few world units, rewards of a few units per step); a
+/// forged 1e30 would dominate the replay buffer's every batch and wreck the critics.
+pub const TRANSITION_VALUE_LIMIT: f32 = 1e6;
+
+/// The largest magnitude of a control component: a full push along one axis, plus
+/// rounding slack.
+pub const CONTROL_LIMIT: f32 = 1.0 + 1e-5;
+
 impl Transition {
-    /// Checks the sizes against the game's observation sizes `obs_dims` and that every value is finite.
+    /// Checks the sizes against the game's observation sizes `obs_dims`, that every value
+    /// is finite, that controls lie in [-1, 1] and observations and rewards within
+    /// [`TRANSITION_VALUE_LIMIT`].
     pub fn validate(&self, obs_dims: &[usize]) -> Result<(), TransitionError> {
         if self.obs_dims.len() != obs_dims.len()
             || self
@@ -380,14 +403,15 @@ impl Transition {
         }
         let n = obs_dims.len();
         let total: usize = obs_dims.iter().sum();
-        let vectors: [(&'static str, &[f32], usize); 5] = [
-            ("obs", &self.obs, total),
-            ("next_obs", &self.next_obs, total),
-            ("actions", &self.actions, CONTROL_DIM * n),
-            ("rewards", &self.rewards, n),
-            ("original_rewards", &self.original_rewards, n),
+        let v = TRANSITION_VALUE_LIMIT;
+        let vectors: [(&'static str, &[f32], usize, f32); 5] = [
+            ("obs", &self.obs, total, v),
+            ("next_obs", &self.next_obs, total, v),
+            ("actions", &self.actions, CONTROL_DIM * n, CONTROL_LIMIT),
+            ("rewards", &self.rewards, n, v),
+            ("original_rewards", &self.original_rewards, n, v),
         ];
-        for (field, values, want) in vectors {
+        for (field, values, want, limit) in vectors {
             if values.len() != want {
                 return Err(TransitionError::Length {
                     field,
@@ -400,6 +424,14 @@ impl Transition {
                     field,
                     index,
                     value: values[index],
+                });
+            }
+            if let Some(index) = values.iter().position(|v| v.abs() > limit) {
+                return Err(TransitionError::OutOfRange {
+                    field,
+                    index,
+                    value: values[index],
+                    limit,
                 });
             }
         }
@@ -727,6 +759,24 @@ mod tests {
                 .to_string()
                 .contains("rewards[2] is NaN")
         );
+        let mut t = ok.clone();
+        t.next_obs[40] = -3e7;
+        assert!(matches!(
+            t.validate(&dims),
+            Err(TransitionError::OutOfRange {
+                field: "next_obs",
+                index: 40,
+                ..
+            })
+        ));
+        let mut t = ok.clone();
+        t.actions[3] = 1.5;
+        let e = t.validate(&dims).unwrap_err().to_string();
+        assert!(e.contains("actions[3] is 1.5"), "{e}");
+        let mut t = ok.clone();
+        t.actions = vec![1.0, -1.0, 1.0, -1.0, 0.0, 1.0];
+        t.rewards[0] = -5.0;
+        t.validate(&dims).unwrap();
     }
 
     #[test]

@@ -217,6 +217,9 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
     ));
     let mut updates = 0u64;
     let mut rejected = 0u64;
+    // Warned about each at its own 1st, 2nd, 4th, ... so that one kind's flood does not
+    // hide the other's first cases.
+    let (mut malformed, mut off_stream) = (0u64, 0u64);
     let mut last_loss: Option<(Vec<f32>, Vec<f32>)> = None;
     let mut last_status = Instant::now();
     let mut started: Option<Instant> = None;
@@ -238,9 +241,10 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
                 }
                 if let Err(e) = tr.validate(dims) {
                     rejected += 1;
-                    if rejected.is_power_of_two() {
+                    malformed += 1;
+                    if malformed.is_power_of_two() {
                         node.warn(&format!(
-                            "refused a transition from '{}' ({rejected} so far): {e}",
+                            "refused a transition from '{}' ({malformed} such so far): {e}",
                             tr.stream_id
                         ));
                     }
@@ -251,9 +255,10 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
                     Ok(a) => a,
                     Err(e) => {
                         rejected += 1;
-                        if rejected.is_power_of_two() {
+                        off_stream += 1;
+                        if off_stream.is_power_of_two() {
                             node.warn(&format!(
-                                    "refused a transition of stream '{}': {e} ({rejected} refused so far)",
+                                    "refused a transition of stream '{}': {e} ({off_stream} such so far)",
                                     tr.stream_id
                                 ));
                         }

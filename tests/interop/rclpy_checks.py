@@ -541,7 +541,7 @@ def hostile(args):
     fast_pub = node.create_publisher(TwistStamped, "/ranger/cmd_vel", qos(10))
     replay = node.create_publisher(TransitionBatch, "/maddpg/transitions", qos(100))
     bad_weights = node.create_publisher(PolicyWeights, "/uav/policy_weights", qos(1, latched=True))
-    sent = {"nan": 0, "fast": 0, "replayed": 0, "nan_weights": 0}
+    sent = {"nan": 0, "fast": 0, "replayed": 0, "huge": 0, "nan_weights": 0}
     warnings = []
     status = []
 
@@ -558,6 +558,14 @@ def hostile(args):
         if sent["replayed"] < 200:
             replay.publish(b)
             sent["replayed"] += 1
+        # A stream of its own with a finite but absurd observation: no publisher owns
+        # it, so only the range check stands between it and the replay buffer.
+        if sent["huge"] < 50:
+            for t in b.transitions:
+                t.stream_id = "/forged"
+                t.obs[0] = 1.0e30
+            replay.publish(b)
+            sent["huge"] += 1
         # Weights for the UAV of the right shape, all NaN, with a version far ahead.
         if sent["nan_weights"] < 20:
             w = PolicyWeights()
@@ -578,11 +586,12 @@ def hostile(args):
     spin_until(node, lambda: any(s.state == "finished" for s in status), args["timeout"])
     spin_until(node, lambda: any(s.state != "running" for s in sim_status), 10)
     spin_until(node, lambda: False, 0.5)
-    rep.add("sent NaN commands, too-fast commands, replayed transitions and NaN weights", all(v > 0 for v in sent.values()), sent)
+    rep.add("sent NaN commands, too-fast commands, replayed and out-of-range transitions and NaN weights", all(v > 0 for v in sent.values()), sent)
     sim_warn = [m for n, _, m in warnings if n == "simulator"]
     rep.add("the simulator warned on /rosout about NaN commands", any("NaN" in m for m in sim_warn), sim_warn[:3])
     rep.add("the simulator warned on /rosout about too-fast commands", any("faster" in m for m in sim_warn), sim_warn[:3])
     rep.add("the trainer warned on /rosout about replayed transitions", any(n == "trainer" and "second publisher" in m for n, _, m in warnings), [m for n, _, m in warnings if n == "trainer"][:2])
+    rep.add("the trainer warned on /rosout about out-of-range transitions", any(n == "trainer" and "/forged" in m and "lie within" in m for n, _, m in warnings), [m for n, _, m in warnings if n == "trainer"][:3])
     final = [s for s in status if s.state == "finished"]
     rep.add("the training status counts the refused transitions", final and final[-1].rejected_messages > 0, [s.rejected_messages for s in final])
     # The simulator's own status: counts that only grow, and a last report when it stops.
