@@ -451,7 +451,7 @@ fn train(args: &TrainArgs) -> Result<()> {
     let (params, dir, resume) = match &args.resume {
         Some(dir) => {
             let ck = run::resume_checkpoint(dir)?;
-            let mut params = match &ck {
+            let params = match &ck {
                 Some(ck) => ck.params.clone(),
                 None => {
                     println!(
@@ -465,11 +465,18 @@ fn train(args: &TrainArgs) -> Result<()> {
                     )?
                 }
             };
-            if let Some(file) = &args.config {
-                let from_file = settings::read_ros_params(file, run::TRAINER_NODE)?;
-                params = params.with_overrides(&from_file, &file.display().to_string())?;
-            }
-            params = params.with_overrides(&overrides, "command line")?;
+            let from_file = match &args.config {
+                Some(file) => settings::read_ros_params(file, run::TRAINER_NODE)?,
+                None => Default::default(),
+            };
+            let file_name = args.config.as_ref().map(|f| f.display().to_string());
+            let params = settings::layered(
+                params,
+                &[
+                    (file_name.as_deref().unwrap_or_default(), &from_file),
+                    ("command line", &overrides),
+                ],
+            )?;
             (params, dir.clone(), ck)
         }
         None => {
@@ -484,7 +491,6 @@ fn train(args: &TrainArgs) -> Result<()> {
             (params, dir, None)
         }
     };
-    params.validate()?;
     let done = resume.as_ref().map_or(0, |c| c.log.episodes_done());
     println!(
         "training {} for {} episodes (seed {}, reward {:?}) into {}",

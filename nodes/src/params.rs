@@ -603,6 +603,9 @@ pub const USE_SIM_TIME: &str = "use_sim_time";
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParamTable {
     entries: BTreeMap<String, (ParamDecl, ParameterValue)>,
+    /// Where each value set at start-up came from (a file, or `command line`), for errors
+    /// about combinations that only the whole table can reveal.
+    origins: BTreeMap<String, String>,
 }
 
 impl ParamTable {
@@ -625,6 +628,7 @@ impl ParamTable {
     pub fn empty() -> Self {
         Self {
             entries: BTreeMap::new(),
+            origins: BTreeMap::new(),
         }
     }
 
@@ -1004,7 +1008,13 @@ impl ParamTable {
             });
         }
         *current = v;
+        self.origins.insert(name.to_string(), origin.to_string());
         Ok(())
+    }
+
+    /// The file or `command line` that set `name` at start-up; `None` for a default.
+    pub fn origin(&self, name: &str) -> Option<&str> {
+        self.origins.get(name).map(String::as_str)
     }
 }
 

@@ -79,11 +79,24 @@ pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
     let Value::Object(map) = t.to_json_of(&names) else {
         return Err(NodeError::Run("parameters are not a table".into()));
     };
-    let overrides: BTreeMap<String, Value> = map.into_iter().collect();
-    let p = TrainParams::for_game(game)
-        .with_overrides(&overrides, "trainer parameters")
+    // One layer per place the values came from (defaults, each file, the command line),
+    // so that an invalid combination names the one that made it so.
+    const DEFAULTS: &str = "trainer parameters";
+    let mut layers: BTreeMap<&str, BTreeMap<String, Value>> = BTreeMap::new();
+    for (name, value) in map {
+        let origin = t.origin(&name).unwrap_or(DEFAULTS);
+        layers.entry(origin).or_default().insert(name, value);
+    }
+    let mut order: Vec<&str> = layers.keys().copied().collect();
+    order.sort_by_key(|o| match *o {
+        DEFAULTS => 0,
+        "command line" => 2,
+        _ => 1,
+    });
+    let layers: Vec<(&str, &BTreeMap<String, Value>)> =
+        order.iter().map(|o| (*o, &layers[o])).collect();
+    let p = maddpg_learn::settings::layered(TrainParams::for_game(game), &layers)
         .map_err(|e| NodeError::Run(e.to_string()))?;
-    p.validate().map_err(|e| NodeError::Run(e.to_string()))?;
     if p.critic_action != CriticAction::Control {
         return Err(NodeError::Param {
             name: "critic_action".into(),
@@ -453,5 +466,32 @@ fn status_message(
         p_loss: loss.as_ref().map(|l| l.1.clone()).unwrap_or_default(),
         rejected_messages: rejected,
         state: state.into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::names::NodeIdentity;
+
+    #[test]
+    fn an_invalid_combination_names_the_file_or_command_line_that_made_it() {
+        let id = NodeIdentity::new("trainer", "/").unwrap();
+        let file = b"trainer:\n  ros__parameters:\n    gamma: 2.0\n";
+        let mut t = params(GameName::RangerPoacherUav);
+        t.load_file_bytes(file, "hand.yaml", &id).unwrap();
+        let e = train_params(&t).unwrap_err().to_string();
+        assert!(e.contains("hand.yaml: invalid configuration: gamma"), "{e}");
+        // The command line mends it; then breaks another value and is named.
+        t.apply_json("gamma", &Value::from(0.9), "command line")
+            .unwrap();
+        assert!((train_params(&t).unwrap().gamma - 0.9).abs() < 1e-6);
+        t.apply_json("batch_size", &Value::from(1_000_000), "command line")
+            .unwrap();
+        let e = train_params(&t).unwrap_err().to_string();
+        assert!(
+            e.starts_with("command line: ") && e.contains("warm-up"),
+            "{e}"
+        );
     }
 }

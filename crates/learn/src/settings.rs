@@ -425,9 +425,41 @@ pub fn resolve_values(
         }
         None => GameName::RangerPoacherUav,
     };
-    TrainParams::for_game(game)
-        .with_overrides(from_file, origin)?
-        .with_overrides(overrides, "command line")
+    layered(
+        TrainParams::for_game(game),
+        &[(origin, from_file), ("command line", overrides)],
+    )
+}
+
+/// `base` with each layer of values applied in turn (a file, then the command line, say),
+/// checked as a whole at the end. An invalid result names the layer whose values made it
+/// so: the last one that turned a valid configuration invalid (a later layer may still
+/// mend what an earlier one broke).
+pub fn layered(
+    base: TrainParams,
+    layers: &[(&str, &BTreeMap<String, Value>)],
+) -> Result<TrainParams, ParamError> {
+    let mut current = base;
+    let mut valid = current.validate().is_ok();
+    let mut blame = None;
+    for &(origin, values) in layers {
+        if values.is_empty() {
+            continue;
+        }
+        let next = current.with_overrides(values, origin)?;
+        let next_valid = next.validate().is_ok();
+        if valid && !next_valid {
+            blame = Some(origin);
+        }
+        (current, valid) = (next, next_valid);
+    }
+    match (current.validate(), blame) {
+        (Err(ParamError::Range(message)), Some(origin)) if !origin.is_empty() => {
+            Err(ParamError::Range(format!("{origin}: {message}")))
+        }
+        (Err(e), _) => Err(e),
+        (Ok(()), _) => Ok(current),
+    }
 }
 
 #[cfg(test)]
@@ -438,6 +470,30 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../..")
             .join(name)
+    }
+
+    #[test]
+    fn an_invalid_configuration_names_the_layer_that_made_it_so() {
+        let file: BTreeMap<String, Value> = [("gamma".to_string(), Value::from(2.0))].into();
+        let none = BTreeMap::new();
+        let base = TrainParams::for_game(GameName::Simple);
+        let e = layered(base.clone(), &[("t.yaml", &file), ("command line", &none)])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("t.yaml: ") && e.contains("gamma must be in [0, 1]"),
+            "{e}"
+        );
+        // A later layer mends it: valid, and the mended value wins.
+        let mend: BTreeMap<String, Value> = [("gamma".to_string(), Value::from(0.9))].into();
+        let p = layered(base.clone(), &[("t.yaml", &file), ("command line", &mend)]).unwrap();
+        assert!((p.gamma - 0.9).abs() < 1e-6);
+        // Broken again by the last layer: that layer is named.
+        let tau: BTreeMap<String, Value> = [("tau".to_string(), Value::from(-1.0))].into();
+        let e = layered(base, &[("t.yaml", &mend), ("command line", &tau)])
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("command line: ") && e.contains("tau"), "{e}");
     }
 
     #[test]
