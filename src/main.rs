@@ -569,7 +569,7 @@ struct RenderArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Time limit of an episode in steps.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..))]
     max_episode_len: u32,
     /// Image side in pixels.
     #[arg(long, default_value_t = 700)]

@@ -57,6 +57,9 @@ fn render_writes_a_gif_and_reports_each_episode() {
 #[test]
 fn bad_input_is_an_error_that_names_it_with_status_2() {
     let d = scratch("bad");
+    let bad_gamma = d.join("hand-edited.yaml");
+    std::fs::write(&bad_gamma, "trainer:\n  ros__parameters:\n    gamma: 2.0\n").unwrap();
+    let gamma_from_file = format!("{}: invalid configuration: gamma", bad_gamma.display());
     for (args, want) in [
         (
             vec!["render", "--poacher", "greedy"],
@@ -87,12 +90,35 @@ fn bad_input_is_an_error_that_names_it_with_status_2() {
             vec!["eval", "--run", path(&d.join("none"))],
             "not a built-in",
         ),
+        (
+            vec!["train", "--config", path(&bad_gamma)],
+            &gamma_from_file,
+        ),
+        (
+            vec!["train", "--episodes", "0"],
+            "command line: episodes must be at least 1",
+        ),
+        (
+            vec!["eval", "--episodes", "0"],
+            "episodes must be at least 1",
+        ),
+        (
+            vec![
+                "render",
+                "--episodes",
+                "0",
+                "--out",
+                path(&d.join("no.gif")),
+            ],
+            "episodes must be at least 1",
+        ),
     ] {
         let o = maddpg(&args);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
         assert!(text(&o).contains(want), "{args:?}: {}", text(&o));
         assert!(!text(&o).contains("panicked"), "{args:?}: {}", text(&o));
     }
+    assert!(!d.join("no.gif").exists(), "a refused GIF leaves no file");
 }
 
 #[test]

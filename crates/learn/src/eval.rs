@@ -113,6 +113,12 @@ pub enum EvalError {
     /// Writing the GIF failed.
     #[error(transparent)]
     Render(#[from] RenderError),
+    /// A count that must be positive is zero.
+    #[error("{what} must be at least 1, got 0")]
+    Zero {
+        /// The option, as the user gives it.
+        what: &'static str,
+    },
 }
 
 /// Builds agent `agent`'s policy from `source`.
@@ -278,6 +284,20 @@ pub struct EvalSpec {
 /// Plays the evaluation. Episodes come from their own seeded streams, so two teams
 /// evaluated with the same seed face the same starting positions.
 pub fn evaluate(spec: &EvalSpec) -> Result<EvalReport, EvalError> {
+    // An estimate of nothing would print as a rate with a full-width interval.
+    if spec.episodes == 0 {
+        return Err(EvalError::Zero { what: "episodes" });
+    }
+    if spec.max_episode_len == 0 {
+        return Err(EvalError::Zero {
+            what: "max_episode_len",
+        });
+    }
+    if spec.gif.is_some() && spec.gif_episodes == 0 {
+        return Err(EvalError::Zero {
+            what: "gif_episodes",
+        });
+    }
     let mut policies = spec
         .sources
         .iter()
@@ -352,6 +372,22 @@ mod tests {
         );
         assert!(idle.captured.mean > scripted.captured.mean);
         assert_eq!(scripted.episodes, 60);
+        let none = EvalSpec {
+            episodes: 0,
+            ..spec(BuiltinPolicy::Idle)
+        };
+        let e = evaluate(&none).unwrap_err().to_string();
+        assert_eq!(e, "episodes must be at least 1, got 0");
+        let instant = EvalSpec {
+            max_episode_len: 0,
+            ..spec(BuiltinPolicy::Idle)
+        };
+        assert!(matches!(
+            evaluate(&instant),
+            Err(EvalError::Zero {
+                what: "max_episode_len"
+            })
+        ));
     }
 
     #[test]

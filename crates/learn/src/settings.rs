@@ -220,6 +220,9 @@ impl TrainParams {
     /// Checks every value for range and consistency; the error names the parameter.
     pub fn validate(&self) -> Result<(), ParamError> {
         let bad = |m: String| Err(ParamError::Range(m));
+        if self.episodes == 0 {
+            return bad("episodes must be at least 1".into());
+        }
         if self.max_episode_len == 0 {
             return bad("max_episode_len must be at least 1".into());
         }

@@ -48,6 +48,10 @@ pub fn record_gif(
     camera: Camera,
     frame_delay_cs: u16,
 ) -> Result<Vec<EpisodeOutcome>, RenderError> {
+    // Checked before the file is created, so a refused call leaves nothing behind.
+    if episodes == 0 {
+        return Err(RenderError::Empty { what: "episodes" });
+    }
     let mut gif = GifRecorder::new(path, camera, frame_delay_cs)?;
     let max_steps = env.max_episode_len() as usize;
     let mut outcomes = Vec::with_capacity(episodes);
@@ -85,6 +89,18 @@ mod tests {
     use crate::episode::Ending;
     use crate::game::GameName;
     use crate::policy::BuiltinPolicy;
+
+    #[test]
+    fn a_gif_of_nothing_is_refused_and_no_file_is_made() {
+        let path = std::env::temp_dir().join(format!("empty-{}.gif", std::process::id()));
+        let mut pols: Vec<Box<dyn Policy>> = (0..3)
+            .map(|i| BuiltinPolicy::Idle.build(GameName::RangerPoacherUav, AgentId(i), 0))
+            .collect();
+        let mut env = Env::new(GameName::RangerPoacherUav, 1, 7);
+        let e = record_gif(&mut env, &mut pols, 0, &path, Camera::default(), 10);
+        assert!(matches!(e, Err(RenderError::Empty { what: "episodes" })));
+        assert!(!path.exists());
+    }
 
     #[test]
     fn plays_to_the_time_limit_and_sees_every_state() {

@@ -220,6 +220,12 @@ pub enum RenderError {
         /// What the OS said.
         source: io::Error,
     },
+    /// Nothing to draw.
+    #[error("{what} must be at least 1 to make a GIF, got 0")]
+    Empty {
+        /// What there is none of (`episodes`).
+        what: &'static str,
+    },
     /// The GIF encoder refused a frame.
     #[error("cannot encode GIF {}: {source}; this is a bug in the renderer, please report it", path.display())]
     Gif {
