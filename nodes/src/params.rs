@@ -708,6 +708,11 @@ impl ParamTable {
         self.modify(name, |d| d.description = description.to_string())
     }
 
+    /// Makes `name` read-only once the node runs (files and `-p` still set it).
+    pub fn fix_at_start(&mut self, name: &str) -> Result<(), DeclareError> {
+        self.modify(name, |d| d.read_only = true)
+    }
+
     /// Gives `name` a constraint; its current value must satisfy it.
     pub fn constrain(&mut self, name: &str, constraint: Constraint) -> Result<(), DeclareError> {
         let (decl, value) = self.entries.get(name).ok_or_else(|| DeclareError {

@@ -35,6 +35,14 @@ pub fn params(game: GameName) -> ParamTable {
     // TrainParams is a flat table of numbers, strings and number lists: always declarable.
     t.declare_json_defaults(&defaults)
         .expect("training parameters are declarable");
+    // Read once, when the run starts: a set while it runs could not take effect, so it is
+    // refused rather than silently ignored.
+    for name in TrainParams::names() {
+        let what = TrainParams::description(&name).unwrap_or("Training parameter");
+        t.describe_as(&name, what)
+            .and_then(|()| t.fix_at_start(&name))
+            .expect("every training parameter is declared");
+    }
     t.constrain(
         "scenario",
         crate::Constraint::OneOf(vec!["simple".into(), "ranger_poacher_uav".into()]),
@@ -473,6 +481,16 @@ fn status_message(
 mod tests {
     use super::*;
     use crate::names::NodeIdentity;
+
+    #[test]
+    fn training_parameters_are_described_and_refused_while_running() {
+        let mut t = params(GameName::Simple);
+        let e = t.set("lr", ParameterValue::Double(0.5)).unwrap_err();
+        assert!(e.contains("read-only"), "{e}");
+        assert!(t.set("status_period", ParameterValue::Double(2.0)).is_ok());
+        let listing = t.reference_yaml("trainer");
+        assert!(listing.contains("# Adam learning rate; read-only"), "{listing}");
+    }
 
     #[test]
     fn an_invalid_combination_names_the_file_or_command_line_that_made_it() {

@@ -144,6 +144,40 @@ impl TrainParams {
             .collect()
     }
 
+    /// What parameter `name` sets, in a line, for `ros2 param describe` and listings.
+    pub fn description(name: &str) -> Option<&'static str> {
+        Some(match name {
+            "scenario" => "Game: simple or ranger_poacher_uav",
+            "episodes" => "Episodes to train",
+            "max_episode_len" => "Time limit of an episode in steps",
+            "save_rate" => "Episodes per learning-curve block and checkpoint",
+            "seed" => "Seed of the episodes' resets and of the learner",
+            "num_adversaries" => "Agents (from id 0) that form the adversary team",
+            "good_policy" => "maddpg or ddpg for the good team",
+            "adv_policy" => "maddpg or ddpg for the adversaries",
+            "reward" => "original or shaped: the reward the learner is trained on",
+            "lr" => "Adam learning rate",
+            "adam_beta1" => "Adam beta1",
+            "adam_beta2" => "Adam beta2",
+            "adam_eps" => "Adam epsilon",
+            "gamma" => "Discount, in [0, 1]",
+            "tau" => "Soft target update rate, in [0, 1]",
+            "batch_size" => "Mini-batch size",
+            "buffer_capacity" => "Replay capacity in transitions",
+            "update_every" => "Train steps between update rounds",
+            "grad_clip" => "Per-tensor gradient-norm clip (positive)",
+            "hidden" => "Units of each hidden layer",
+            "policy_reg" => "Weight of the actor's mean(logits^2) penalty",
+            "critic_action" => {
+                "control (u) or movement (the 5-way sample) as the critic's action input"
+            }
+            "actor_head" => "gumbel or tanh actor head",
+            "tanh_noise_std" => "Exploration noise of the tanh head",
+            "update_threads" => "Threads of an update round: 1 or 2 (same results either way)",
+            _ => return None,
+        })
+    }
+
     /// The names of every parameter, in order.
     pub fn names() -> Vec<String> {
         match serde_json::to_value(Self::for_game(GameName::Simple)) {
@@ -473,6 +507,14 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../..")
             .join(name)
+    }
+
+    #[test]
+    fn every_parameter_has_a_description() {
+        for name in TrainParams::names() {
+            assert!(TrainParams::description(&name).is_some(), "{name}");
+        }
+        assert_eq!(TrainParams::description("nope"), None);
     }
 
     #[test]
