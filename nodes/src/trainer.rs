@@ -489,7 +489,10 @@ mod tests {
         assert!(e.contains("read-only"), "{e}");
         assert!(t.set("status_period", ParameterValue::Double(2.0)).is_ok());
         let listing = t.reference_yaml("trainer");
-        assert!(listing.contains("# Adam learning rate; read-only"), "{listing}");
+        assert!(
+            listing.contains("# Adam learning rate; read-only"),
+            "{listing}"
+        );
     }
 
     #[test]
