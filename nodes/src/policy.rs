@@ -91,11 +91,21 @@ pub struct PolicyStats {
     pub repeated: u64,
 }
 
-/// The network input of an observation message, written into `input` (its length is the
-/// agent's observation size): refused, with the reason, when the message does not fit
-/// the game, has another size, or holds a value that is not finite as f64 or as the f32
+/// The network input of an observation message for agent `agent`, written into `input`
+/// (its length is the agent's observation size): refused, with the reason, when the
+/// message is another agent's, does not fit the game, has another size, or holds a value that is not finite as f64 or as the f32
 /// the network takes (1e300 is a finite f64 but an infinite f32).
-pub fn network_input(obs: &AgentObservation, input: &mut [f32]) -> Result<(), String> {
+pub fn network_input(
+    obs: &AgentObservation,
+    agent: usize,
+    input: &mut [f32],
+) -> Result<(), String> {
+    if usize::from(obs.agent_id) != agent {
+        return Err(format!(
+            "an observation of agent {}; this node drives agent {agent}",
+            obs.agent_id
+        ));
+    }
     let v = obs.encode().map_err(|e| e.to_string())?;
     if v.len() != input.len() {
         return Err(format!(
@@ -114,6 +124,18 @@ pub fn network_input(obs: &AgentObservation, input: &mut [f32]) -> Result<(), St
         )),
         None => Ok(()),
     }
+}
+
+/// Whether weights are this node's: agent `agent`, whose network takes `obs_dim` inputs.
+/// Their own soundness (sizes, values) is [`crate::weights::policy_from_message`]'s check.
+fn weights_fit(w: &PolicyWeights, agent: usize, obs_dim: usize) -> Result<(), String> {
+    if usize::from(w.agent_id) != agent || w.layer_sizes.first() != Some(&(obs_dim as u32)) {
+        return Err(format!(
+            "weights for agent {} with layer sizes {:?}, not for agent {agent} (input {obs_dim})",
+            w.agent_id, w.layer_sizes
+        ));
+    }
+    Ok(())
 }
 
 /// The `cmd_vel` answering the observation of `stamp`: velocity `linear`, world frame.
@@ -207,32 +229,32 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
             if !file.is_empty() {
                 continue;
             }
-            if usize::from(w.agent_id) != agent || w.layer_sizes.first() != Some(&(obs_dim as u32))
-            {
-                stats.rejected += 1;
-                node.log(&format!(
-                    "refused weights for agent {} with layer sizes {:?}: this node drives {name} (input {obs_dim})",
-                    w.agent_id, w.layer_sizes
-                ));
-                continue;
-            }
-            match crate::weights::policy_from_message(&w, noise) {
-                Ok(p) => {
-                    if version.is_none() {
-                        node.log(&format!(
-                            "first weights: version {} (trainer step {})",
-                            w.version, w.train_step
-                        ));
-                    }
-                    version = Some(w.version);
-                    policy = Some(p);
-                    stats.weights += 1;
-                }
+            // Warned about at the 1st, 2nd, 4th, ... refusal: a flood stays a few lines.
+            let fit = weights_fit(&w, agent, obs_dim).and_then(|()| {
+                crate::weights::policy_from_message(&w, noise).map_err(|e| e.to_string())
+            });
+            let p = match fit {
+                Ok(p) => p,
                 Err(e) => {
                     stats.rejected += 1;
-                    node.log(&format!("refused weights: {e}"));
+                    if stats.rejected.is_power_of_two() {
+                        node.warn(&format!(
+                            "refused weights for {name} ({} messages refused so far): {e}",
+                            stats.rejected
+                        ));
+                    }
+                    continue;
                 }
+            };
+            if version.is_none() {
+                node.log(&format!(
+                    "first weights: version {} (trainer step {})",
+                    w.version, w.train_step
+                ));
             }
+            version = Some(w.version);
+            policy = Some(p);
+            stats.weights += 1;
         }
         // A set of `explore` (from rclpy, say) applies from the next observation on.
         if node.params_generation() != params_seen {
@@ -242,8 +264,18 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
         let mut answered = false;
         while let Ok(Some((obs, _))) = observations.take() {
             let Some(p) = policy.as_mut() else { continue };
-            if usize::from(obs.agent_id) != agent {
+            // A message that cannot be acted on is refused, never the end of the node.
+            let refuse = |stats: &mut PolicyStats, e: String| {
                 stats.rejected += 1;
+                if stats.rejected.is_power_of_two() {
+                    node.warn(&format!(
+                        "refused an observation for {name} ({} refused so far): {e}",
+                        stats.rejected
+                    ));
+                }
+            };
+            if let Err(e) = network_input(&obs, agent, &mut input) {
+                refuse(&mut stats, e);
                 continue;
             }
             // The lock-step simulator sends an observation again when our command was
@@ -254,14 +286,10 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
                 answered = true;
                 continue;
             }
-            // A message that cannot be acted on is refused, never the end of the node.
-            let action = network_input(&obs, &mut input)
-                .and_then(|()| p.act(&input, explore, &mut rng).map_err(|e| e.to_string()));
-            let u = match action {
+            let u = match p.act(&input, explore, &mut rng) {
                 Ok(a) => a.control(),
                 Err(e) => {
-                    stats.rejected += 1;
-                    node.log(&format!("refused an observation for {name}: {e}"));
+                    refuse(&mut stats, e.to_string());
                     continue;
                 }
             };
@@ -307,7 +335,7 @@ mod tests {
     #[test]
     fn a_real_observation_is_the_networks_input() {
         let mut input = vec![0.0f32; 34];
-        network_input(&uav_observation(), &mut input).unwrap();
+        network_input(&uav_observation(), 2, &mut input).unwrap();
         assert!(input.iter().all(|x| x.is_finite()) && input.iter().any(|&x| x != 0.0));
     }
 
@@ -318,10 +346,36 @@ mod tests {
         let mut far = uav_observation();
         far.position.x = 1e300;
         let mut input = vec![0.0f32; 34];
-        let e = network_input(&far, &mut input).unwrap_err();
+        let e = network_input(&far, 2, &mut input).unwrap_err();
         assert!(e.contains("beyond what an f32 holds"), "{e}");
         let mut short = vec![0.0f32; 4];
-        let e = network_input(&uav_observation(), &mut short).unwrap_err();
+        let e = network_input(&uav_observation(), 2, &mut short).unwrap_err();
         assert!(e.contains("the agent needs 4"), "{e}");
+        let e = network_input(&uav_observation(), 1, &mut input).unwrap_err();
+        assert!(
+            e.contains("observation of agent 2; this node drives agent 1"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn weights_of_another_agent_or_input_size_are_not_this_nodes() {
+        let w = PolicyWeights {
+            agent_id: 2,
+            layer_sizes: vec![34, 64, 64, 5],
+            ..PolicyWeights::default()
+        };
+        assert!(weights_fit(&w, 2, 34).is_ok());
+        let e = weights_fit(&w, 1, 34).unwrap_err();
+        assert!(
+            e.contains("for agent 2") && e.contains("not for agent 1"),
+            "{e}"
+        );
+        assert!(weights_fit(&w, 2, 4).is_err());
+        let empty = PolicyWeights {
+            agent_id: 2,
+            ..PolicyWeights::default()
+        };
+        assert!(weights_fit(&empty, 2, 34).is_err());
     }
 }

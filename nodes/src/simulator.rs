@@ -740,23 +740,57 @@ fn take_commands(
     for (i, a) in agents.iter_mut().enumerate() {
         while let Ok(Some((cmd, _))) = a.cmd_vel.take() {
             tape.put(|t| t.commands[i], &cmd);
-            let v = Vec2::new(cmd.twist.linear.x, cmd.twist.linear.y);
-            if !v.x.is_finite() || !v.y.is_finite() {
-                stats.refused_commands += 1;
-                continue;
-            }
-            if stamp.is_some_and(|s| cmd.header.stamp != s) {
-                stats.stale_commands += 1;
-                continue;
-            }
-            if v.x.abs() > a.command_speed || v.y.abs() > a.command_speed {
-                stats.clamped_commands += 1;
-            }
-            a.latest = Some((Control::from_velocity(v, a.command_speed), Instant::now()));
+            let control = match judge_command(&cmd, stamp, a.command_speed) {
+                Command::Refused => {
+                    stats.refused_commands += 1;
+                    continue;
+                }
+                Command::Stale => {
+                    stats.stale_commands += 1;
+                    continue;
+                }
+                Command::Clamped(c) => {
+                    stats.clamped_commands += 1;
+                    c
+                }
+                Command::Taken(c) => c,
+            };
+            a.latest = Some((control, Instant::now()));
             if stamp.is_some() {
                 a.answered = true;
             }
         }
+    }
+}
+
+/// What a received command does to its agent.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Command {
+    /// NaN or infinite: dropped.
+    Refused,
+    /// Answers another step than the one waited for (lock-step): ignored.
+    Stale,
+    /// Faster than the agent can be driven: a full control along each such axis.
+    Clamped(Control),
+    /// Driven as asked.
+    Taken(Control),
+}
+
+/// Judges one command; `stamp` is the observation being answered in lock-step (`None`
+/// in real time, where the latest command drives the agent whatever its stamp).
+fn judge_command(cmd: &TwistStamped, stamp: Option<Time>, command_speed: f64) -> Command {
+    let v = Vec2::new(cmd.twist.linear.x, cmd.twist.linear.y);
+    if !v.x.is_finite() || !v.y.is_finite() {
+        return Command::Refused;
+    }
+    if stamp.is_some_and(|s| cmd.header.stamp != s) {
+        return Command::Stale;
+    }
+    let control = Control::from_velocity(v, command_speed);
+    if v.x.abs() > command_speed || v.y.abs() > command_speed {
+        Command::Clamped(control)
+    } else {
+        Command::Taken(control)
     }
 }
 
@@ -868,4 +902,46 @@ fn publish_visualization(
     tape.put(|t| t.markers, &array);
     let _ = markers.publish(array);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmd(sec: i32, x: f64, y: f64) -> TwistStamped {
+        let mut c = TwistStamped::default();
+        c.header.stamp = Time { sec, nanosec: 0 };
+        c.twist.linear.x = x;
+        c.twist.linear.y = y;
+        c
+    }
+
+    #[test]
+    fn bad_late_and_too_fast_commands_are_judged_so() {
+        let now = Some(Time { sec: 5, nanosec: 0 });
+        let speed = 2.0;
+        assert_eq!(
+            judge_command(&cmd(5, f64::NAN, 0.0), now, speed),
+            Command::Refused
+        );
+        assert_eq!(
+            judge_command(&cmd(5, 0.0, f64::INFINITY), None, speed),
+            Command::Refused
+        );
+        // Late, repeated or from the future: only the awaited step's stamp counts.
+        for sec in [4, 6, 0, i32::MAX] {
+            assert_eq!(
+                judge_command(&cmd(sec, 1.0, 0.0), now, speed),
+                Command::Stale
+            );
+        }
+        let Command::Taken(c) = judge_command(&cmd(5, 1.0, -2.0), now, speed) else {
+            panic!("an in-range command is taken");
+        };
+        assert_eq!((c.0.x, c.0.y), (0.5, -1.0));
+        let Command::Clamped(c) = judge_command(&cmd(9, 1e9, -0.5), None, speed) else {
+            panic!("a too-fast command is clamped");
+        };
+        assert_eq!((c.0.x, c.0.y), (1.0, -0.25));
+    }
 }

@@ -70,7 +70,7 @@ fn observation(o: &AgentObservation) {
         return;
     };
     let mut input = vec![0.0f32; dim];
-    if crate::policy::network_input(o, &mut input).is_err() {
+    if crate::policy::network_input(o, usize::from(o.agent_id), &mut input).is_err() {
         return;
     }
     let head = maddpg_learn::ActorHead::tanh();

@@ -592,6 +592,7 @@ def hostile(args):
     rep.add("the simulator warned on /rosout about too-fast commands", any("faster" in m for m in sim_warn), sim_warn[:3])
     rep.add("the trainer warned on /rosout about replayed transitions", any(n == "trainer" and "second publisher" in m for n, _, m in warnings), [m for n, _, m in warnings if n == "trainer"][:2])
     rep.add("the trainer warned on /rosout about out-of-range transitions", any(n == "trainer" and "/forged" in m and "lie within" in m for n, _, m in warnings), [m for n, _, m in warnings if n == "trainer"][:3])
+    rep.add("the UAV's policy warned on /rosout about the NaN weights", any(n == "uav.policy" and "refused weights" in m for n, _, m in warnings), [m for n, _, m in warnings if n == "uav.policy"][:2])
     final = [s for s in status if s.state == "finished"]
     rep.add("the training status counts the refused transitions", final and final[-1].rejected_messages > 0, [s.rejected_messages for s in final])
     # The simulator's own status: counts that only grow, and a last report when it stops.
