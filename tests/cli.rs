@@ -393,6 +393,39 @@ fn a_run_stopped_before_its_first_checkpoint_resumes_from_the_start() {
     assert_eq!(curve_rows(&run), vec![10, 20]);
 }
 
+#[test]
+fn a_folder_mixing_two_games_runs_is_refused_on_resume() {
+    let d = scratch("resume-mixed");
+    let train = |game: &str, out: &Path| {
+        let o = maddpg(&[
+            "train",
+            "--scenario",
+            game,
+            "--episodes",
+            "10",
+            "--save-rate",
+            "10",
+            "--max-episode-len",
+            "5",
+            "--quiet",
+            "--out",
+            path(out),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+    };
+    let (simple, rpu) = (d.join("simple"), d.join("rpu"));
+    train("simple", &simple);
+    train("ranger_poacher_uav", &rpu);
+    std::fs::copy(simple.join("checkpoint.json"), rpu.join("checkpoint.json")).unwrap();
+    let o = maddpg(&["train", "--resume", path(&rpu), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("the folder mixes two runs"),
+        "{}",
+        text(&o)
+    );
+}
+
 /// The episode column of a run's curve, or nothing while it has none (the file is
 /// replaced whole, never seen half-written).
 fn curve_rows(run: &Path) -> Vec<u64> {

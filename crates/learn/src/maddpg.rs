@@ -336,7 +336,7 @@ fn check_obs(obs: &[f32], dim: usize) -> Result<(), LearnError> {
     }
     if let Some(k) = obs.iter().position(|v| !v.is_finite()) {
         return Err(LearnError::Input(format!(
-            "observation value {k} is {}; observations must be finite",
+            "observation value {k} is {}; observations must be finite (and within an f32's ±3.4e38)",
             obs[k]
         )));
     }

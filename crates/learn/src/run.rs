@@ -298,7 +298,27 @@ pub fn resume_checkpoint(path: &Path) -> Result<Option<Checkpoint>, RunError> {
     if stopped_early {
         return Ok(None);
     }
-    read_checkpoint(path).map(Some)
+    let ck = read_checkpoint(path)?;
+    // A folder with another run's checkpoint copied in would continue that run under
+    // this folder's name: refuse it. Only the game is compared, since a resume with a
+    // new --episodes, say, rewrites params.yaml before its next checkpoint.
+    let listed = path.join("params.yaml");
+    if path.is_dir() {
+        if let Ok(values) = crate::settings::read_ros_params(&listed, TRAINER_NODE) {
+            let game = values.get("scenario").and_then(|v| v.as_str());
+            if let Some(game) = game.filter(|g| *g != ck.params.scenario.as_str()) {
+                return Err(RunError::Checkpoint {
+                    path: path.join("checkpoint.json"),
+                    message: format!(
+                        "checkpoint is of game '{}' but {} says '{game}': the folder mixes two runs; resume a folder holding one run's files",
+                        ck.params.scenario,
+                        listed.display()
+                    ),
+                });
+            }
+        }
+    }
+    Ok(Some(ck))
 }
 
 /// Checks that a checkpoint can continue a run of `params` (same game and network sizes).
