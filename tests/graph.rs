@@ -154,6 +154,24 @@ const SMALL: &[&str] = &[
     "hidden:=[16, 16]",
 ];
 
+/// A trainer node's command line for a small, quick run of `episodes` into `run_dir`
+/// (`run_dir:=...`): 10-step episodes, blocks of 20, 16-unit networks.
+fn small_trainer(episodes: u32, run_dir: &str) -> Vec<String> {
+    let mut a: Vec<String> = ["trainer", "--ros-args"].map(String::from).into();
+    for p in [
+        "max_episode_len:=10".to_string(),
+        format!("episodes:={episodes}"),
+        "batch_size:=16".into(),
+        "update_every:=10".into(),
+        "save_rate:=20".into(),
+        "hidden:=[16, 16]".into(),
+        run_dir.to_string(),
+    ] {
+        a.extend(["-p".to_string(), p]);
+    }
+    a
+}
+
 #[test]
 fn a_short_lockstep_training_run_writes_its_folder_and_weights_reach_every_policy() {
     let _g = lock();
@@ -471,25 +489,7 @@ fn a_trainer_killed_again_and_again_resumes_from_its_checkpoint_and_the_curve_ha
     let run = dir.join("run");
     let run_p = format!("run_dir:={}", path(&run));
     let trainer_args = |resume: bool| {
-        let mut a: Vec<String> = [
-            "trainer",
-            "--ros-args",
-            "-p",
-            "max_episode_len:=10",
-            "-p",
-            "episodes:=400",
-            "-p",
-            "batch_size:=16",
-            "-p",
-            "update_every:=10",
-            "-p",
-            "save_rate:=20",
-            "-p",
-            "hidden:=[16, 16]",
-        ]
-        .map(String::from)
-        .into();
-        a.extend(["-p".into(), run_p.clone()]);
+        let mut a = small_trainer(400, &run_p);
         if resume {
             a.extend(["-p".into(), "resume:=true".into()]);
         }
@@ -573,30 +573,9 @@ fn a_simulator_killed_mid_run_is_replaced_and_the_trainer_takes_the_new_one() {
     let dir = scratch("graph-simulator-restart");
     let run = dir.join("run");
     let run_p = format!("run_dir:={}", path(&run));
-    let mut trainer = spawn_node(
-        domain,
-        &[
-            "trainer",
-            "--ros-args",
-            "-p",
-            "max_episode_len:=10",
-            "-p",
-            "episodes:=300",
-            "-p",
-            "batch_size:=16",
-            "-p",
-            "update_every:=10",
-            "-p",
-            "save_rate:=20",
-            "-p",
-            "hidden:=[16, 16]",
-            "-p",
-            "stream_handover:=0.5",
-            "-p",
-            &run_p,
-        ],
-        &dir.join("trainer.log"),
-    );
+    let mut args = small_trainer(300, &run_p);
+    args.extend(["-p".into(), "stream_handover:=0.5".into()]);
+    let mut trainer = spawn_node(domain, &as_refs(&args), &dir.join("trainer.log"));
     let sim_args = [
         "simulator",
         "--ros-args",

@@ -349,6 +349,15 @@ impl RosNode {
         self.log_at(LogLevel::Warn, text);
     }
 
+    /// Counts one more refused message of a kind (`count`) and warns about it at the
+    /// kind's 1st, 2nd, 4th, 8th, ... one, so that a flood stays a few lines.
+    pub fn warn_refusal(&self, count: &mut u64, what: &str) {
+        *count += 1;
+        if count.is_power_of_two() {
+            self.warn(&format!("{what} ({count} such so far)"));
+        }
+    }
+
     fn log_at(&self, level: LogLevel, text: &str) {
         log_line(&format!("[{}] {text}", self.fqn()));
         // rclpy names a node's logger by its full name with dots: /poacher/policy logs as

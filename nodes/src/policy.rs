@@ -229,20 +229,16 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
             if !file.is_empty() {
                 continue;
             }
-            // Warned about at the 1st, 2nd, 4th, ... refusal: a flood stays a few lines.
             let fit = weights_fit(&w, agent, obs_dim).and_then(|()| {
                 crate::weights::policy_from_message(&w, noise).map_err(|e| e.to_string())
             });
             let p = match fit {
                 Ok(p) => p,
                 Err(e) => {
-                    stats.rejected += 1;
-                    if stats.rejected.is_power_of_two() {
-                        node.warn(&format!(
-                            "refused weights for {name} ({} messages refused so far): {e}",
-                            stats.rejected
-                        ));
-                    }
+                    node.warn_refusal(
+                        &mut stats.rejected,
+                        &format!("refused weights for {name}: {e}"),
+                    );
                     continue;
                 }
             };
@@ -266,13 +262,8 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
             let Some(p) = policy.as_mut() else { continue };
             // A message that cannot be acted on is refused, never the end of the node.
             let refuse = |stats: &mut PolicyStats, e: String| {
-                stats.rejected += 1;
-                if stats.rejected.is_power_of_two() {
-                    node.warn(&format!(
-                        "refused an observation for {name} ({} refused so far): {e}",
-                        stats.rejected
-                    ));
-                }
+                let what = format!("refused an observation for {name}: {e}");
+                node.warn_refusal(&mut stats.rejected, &what);
             };
             if let Err(e) = network_input(&obs, agent, &mut input) {
                 refuse(&mut stats, e);

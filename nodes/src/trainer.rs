@@ -237,9 +237,8 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
         t.get_double("stream_handover").unwrap_or(5.0),
     ));
     let mut updates = 0u64;
-    let mut rejected = 0u64;
-    // Warned about each at its own 1st, 2nd, 4th, ... so that one kind's flood does not
-    // hide the other's first cases.
+    // Refused transitions, by kind: each warned about at its own 1st, 2nd, 4th, ... so
+    // that one kind's flood does not hide the other's first cases.
     let (mut malformed, mut off_stream) = (0u64, 0u64);
     let mut last_loss: Option<(Vec<f32>, Vec<f32>)> = None;
     let mut last_status = Instant::now();
@@ -261,28 +260,17 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
                     break;
                 }
                 if let Err(e) = tr.validate(dims) {
-                    rejected += 1;
-                    malformed += 1;
-                    if malformed.is_power_of_two() {
-                        node.warn(&format!(
-                            "refused a transition from '{}' ({malformed} such so far): {e}",
-                            tr.stream_id
-                        ));
-                    }
+                    let what = format!("refused a transition from '{}': {e}", tr.stream_id);
+                    node.warn_refusal(&mut malformed, &what);
                     continue;
                 }
                 let admitted = match gate.admit(&tr.stream_id, &writer, tr.episode, tr.step, heard)
                 {
                     Ok(a) => a,
                     Err(e) => {
-                        rejected += 1;
-                        off_stream += 1;
-                        if off_stream.is_power_of_two() {
-                            node.warn(&format!(
-                                    "refused a transition of stream '{}': {e} ({off_stream} such so far)",
-                                    tr.stream_id
-                                ));
-                        }
+                        let what =
+                            format!("refused a transition of stream '{}': {e}", tr.stream_id);
+                        node.warn_refusal(&mut off_stream, &what);
                         continue;
                     }
                 };
@@ -372,6 +360,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
         }
         if last_status.elapsed() >= status_period {
             last_status = Instant::now();
+            let rejected = malformed + off_stream;
             let status = status_message(&learning, updates, rejected, &last_loss, state);
             publish(&status_pub, status, "/maddpg/training_status")?;
         }
@@ -381,6 +370,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
     }
     write_final(&dir, &params, &learning).map_err(|e| NodeError::Run(e.to_string()))?;
     let finished = learning.episodes_done() >= params.episodes;
+    let rejected = malformed + off_stream;
     let status = status_message(
         &learning,
         updates,
