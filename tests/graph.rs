@@ -9,7 +9,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use common::{interrupt, kill_moments, scratch, text};
+use common::{interrupt, kill_moments, number_after, scratch, text};
 
 /// One graph at a time: each is several processes on a 2-core machine.
 static GRAPH: Mutex<()> = Mutex::new(());
@@ -107,9 +107,8 @@ fn simulator_steps(log: &str) -> Vec<(String, u64)> {
     let mut steps: Vec<(String, u64)> = log
         .lines()
         .filter_map(|l| {
-            let (node, rest) = l.strip_prefix('[')?.split_once("] stopped after ")?;
-            let n = rest.split(' ').next()?.parse().ok()?;
-            Some((node.to_string(), n))
+            let (node, _) = l.strip_prefix('[')?.split_once("] stopped after ")?;
+            Some((node.to_string(), number_after(l, "] stopped after ")?))
         })
         .collect();
     steps.sort();
@@ -290,12 +289,7 @@ fn a_deployment_plays_episodes_with_weights_from_a_finished_run() {
     // The weights came from the file, not from a trainer; every policy answered.
     for line in log.lines().filter(|l| l.contains("/policy] stopped:")) {
         assert!(line.contains("0 weight messages"), "{line}");
-        let commands: u64 = line
-            .split("stopped: ")
-            .nth(1)
-            .and_then(|r| r.split(' ').next())
-            .and_then(|n| n.parse().ok())
-            .unwrap();
+        let commands = number_after(line, "stopped: ").unwrap();
         assert!(commands >= 30, "{line}");
     }
 }
@@ -376,12 +370,7 @@ fn a_policy_node_killed_mid_run_rejoins_and_gets_the_latest_weights() {
     assert!(latest(&r2).is_some_and(|v| v > 0), "{r2}");
     assert_eq!(latest(&r2), latest(&p), "{r2}\n{p}");
     assert_eq!(latest(&r2), latest(&u), "{r2}\n{u}");
-    let commands: u64 = r2
-        .split("stopped: ")
-        .nth(1)
-        .and_then(|r| r.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("{r2}"));
+    let commands = number_after(&r2, "stopped: ").unwrap_or_else(|| panic!("{r2}"));
     assert!(commands > 100, "the restarted ranger drove: {r2}");
     assert!(slog.contains(" 1500 episodes in "), "{slog}");
 }
@@ -472,12 +461,7 @@ fn a_realtime_simulator_keeps_running_through_a_dead_policy_and_picks_it_up_agai
     assert!(log.contains("ranger is commanding again"), "{log}");
     assert!(log.contains(" 8 episodes in "), "{log}");
     let r2 = std::fs::read_to_string(dir.join("ranger2.log")).unwrap_or_default();
-    let commands: u64 = r2
-        .split("stopped: ")
-        .nth(1)
-        .and_then(|r| r.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or(0);
+    let commands = number_after(&r2, "stopped: ").unwrap_or(0);
     assert!(commands > 20, "the restarted ranger drove again: {r2}");
 }
 

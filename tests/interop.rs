@@ -15,7 +15,7 @@ use std::sync::Mutex;
 use std::sync::mpsc::{Receiver, channel};
 use std::time::{Duration, Instant};
 
-use common::{interrupt, maddpg, scratch, text};
+use common::{interrupt, maddpg, number_after, number_before, scratch, text};
 use maddpg_msgs::{AgentObservation, StepMeta};
 use maddpg_world::{AgentId, Env, GameName};
 use serde_json::{Value, json};
@@ -443,12 +443,8 @@ fn the_simulator_records_a_rosbag2_bag_that_readers_we_did_not_write_decode() {
     let context = format!("{log}\n{}", logs.join("\n"));
     assert!(sim.status.success(), "{context}");
     assert!(log.contains("(rosbag2, MCAP)"), "{context}");
-    let steps: u64 = log
-        .split("stopped after ")
-        .nth(1)
-        .and_then(|r| r.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("no step count in:\n{log}"));
+    let steps =
+        number_after(&log, "stopped after ").unwrap_or_else(|| panic!("no step count in:\n{log}"));
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/read_bag.py");
     let out = Command::new(venv.join("bin/python"))
         .arg(script)
@@ -492,25 +488,14 @@ fn foreign_nan_and_too_fast_commands_and_replayed_transitions_do_not_corrupt_tra
         .lines()
         .find(|l| l.contains("[/simulator] stopped after"))
         .unwrap_or_else(|| panic!("no simulator summary:\n{log}"));
-    let steps: u64 = sim
-        .split("stopped after ")
-        .nth(1)
-        .and_then(|r| r.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap();
+    let steps = number_after(sim, "stopped after ").unwrap();
     assert!(
         log.contains(&format!(
             "transitions per stream {{\"/simulator\": {steps}}}"
         )),
         "{log}"
     );
-    let count = |what: &str| -> u64 {
-        sim.split(&format!(" {what}"))
-            .next()
-            .and_then(|r| r.rsplit(' ').next())
-            .and_then(|n| n.parse().ok())
-            .unwrap_or(0)
-    };
+    let count = |what: &str| number_before(sim, &format!(" {what}")).unwrap_or(0);
     assert!(count("refused (NaN/inf)") > 0, "{sim}");
     assert!(count("clamped") > 0, "{sim}");
     // The UAV's policy refused the NaN weights and kept the trainer's: its latest
@@ -519,12 +504,7 @@ fn foreign_nan_and_too_fast_commands_and_replayed_transitions_do_not_corrupt_tra
         .lines()
         .find(|l| l.contains("[/uav/policy] stopped:"))
         .unwrap_or_else(|| panic!("no UAV policy summary:\n{log}"));
-    let refused: u64 = uav
-        .split(" messages refused")
-        .next()
-        .and_then(|r| r.rsplit(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or(0);
+    let refused = number_before(uav, " messages refused").unwrap_or(0);
     assert!(refused > 0, "{uav}");
     assert!(!uav.contains("latest version 1000000000"), "{uav}");
     assert!(log.contains("refused weights"), "{log}");

@@ -64,3 +64,18 @@ pub fn kill_moments(n: usize, max_ms: u64) -> Vec<u64> {
     eprintln!("kill moments {moments:?} ms (KILL_SEED={seed})");
     moments
 }
+
+/// The number just after `prefix` in `text` (`"stopped after "` in `"... stopped after
+/// 120 steps"` gives 120), or `None`.
+#[allow(dead_code)] // not every test file reads node summaries
+pub fn number_after(text: &str, prefix: &str) -> Option<u64> {
+    text.split(prefix).nth(1)?.split(' ').next()?.parse().ok()
+}
+
+/// The number just before `suffix` in `text` (`" clamped"` in `"..., 7 clamped"` gives 7),
+/// or `None`.
+#[allow(dead_code)] // not every test file reads node summaries
+pub fn number_before(text: &str, suffix: &str) -> Option<u64> {
+    let (head, _) = text.split_once(suffix)?;
+    head.rsplit(' ').next()?.parse().ok()
+}
