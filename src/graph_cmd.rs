@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use maddpg_nodes::NodeKind;
-use maddpg_nodes::launch::{LaunchSpec, plan, preset_file, supervise};
+use maddpg_nodes::launch::{LaunchSpec, check, plan, preset_file, ros_override, supervise};
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
@@ -80,7 +80,7 @@ pub struct LaunchArgs {
     /// Training: the seed.
     #[arg(long)]
     seed: Option<u64>,
-    /// Training: any other trainer parameter, `name:=value` (repeatable).
+    /// Training: any other trainer parameter, `name:=value` or `name=value` (repeatable).
     #[arg(long = "set", value_name = "NAME:=VALUE")]
     set: Vec<String>,
     /// Record the run as a rosbag2 bag (MCAP) in this new folder (`<folder>_s<k>` per
@@ -103,7 +103,11 @@ pub fn launch(args: &LaunchArgs) -> Result<()> {
             ],
         )?,
     };
-    let mut trainer_overrides = args.set.clone();
+    let mut trainer_overrides = args
+        .set
+        .iter()
+        .map(|s| ros_override(s))
+        .collect::<Result<Vec<_>, _>>()?;
     if let Some(d) = &args.out {
         trainer_overrides.push(format!("run_dir:={}", d.display()));
     }
@@ -127,6 +131,8 @@ pub fn launch(args: &LaunchArgs) -> Result<()> {
         record: args.record.clone(),
     };
     let (children, train) = plan(&spec)?;
+    // Every process checked first, so that a bad value is one error and nothing starts.
+    check(&children, maddpg_nodes::RosEnv::from_env()?)?;
     on_ctrl_c()?;
     match &train {
         Some(p) => eprintln!(

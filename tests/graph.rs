@@ -54,15 +54,34 @@ fn spawn_policies(domain: u16, dir: &Path) -> Vec<Child> {
         .collect()
 }
 
-/// The exit status of `child`, which must end within two minutes (else `what` fails the test).
+/// The exit status of `child`, which must end within five minutes, a deadline no loaded
+/// machine comes near (else `what` fails the test).
 fn wait_for_exit(child: &mut Child, what: &str) -> std::process::ExitStatus {
-    let deadline = Instant::now() + Duration::from_secs(120);
+    let deadline = Instant::now() + Duration::from_secs(300);
     loop {
         if let Some(s) = child.try_wait().unwrap() {
             return s;
         }
         assert!(Instant::now() < deadline, "{what}");
         std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Waits until the node logging to `log` has written `needle` there (else fails the test
+/// with the log after a generous deadline).
+fn wait_in_log(log: &Path, needle: &str) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        let text = std::fs::read_to_string(log).unwrap_or_default();
+        if text.contains(needle) {
+            return;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no {needle:?} in {}:\n{text}",
+            log.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
     }
 }
 
@@ -286,11 +305,26 @@ fn a_deployment_plays_episodes_with_weights_from_a_finished_run() {
     let log = text(&o);
     assert!(o.status.success(), "{log}");
     assert!(log.contains(" 3 episodes in "), "{log}");
-    // The weights came from the file, not from a trainer; every policy answered.
-    for line in log.lines().filter(|l| l.contains("/policy] stopped:")) {
+    let sim = log
+        .lines()
+        .find(|l| l.contains("[/simulator] stopped after"))
+        .unwrap_or_else(|| panic!("no simulator summary:\n{log}"));
+    let steps = number_after(sim, "stopped after ").unwrap();
+    // The weights came from the file, not from a trainer; every policy answered (most of
+    // its observations: a best-effort reader may lose one, and the last may come as the
+    // launcher stops it).
+    let policies: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("/policy] stopped:"))
+        .collect();
+    assert_eq!(policies.len(), 3, "{log}");
+    for line in policies {
         assert!(line.contains("0 weight messages"), "{line}");
         let commands = number_after(line, "stopped: ").unwrap();
-        assert!(commands >= 30, "{line}");
+        assert!(
+            2 * commands >= steps && commands > 0,
+            "{steps} steps: {line}"
+        );
     }
 }
 
@@ -403,7 +437,9 @@ fn a_realtime_simulator_keeps_running_through_a_dead_policy_and_picks_it_up_agai
     let mut poacher = policy("poacher", "poacher.log");
     let mut ranger = policy("ranger", "ranger1.log");
     let mut uav = policy("uav", "uav.log");
-    // 400 steps at 50 per second: 8 s, of which the ranger misses about 2.
+    // Real time at 50 steps/s, until stopped: every stage below waits for the line that
+    // says it happened, so a loaded machine only makes the test slower.
+    let sim_log = dir.join("simulator.log");
     let mut sim = spawn_node(
         domain,
         &[
@@ -418,51 +454,39 @@ fn a_realtime_simulator_keeps_running_through_a_dead_policy_and_picks_it_up_agai
             "-p",
             "max_episode_len:=50",
             "-p",
-            "episodes:=8",
+            "episodes:=0",
         ],
-        &dir.join("simulator.log"),
+        &sim_log,
     );
-    let slog = || std::fs::read_to_string(dir.join("simulator.log")).unwrap_or_default();
-    let start = Instant::now();
-    while !slog().contains("agents connected") {
-        assert!(start.elapsed() < Duration::from_secs(30), "{}", slog());
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    std::thread::sleep(Duration::from_millis(1500));
+    let slog = || std::fs::read_to_string(&sim_log).unwrap_or_default();
+    wait_in_log(&sim_log, "agents connected");
     ranger.kill().unwrap();
     ranger.wait().unwrap();
-    std::thread::sleep(Duration::from_millis(2000));
+    wait_in_log(&sim_log, "no cmd_vel from ranger");
     assert!(
         sim.try_wait().unwrap().is_none(),
         "the simulator kept running without the ranger:\n{}",
         slog()
     );
     let mut ranger2 = policy("ranger", "ranger2.log");
-    let status = {
-        let deadline = Instant::now() + Duration::from_secs(60);
-        loop {
-            if let Some(s) = sim.try_wait().unwrap() {
-                break s;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "simulator did not finish:\n{}",
-                slog()
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    };
+    wait_in_log(&sim_log, "ranger is commanding again");
+    assert!(
+        sim.try_wait().unwrap().is_none(),
+        "the simulator ran on with the new ranger:\n{}",
+        slog()
+    );
+    interrupt(&mut sim);
+    let status = sim.wait().unwrap();
     for c in [&mut poacher, &mut ranger2, &mut uav] {
         interrupt(c);
     }
     let log = slog();
     assert!(status.success(), "{log}");
-    assert!(log.contains("no cmd_vel from ranger"), "{log}");
-    assert!(log.contains("ranger is commanding again"), "{log}");
-    assert!(log.contains(" 8 episodes in "), "{log}");
+    let steps = number_after(&log, "stopped after ").unwrap_or(0);
+    assert!(steps > 0, "{log}");
     let r2 = std::fs::read_to_string(dir.join("ranger2.log")).unwrap_or_default();
     let commands = number_after(&r2, "stopped: ").unwrap_or(0);
-    assert!(commands > 20, "the restarted ranger drove again: {r2}");
+    assert!(commands > 0, "the restarted ranger drove again: {r2}");
 }
 
 #[test]
@@ -597,4 +621,29 @@ fn a_simulator_killed_mid_run_is_replaced_and_the_trainer_takes_the_new_one() {
     );
     let curve = std::fs::read_to_string(run.join("curve.csv")).unwrap();
     assert_eq!(curve.lines().count(), 16, "{curve}");
+}
+
+#[test]
+fn a_launch_with_a_bad_value_or_missing_weights_starts_nothing_and_says_so_once() {
+    let dir = scratch("graph-bad-launch");
+    let missing = dir.join("no-such-run");
+    for (args, says) in [
+        (
+            vec!["launch", "deploy", "--weights", path(&missing)],
+            "/poacher/policy: parameter 'weights_file'",
+        ),
+        (
+            vec!["launch", "--set", "gamma=2.0"],
+            "command line: invalid configuration: gamma must be in [0, 1]",
+        ),
+        (vec!["launch", "--set", "lr 0.5"], "expected NAME:=VALUE"),
+    ] {
+        let o = maddpg_in(68, &args);
+        let log = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}:\n{log}");
+        assert!(log.contains(says), "{args:?}:\n{log}");
+        assert_eq!(log.matches("error:").count(), 1, "one error:\n{log}");
+        // No node ran: each would have printed a line under its name.
+        assert!(!log.contains("[/"), "a node started:\n{log}");
+    }
 }

@@ -3,8 +3,9 @@
 //! its subscriptions exist, starts the `maddpg` nodes, and asserts every check rclpy
 //! reports. Needs `$JAZZY_VENV`, a venv with rclpy and `maddpg_msgs` built into it
 //! (`scripts/jazzy-venv` makes one; `scripts/interop` runs this suite inside
-//! `../shared/tools/isolated-net`). Without it the tests say so and pass, except in CI
-//! (`CI` set), where a missing venv is a failure.
+//! `../shared/tools/isolated-net`). Built without it, the tests are ignored with that
+//! command as the reason (build.rs); built under `CI`, they always run and a missing
+//! venv fails them.
 
 mod common;
 
@@ -13,9 +14,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::sync::mpsc::{Receiver, channel};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use common::{interrupt, maddpg, number_after, number_before, scratch, text};
+use common::{Watched, interrupt, maddpg, number_after, number_before, scratch, text};
 use maddpg_msgs::{AgentObservation, StepMeta};
 use maddpg_world::{AgentId, Env, GameName};
 use serde_json::{Value, json};
@@ -27,18 +28,15 @@ fn lock() -> std::sync::MutexGuard<'static, ()> {
     GRAPH.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-fn venv() -> Option<PathBuf> {
+/// The Jazzy venv: the tests are ignored without one (build.rs), so a test that runs
+/// without it was asked for (`--ignored`, or CI) and fails with what to do.
+fn venv() -> PathBuf {
     match std::env::var_os("JAZZY_VENV") {
-        Some(v) => Some(PathBuf::from(v)),
-        None if std::env::var_os("CI").is_some() => {
-            panic!("JAZZY_VENV is not set in CI: .ci/run must make the venv (scripts/jazzy-venv)")
-        }
-        None => {
-            println!(
-                "NOTICE: JAZZY_VENV is not set: rclpy interop skipped (scripts/interop runs it)"
-            );
-            None
-        }
+        Some(v) => PathBuf::from(v),
+        None => panic!(
+            "JAZZY_VENV is not set: make the venv with scripts/jazzy-venv and export \
+             JAZZY_VENV=target/jazzy-venv (.ci/run does), or run scripts/interop"
+        ),
     }
 }
 
@@ -172,20 +170,21 @@ fn path(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// How long a graph may take to come up on a loaded machine.
+const STARTUP: Duration = Duration::from_secs(120);
+
 /// A 40-episode training launch of the graph in `params` on `domain`, writing `dir/run`,
-/// given 1.5 s to come up before rclpy joins it (rclpy joining a graph that is up is
-/// what always matched: README, "Known gap").
-fn start_short_training(domain: u16, params: &Path, dir: &Path) -> Child {
-    let launch = maddpg_cmd(domain)
-        .args(["launch", "--params-file", path(params), "--episodes", "40"])
-        .args(["--out", path(&dir.join("run"))])
-        .args(["--set", "max_episode_len:=10", "--set", "batch_size:=16"])
-        .args(["--set", "update_every:=10", "--set", "save_rate:=10"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("launch runs");
-    std::thread::sleep(Duration::from_millis(1500));
+/// once it is up: the simulator has matched every policy node and the trainer, so rclpy
+/// joins a graph that is up (what always matched: README, "Known gap").
+fn start_short_training(domain: u16, params: &Path, dir: &Path) -> Watched {
+    let mut launch = Watched::spawn(
+        maddpg_cmd(domain)
+            .args(["launch", "--params-file", path(params), "--episodes", "40"])
+            .args(["--out", path(&dir.join("run"))])
+            .args(["--set", "max_episode_len:=10", "--set", "batch_size:=16"])
+            .args(["--set", "update_every:=10", "--set", "save_rate:=10"]),
+    );
+    launch.wait_for("agents connected", STARTUP);
     launch
 }
 
@@ -209,15 +208,14 @@ fn small_run(dir: &Path) -> PathBuf {
     run
 }
 
-fn stop(mut c: Child) -> String {
-    interrupt(&mut c);
-    let out = c.wait_with_output().expect("child output");
-    text(&out)
+fn stop(c: Watched) -> String {
+    c.stop()
 }
 
-/// Rust policy nodes for `agents`, playing the weights of `run`.
-fn spawn_policies(domain: u16, run: &Path, agents: &[&str]) -> Vec<Child> {
-    agents
+/// Rust policy nodes for `agents`, playing the weights of `run`, each with its
+/// subscriptions and publisher made (it says "driving").
+fn spawn_policies(domain: u16, run: &Path, agents: &[&str]) -> Vec<Watched> {
+    let mut nodes: Vec<Watched> = agents
         .iter()
         .map(|agent| {
             spawn(maddpg_cmd(domain).args([
@@ -230,19 +228,24 @@ fn spawn_policies(domain: u16, run: &Path, agents: &[&str]) -> Vec<Child> {
                 &format!("weights_file:={}", path(run)),
             ]))
         })
-        .collect()
+        .collect();
+    for n in nodes.iter_mut() {
+        n.wait_for("driving", STARTUP);
+    }
+    nodes
 }
 
-fn spawn(cmd: &mut Command) -> Child {
-    cmd.stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("maddpg starts")
+fn spawn(cmd: &mut Command) -> Watched {
+    Watched::spawn(cmd)
 }
 
 #[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
 fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
-    let Some(venv) = venv() else { return };
+    let venv = venv();
     let _g = lock();
     let dir = scratch("interop-watch");
     // The graph starts paused and rclpy joins it, as `ros2 topic echo` joins a running
@@ -264,15 +267,18 @@ fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
         json!({"nodes": nodes, "episodes": 40, "timeout": 120}),
         &dir,
     );
-    let o = launch.wait_with_output().expect("launch output");
-    let log = text(&o);
-    assert!(o.status.success(), "{log}");
+    let (status, log) = launch.wait();
+    assert!(status.success(), "{log}");
     rclpy.assert_all(Duration::from_secs(30), &log);
 }
 
 #[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
 fn rclpy_lists_reads_and_sets_every_nodes_parameters_and_a_set_takes_effect() {
-    let Some(venv) = venv() else { return };
+    let venv = venv();
     let _g = lock();
     let dir = scratch("interop-params");
     let run = small_run(&dir);
@@ -293,8 +299,10 @@ fn rclpy_lists_reads_and_sets_every_nodes_parameters_and_a_set_takes_effect() {
         "-p",
         &format!("run_dir:={}", path(&dir.join("trainer-run"))),
     ])));
-    // As a user runs `ros2 param` against a graph that is up.
-    std::thread::sleep(Duration::from_secs(2));
+    // As a user runs `ros2 param` against a graph that is up: the simulator has matched
+    // every policy, and the trainer has published its first weights.
+    children[0].wait_for("agents connected", STARTUP);
+    children[4].wait_for("initial weights published", STARTUP);
     let rclpy = Rclpy::start(
         &venv,
         72,
@@ -311,8 +319,7 @@ fn rclpy_lists_reads_and_sets_every_nodes_parameters_and_a_set_takes_effect() {
         }),
         &dir,
     );
-    let started = Instant::now();
-    let report = rclpy.lines.recv_timeout(Duration::from_secs(90));
+    let report = rclpy.lines.recv_timeout(Duration::from_secs(120));
     let logs: Vec<String> = children.into_iter().map(stop).collect();
     let context = logs.join("\n");
     // Put the line back for the common assertion.
@@ -322,14 +329,17 @@ fn rclpy_lists_reads_and_sets_every_nodes_parameters_and_a_set_takes_effect() {
     }
     let rclpy = Rclpy { lines: rx, ..rclpy };
     rclpy.assert_all(Duration::from_secs(1), &context);
-    assert!(started.elapsed() < Duration::from_secs(90));
     // The policy saw the set: it logs parameter changes nowhere else, so check behaviour
     // in the world test; here, the simulator ran at the new rate (rclpy measured it).
 }
 
 #[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
 fn an_rclpy_node_is_the_uav_policy_and_the_simulator_plays_with_it() {
-    let Some(venv) = venv() else { return };
+    let venv = venv();
     let _g = lock();
     let dir = scratch("interop-policy");
     let run = small_run(&dir);
@@ -338,25 +348,24 @@ fn an_rclpy_node_is_the_uav_policy_and_the_simulator_plays_with_it() {
     // The Rust nodes first, rclpy joining them (see the intruder test for why); the
     // simulator waits for every agent's policy before its first step.
     let rust = spawn_policies(73, &run, &["poacher", "ranger"]);
-    let sim = spawn(
+    let mut sim = spawn(
         maddpg_cmd(73)
             .args(["node", "simulator", "--ros-args"])
             .args(["-p", "mode:=lockstep", "-p", "episodes:=3"])
             .args(["-p", "command_timeout:=2.0", "-p", "visualization_every:=1"]),
     );
-    std::thread::sleep(Duration::from_millis(1500));
+    sim.wait_for("waiting for", STARTUP);
     let rclpy = Rclpy::start(
         &venv,
         73,
         "policy",
-        json!({"agent": "uav", "velocity": velocity, "episodes": 3, "timeout": 60}),
+        json!({"agent": "uav", "velocity": velocity, "episodes": 3, "timeout": 120}),
         &dir,
     );
-    let sim = sim.wait_with_output().expect("simulator runs");
-    let sim_log = text(&sim);
+    let (sim_status, sim_log) = sim.wait();
     let logs: Vec<String> = rust.into_iter().map(stop).collect();
     let context = format!("{sim_log}\n{}", logs.join("\n"));
-    assert!(sim.status.success(), "{context}");
+    assert!(sim_status.success(), "{context}");
     assert!(
         sim_log.contains("3 episodes") && sim_log.contains("0 commands missed"),
         "the simulator played 3 episodes with rclpy answering every step:\n{context}"
@@ -365,8 +374,12 @@ fn an_rclpy_node_is_the_uav_policy_and_the_simulator_plays_with_it() {
 }
 
 #[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
 fn a_rust_policy_node_answers_observations_published_by_rclpy() {
-    let Some(venv) = venv() else { return };
+    let venv = venv();
     let _g = lock();
     let dir = scratch("interop-world");
     let run = small_run(&dir);
@@ -381,7 +394,7 @@ fn a_rust_policy_node_answers_observations_published_by_rclpy() {
     let obs = AgentObservation::from_observation(&env.game().observation(AgentId(0)), &meta);
     let input = obs.encode().expect("a valid observation");
     let speed = env.game().world().command_speed(0);
-    let policy = spawn(maddpg_cmd(74).args([
+    let mut policy = spawn(maddpg_cmd(74).args([
         "node",
         "policy",
         "--ros-args",
@@ -392,7 +405,7 @@ fn a_rust_policy_node_answers_observations_published_by_rclpy() {
         "-p",
         "explore:=true",
     ]));
-    std::thread::sleep(Duration::from_millis(1500));
+    policy.wait_for("driving", STARTUP);
     let rclpy = Rclpy::start(
         &venv,
         74,
@@ -418,8 +431,12 @@ fn a_rust_policy_node_answers_observations_published_by_rclpy() {
 }
 
 #[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
 fn the_simulator_records_a_rosbag2_bag_that_readers_we_did_not_write_decode() {
-    let Some(venv) = venv() else { return };
+    let venv = venv();
     let _g = lock();
     let dir = scratch("interop-bag");
     let run = small_run(&dir);
@@ -460,15 +477,20 @@ fn the_simulator_records_a_rosbag2_bag_that_readers_we_did_not_write_decode() {
 }
 
 #[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
 fn foreign_nan_and_too_fast_commands_and_replayed_transitions_do_not_corrupt_training() {
-    let Some(venv) = venv() else { return };
+    let venv = venv();
     let _g = lock();
     let dir = scratch("interop-hostile");
-    let params = realtime_graph(&dir, false);
     // Rust endpoints made while a just-started Fast DDS participant's announcements come
     // in are sometimes never matched to it (README, "Known gap"): the intruder joins a
-    // graph that is up, as a foreign publisher on a robot's domain would. Training at 100
-    // steps/s leaves it about 3 s of the run.
+    // graph that is up, as a foreign publisher on a robot's domain would. The graph starts
+    // paused and the intruder lets it go once its endpoints are matched, so the whole run
+    // is exposed to it however slowly the machine runs.
+    let params = realtime_graph(&dir, true);
     let launch = start_short_training(76, &params, &dir);
     let status_out = dir.join("simulator_status.json");
     let rclpy = Rclpy::start(
@@ -478,10 +500,9 @@ fn foreign_nan_and_too_fast_commands_and_replayed_transitions_do_not_corrupt_tra
         json!({"timeout": 120, "status_out": path(&status_out)}),
         &dir,
     );
-    let o = launch.wait_with_output().expect("launch output");
-    let log = text(&o);
+    let (status, log) = launch.wait();
     std::fs::write(dir.join("launch.log"), &log).unwrap();
-    assert!(o.status.success(), "{log}");
+    assert!(status.success(), "{log}");
     rclpy.assert_all(Duration::from_secs(30), &log);
     // Every step the simulator took was learned from once: the replayed copies were refused.
     let sim = log

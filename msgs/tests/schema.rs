@@ -67,8 +67,8 @@ fn package_xml_depends_on_every_package_used() {
             .unwrap();
     for m in all_messages().iter().filter(|m| m.package == PACKAGE) {
         for (_, ty) in m.fields {
-            if let Some((pkg, _)) = ty.split_once('/') {
-                if pkg != PACKAGE {
+            if let Some((pkg, _)) = ty.split_once('/')
+                && pkg != PACKAGE {
                     assert!(
                         xml.contains(&format!("<depend>{pkg}</depend>")),
                         "package.xml lacks <depend>{pkg}</depend> ({} uses {ty})",
@@ -79,7 +79,6 @@ fn package_xml_depends_on_every_package_used() {
                         "CMakeLists.txt lacks find_package({pkg} REQUIRED)"
                     );
                 }
-            }
         }
     }
 }

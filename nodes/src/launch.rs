@@ -14,6 +14,7 @@ use maddpg_world::GameName;
 use serde_json::Value;
 
 use crate::simulator::agent_namespace;
+use crate::{NodeKind, RosEnv};
 
 /// The presets in `params/`: name, file, what it is.
 pub const PRESETS: &[(&str, &str, &str)] = &[
@@ -148,11 +149,17 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
         ChildPlan { label, args, main }
     };
     let (game, train) = if training {
+        // The training parameters settle the simulators' game, seed and shares; the
+        // trainer node's own (run_dir, resume, ...) are checked with the node (`check`).
+        let training_names = TrainParams::names();
         let overrides = spec
             .trainer_overrides
             .iter()
-            .filter(|o| !o.starts_with("run_dir:=") && !o.starts_with("progress:="))
             .map(|o| maddpg_learn::settings::parse_override(o))
+            .filter(|o| {
+                o.as_ref()
+                    .map_or(true, |(name, _)| training_names.iter().any(|n| n == name))
+            })
             .collect::<Result<_, _>>()
             .map_err(|e| LaunchError::Setup(e.to_string()))?;
         let p = resolve(Some(&spec.params_file), "trainer", &overrides)
@@ -182,20 +189,17 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
             sim.extend([
                 format!("seed:={}", p.seed),
                 format!("max_episode_len:={}", p.max_episode_len),
-                format!(
-                    "reward:={}",
-                    if p.reward == maddpg_learn::settings::RewardChoice::Shaped {
-                        "shaped"
-                    } else {
-                        "original"
-                    }
-                ),
+                format!("reward:={}", p.reward),
                 format!("gamma:={}", p.gamma),
                 format!("episodes:={share}"),
                 "wait_for_trainer:=true".into(),
             ]);
-        } else if spec.deploy_episodes > 0 {
-            sim.push(format!("episodes:={}", spec.deploy_episodes));
+        } else {
+            // A deployment plays for a minute or so with nothing else to say: a line per episode.
+            sim.push("progress:=true".into());
+            if spec.deploy_episodes > 0 {
+                sim.push(format!("episodes:={}", spec.deploy_episodes));
+            }
         }
         if let Some(dir) = &spec.record {
             let dir = if streams == 1 {
@@ -231,6 +235,42 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
         }
     }
     Ok((out, train))
+}
+
+/// A `--set` value as the `-p` argument a node takes: `name:=value` as it is, or
+/// `name=value` (the `maddpg train -p` spelling) turned into it.
+pub fn ros_override(text: &str) -> Result<String, LaunchError> {
+    let is_name = |n: &str| {
+        !n.is_empty()
+            && n.chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.')
+    };
+    if let Some((name, _)) = text.split_once(":=").filter(|(n, _)| is_name(n)) {
+        return Ok(format!("{name}:={}", &text[name.len() + 2..]));
+    }
+    if let Some((name, value)) = text.split_once('=').filter(|(n, _)| is_name(n)) {
+        return Ok(format!("{name}:={value}"));
+    }
+    Err(LaunchError::Setup(format!(
+        "--set {text:?}: expected NAME:=VALUE (or NAME=VALUE), e.g. --set lr:=0.005"
+    )))
+}
+
+/// Checks every process of `plan` as it would check itself at start (parameters, files,
+/// weights, a checkpoint to resume), without starting any or opening DDS: the first
+/// refusal, named with its process.
+pub fn check(plan: &[ChildPlan], env: RosEnv) -> Result<(), LaunchError> {
+    for c in plan {
+        let kind = c
+            .args
+            .get(1)
+            .and_then(|k| NodeKind::from_name(k))
+            .ok_or_else(|| LaunchError::Setup(format!("{}: not a node: {:?}", c.label, c.args)))?;
+        let args = c.args[2..].iter().map(OsString::from).collect();
+        kind.check(args, env)
+            .map_err(|e| LaunchError::Setup(format!("{}: {e}", c.label)))?;
+    }
+    Ok(())
 }
 
 struct Running {
@@ -357,6 +397,60 @@ mod tests {
                 .all(|s| s.args.contains(&"seed:=5".to_string()) && !s.main)
         );
         assert!(plan[0].main && plan[0].label == "/trainer");
+    }
+
+    #[test]
+    fn set_takes_both_spellings_and_names_the_expected_one() {
+        assert_eq!(ros_override("lr:=0.005").unwrap(), "lr:=0.005");
+        assert_eq!(ros_override("lr=0.005").unwrap(), "lr:=0.005");
+        assert_eq!(ros_override("run_dir:=/a=b").unwrap(), "run_dir:=/a=b");
+        assert_eq!(ros_override("hidden=[32, 32]").unwrap(), "hidden:=[32, 32]");
+        for bad in ["lr", "lr 0.5", "=3", ":=3", "a b=3"] {
+            let e = ros_override(bad).unwrap_err().to_string();
+            assert!(e.contains("expected NAME:=VALUE"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn every_process_is_checked_before_any_starts() {
+        let env = RosEnv {
+            domain_id: 0,
+            discovery_range: crate::DiscoveryRange::Localhost,
+            localhost_only_deprecated: false,
+        };
+        let training = |overrides: &[&str]| LaunchSpec {
+            params_file: preset_file("ranger_poacher_uav", &repo_params()).unwrap(),
+            streams: 1,
+            weights: None,
+            trainer_overrides: overrides.iter().map(|o| o.to_string()).collect(),
+            deploy_episodes: 0,
+            record: None,
+        };
+        let (ok, _) = plan(&training(&["lr:=0.005"])).unwrap();
+        check(&ok, env).unwrap();
+        // A node parameter of the trainer's, not a training one: the plan passes it on and
+        // the check judges it as the node would.
+        let (resume, _) = plan(&training(&["resume:=true"])).unwrap();
+        let e = check(&resume, env).unwrap_err().to_string();
+        assert!(
+            e.starts_with("/trainer: ") && e.contains("resume needs run_dir"),
+            "{e}"
+        );
+        let (typo, _) = plan(&training(&["stream_handover:=-1.0"])).unwrap();
+        let e = check(&typo, env).unwrap_err().to_string();
+        assert!(e.contains("stream_handover"), "{e}");
+
+        let deploy = LaunchSpec {
+            params_file: preset_file("deploy", &repo_params()).unwrap(),
+            weights: Some(PathBuf::from("/nonexistent/run")),
+            ..training(&[])
+        };
+        let (missing, _) = plan(&deploy).unwrap();
+        let e = check(&missing, env).unwrap_err().to_string();
+        assert!(
+            e.starts_with("/poacher/policy: parameter 'weights_file': /nonexistent/run"),
+            "{e}"
+        );
     }
 
     #[test]

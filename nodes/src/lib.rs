@@ -161,6 +161,24 @@ impl NodeKind {
         Ok(startup.params.reference_yaml(&startup.identity.name))
     }
 
+    /// Everything the node would refuse at start for these arguments (parameters, the
+    /// files they name, a checkpoint to resume), without opening DDS.
+    pub fn check(self, args: Vec<OsString>, env: RosEnv) -> Result<(), dds::NodeError> {
+        let startup = self.startup(args, env)?;
+        match self {
+            NodeKind::Simulator => simulator::check(&startup),
+            NodeKind::Policy => policy::check(&startup),
+            NodeKind::Trainer => trainer::check(&startup),
+        }
+    }
+
+    /// The kind a launch plan names (`node <kind> ...`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        [NodeKind::Simulator, NodeKind::Policy, NodeKind::Trainer]
+            .into_iter()
+            .find(|k| k.default_name() == name)
+    }
+
     /// Starts the node and runs it until it is done or `stop` is set.
     pub fn run(
         self,

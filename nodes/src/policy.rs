@@ -18,7 +18,7 @@ use ros2_client::{Publisher, Subscription};
 
 use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
 use crate::simulator::{agent_namespace, scenario_decl};
-use crate::{ParamDecl, ParamTable, ParameterValue};
+use crate::{NodeStartup, ParamDecl, ParamTable, ParameterValue};
 
 /// The policy node's parameters.
 pub fn params() -> ParamTable {
@@ -152,16 +152,28 @@ fn command(stamp: maddpg_msgs::builtin_interfaces::Time, linear: Vector3) -> Twi
     }
 }
 
-/// Runs the policy node until `stop` is set.
-pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
-    let t = node.params();
+/// What a policy node settles from its parameters before it opens DDS.
+struct Setup {
+    game: GameName,
+    agent: usize,
+    name: String,
+    command_speed: f64,
+    obs_dim: usize,
+    noise: f32,
+    /// The policy of `weights_file`, if one is given.
+    policy: Option<Policy>,
+    file: String,
+}
+
+/// Reads the game, the agent and the weights file of a node in `namespace`: every
+/// refusal a policy node makes at start, before any DDS.
+fn setup(t: &ParamTable, namespace: &str) -> Result<Setup, NodeError> {
     let game: GameName = t
         .get_string("scenario")
         .unwrap_or_default()
         .parse()
         .map_err(|e| bad("scenario", format!("{e}")))?;
-    let (agent, name) = agent_of(&t, &node.startup().identity.namespace, game)?;
-    let ns = agent_namespace(&name);
+    let (agent, name) = agent_of(t, namespace, game)?;
     let command_speed = game.build().world().command_speed(agent);
     let obs_dim = game.obs_dims()[agent];
     let noise = t.get_double("tanh_noise_std").unwrap_or(0.1) as f32;
@@ -187,6 +199,38 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
         }
         policy = set.policies.into_iter().nth(agent);
     }
+    Ok(Setup {
+        game,
+        agent,
+        name,
+        command_speed,
+        obs_dim,
+        noise,
+        policy,
+        file,
+    })
+}
+
+/// Everything the node would refuse at start, without opening DDS (the launcher checks
+/// every node this way before it starts any).
+pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
+    setup(&startup.params, &startup.identity.namespace).map(|_| ())
+}
+
+/// Runs the policy node until `stop` is set.
+pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
+    let t = node.params();
+    let Setup {
+        game,
+        agent,
+        name,
+        command_speed,
+        obs_dim,
+        noise,
+        mut policy,
+        file,
+    } = setup(&t, &node.startup().identity.namespace)?;
+    let ns = agent_namespace(&name);
     // In namespace `.../<agent>` the agent's topics are the namespace's; started elsewhere
     // with -p agent:=..., they are `<agent>/...` under the node's namespace.
     let in_own_namespace =

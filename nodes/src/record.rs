@@ -110,9 +110,9 @@ fn now_ns() -> u64 {
 }
 
 impl Recorder {
-    /// Starts a bag in folder `dir`, which must not exist yet or be empty (as rosbag2
-    /// refuses to overwrite a bag).
-    pub fn create(dir: &Path) -> Result<Self, RecordError> {
+    /// Refuses a bag folder that exists and is not empty (as rosbag2 refuses to
+    /// overwrite a bag), before anything is written.
+    pub fn check_folder(dir: &Path) -> Result<(), RecordError> {
         let io = |message: String| RecordError::Io {
             path: dir.to_path_buf(),
             message,
@@ -127,6 +127,17 @@ impl Recorder {
                 "the folder exists and is not empty; give a new folder for the bag".into(),
             ));
         }
+        Ok(())
+    }
+
+    /// Starts a bag in folder `dir`, which must not exist yet or be empty (as rosbag2
+    /// refuses to overwrite a bag).
+    pub fn create(dir: &Path) -> Result<Self, RecordError> {
+        let io = |message: String| RecordError::Io {
+            path: dir.to_path_buf(),
+            message,
+        };
+        Self::check_folder(dir)?;
         std::fs::create_dir_all(dir).map_err(|e| io(e.to_string()))?;
         let base = dir
             .file_name()

@@ -19,12 +19,12 @@ use maddpg_msgs::{
     AgentObservation, Episode, RosMessage, SimulatorStatus, StepMeta, TrainingStatus, Transition,
     TransitionBatch, agent_names,
 };
-use maddpg_world::{AgentId, Control, Env, GameName, Vec2};
+use maddpg_world::{AgentId, Control, Ending, Env, EpisodeOutcome, GameName, Vec2};
 use ros2_client::{Publisher, Subscription};
 
 use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
 use crate::record::{RecordError, RecordQos, RecordedTopic, Recorder};
-use crate::{ParamDecl, ParamTable, ParameterValue};
+use crate::{NodeStartup, ParamDecl, ParamTable, ParameterValue};
 
 /// How long lock-step waits for an agent's command before sending its observation again.
 const RESEND_AFTER: Duration = Duration::from_millis(50);
@@ -104,6 +104,8 @@ pub fn params() -> ParamTable {
             .description("rosbag2 folder (MCAP) to record into: observations, commands, odometry, markers, clock, transitions, episodes; empty: none"),
         ParamDecl::new("paused", ParameterValue::Bool(false))
             .description("Hold the game before its next step until set false (by `ros2 param set`, rclpy...): a tool that must see a run from its first step starts the graph paused, joins it, then lets it go"),
+        ParamDecl::new("progress", ParameterValue::Bool(false))
+            .description("Log a line per finished episode: how it ended, its returns and the outcomes so far (`maddpg launch deploy` sets it)"),
         ParamDecl::new("status_period", ParameterValue::Double(1.0))
             .double_range(0.05, 3600.0, 0.0)
             .description("Seconds between /maddpg/simulator_status messages (counts of steps and of commands not taken as sent)"),
@@ -165,6 +167,22 @@ fn build_env(t: &ParamTable) -> Result<Env, NodeError> {
     Ok(game_stream(&settings, 0))
 }
 
+/// Everything the node would refuse at start, without opening DDS: the game and its
+/// settings, and the bag folder (the launcher checks every node this way before it
+/// starts any).
+pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
+    let t = &startup.params;
+    build_env(t)?;
+    let record = string(t, "record");
+    if !record.is_empty() {
+        Recorder::check_folder(Path::new(&record)).map_err(|e| NodeError::Param {
+            name: "record".into(),
+            message: e.to_string(),
+        })?;
+    }
+    Ok(())
+}
+
 struct AgentLink {
     name: String,
     /// Resolved names of its observation, cmd_vel and odom topics.
@@ -179,6 +197,38 @@ struct AgentLink {
     silent: bool,
 }
 
+/// How the episodes so far ended, for the progress lines.
+#[derive(Debug, Default)]
+struct Outcomes {
+    caught: u64,
+    captured: u64,
+    timeouts: u64,
+}
+
+impl Outcomes {
+    fn count(&mut self, ending: &Ending) {
+        match ending {
+            Ending::PoacherCaught { .. } => self.caught += 1,
+            Ending::AnimalCaptured { .. } => self.captured += 1,
+            Ending::TimeOut { .. } => self.timeouts += 1,
+        }
+    }
+
+    /// `episode 3: poacher caught at step 12; returns [-1.00, 1.00, 1.00]; so far 2 caught, 0 captured, 1 timed out`.
+    fn line(&self, o: &EpisodeOutcome) -> String {
+        let returns: Vec<String> = o.returns.iter().map(|r| format!("{r:.2}")).collect();
+        format!(
+            "episode {}: {}; returns [{}]; so far {} caught, {} captured, {} timed out",
+            o.episode + 1,
+            o.ending,
+            returns.join(", "),
+            self.caught,
+            self.captured,
+            self.timeouts
+        )
+    }
+}
+
 /// The parameters that may change while the simulator runs, read from the table once
 /// per change rather than looked up by name in every step.
 struct Live {
@@ -191,6 +241,7 @@ struct Live {
     clock_rate_limit: f64,
     status_period: Duration,
     paused: bool,
+    progress: bool,
 }
 
 impl From<&ParamTable> for Live {
@@ -206,6 +257,7 @@ impl From<&ParamTable> for Live {
             clock_rate_limit: float(t, "clock_rate_limit"),
             status_period: secs(t, "status_period"),
             paused: t.get_bool("paused") == Some(true),
+            progress: t.get_bool("progress") == Some(true),
         }
     }
 }
@@ -382,7 +434,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
 
     let mut tape = Tape::open(&node, &string(&t, "record"), &agents)?;
     let startup_timeout = secs(&t, "startup_timeout");
-    wait_for_graph(
+    let connected = wait_for_graph(
         &node,
         &agents,
         &transitions,
@@ -390,6 +442,9 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         startup_timeout,
         stop,
     )?;
+    if !connected {
+        return Ok(SimulatorStats::default());
+    }
     node.log(&format!(
         "{} stream '{stream_id}': {} agents connected, {} mode",
         game,
@@ -415,6 +470,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     let mut params_seen = node.params_generation();
     let mut next_due: Option<Instant> = None;
     let mut last_status = Instant::now();
+    let mut outcomes = Outcomes::default();
     while !stop.load(Ordering::Relaxed) {
         // A parameter set from outside (rclpy, say) takes effect from the next step on.
         if node.params_generation() != params_seen {
@@ -569,6 +625,10 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             publish(&own_status, report, "/maddpg/simulator_status")?;
         }
         if let Some(o) = outcome {
+            outcomes.count(&o.ending);
+            if live.progress {
+                node.log(&outcomes.line(&o));
+            }
             let episode = Episode::from_outcome(&stream_id, &o);
             tape.put(|t| t.episodes, &episode);
             publish(&episodes_pub, episode, "/maddpg/episodes")?;
@@ -653,6 +713,8 @@ fn encode_all(env: &Env, obs64: &mut [f64], out: &mut Vec<f32>) {
     }
 }
 
+/// Waits until every agent's policy node (and the trainer, if asked for) is matched: true,
+/// or false when stopped first, so a stopped simulator never says its agents connected.
 fn wait_for_graph(
     node: &RosNode,
     agents: &[AgentLink],
@@ -660,8 +722,9 @@ fn wait_for_graph(
     wait_for_trainer: bool,
     timeout: Duration,
     stop: &AtomicBool,
-) -> Result<(), NodeError> {
+) -> Result<bool, NodeError> {
     let start = Instant::now();
+    let mut said = false;
     loop {
         let missing: Vec<String> = agents
             .iter()
@@ -675,8 +738,18 @@ fn wait_for_graph(
                     .then(|| "trainer".to_string()),
             )
             .collect();
-        if missing.is_empty() || stop.load(Ordering::Relaxed) {
-            return Ok(());
+        if missing.is_empty() {
+            return Ok(true);
+        }
+        if stop.load(Ordering::Relaxed) {
+            return Ok(false);
+        }
+        if !said {
+            said = true;
+            node.log(&format!(
+                "waiting for {} (policy nodes: `maddpg node policy --ros-args -r __ns:=/<agent>`)",
+                missing.join(", ")
+            ));
         }
         if start.elapsed() > timeout {
             return Err(NodeError::Timeout(format!(
@@ -907,6 +980,32 @@ fn publish_visualization(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn progress_lines_count_every_ending() {
+        let mut o = Outcomes::default();
+        let episode = |episode, ending| EpisodeOutcome {
+            episode,
+            ending,
+            returns: vec![-1.0, 1.0, 1.0],
+            final_distance: None,
+        };
+        let caught = episode(0, Ending::PoacherCaught { step: 12 });
+        o.count(&caught.ending);
+        assert_eq!(
+            o.line(&caught),
+            "episode 1: poacher caught at step 12; returns [-1.00, 1.00, 1.00]; so far 1 caught, 0 captured, 0 timed out"
+        );
+        let late = episode(1, Ending::TimeOut { steps: 50 });
+        o.count(&late.ending);
+        o.count(&Ending::AnimalCaptured { animal: 3, step: 7 });
+        assert!(
+            o.line(&late)
+                .starts_with("episode 2: time-out after 50 steps;")
+                && o.line(&late)
+                    .ends_with("so far 1 caught, 1 captured, 1 timed out")
+        );
+    }
 
     fn cmd(sec: i32, x: f64, y: f64) -> TwistStamped {
         let mut c = TwistStamped::default();

@@ -22,7 +22,7 @@ use serde_json::Value;
 use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
 use crate::intake::{Admitted, StreamGate};
 use crate::simulator::agent_namespace;
-use crate::{ParamDecl, ParamTable, ParameterValue};
+use crate::{NodeStartup, ParamDecl, ParamTable, ParameterValue};
 
 /// The most agents a game of the graph has (`ranger_poacher_uav`: 3).
 const MAX_AGENTS: usize = 8;
@@ -142,22 +142,40 @@ pub struct TrainerSummary {
     pub seconds: f64,
 }
 
+/// The run folder to continue, when `resume` is set: `run_dir`, which must be given.
+fn resume_dir(t: &ParamTable) -> Result<Option<PathBuf>, NodeError> {
+    if t.get_bool("resume") != Some(true) {
+        return Ok(None);
+    }
+    match t.get_string("run_dir").unwrap_or_default() {
+        "" => Err(NodeError::Param {
+            name: "resume".into(),
+            message: "resume needs run_dir: the run folder whose checkpoint.json to continue"
+                .into(),
+        }),
+        d => Ok(Some(PathBuf::from(d))),
+    }
+}
+
+/// Everything the node would refuse at start, without opening DDS: the training
+/// parameters, and the checkpoint to resume (the launcher checks every node this way
+/// before it starts any).
+pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
+    let params = train_params(&startup.params)?;
+    if let Some(dir) = resume_dir(&startup.params)?
+        && let Some(ck) = resume_checkpoint(&dir).map_err(|e| NodeError::Run(e.to_string()))? {
+            resume_learning(&dir, ck, &params)?;
+        }
+    Ok(())
+}
+
 /// Runs the trainer until its `episodes` are learned from or `stop` is set.
 pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeError> {
     let t = node.params();
     let params = train_params(&t)?;
     let run_dir = t.get_string("run_dir").unwrap_or_default().to_string();
-    let resume = t.get_bool("resume") == Some(true);
     let run_err = |e: &dyn std::fmt::Display| NodeError::Run(e.to_string());
-    let (dir, mut learning) = if resume {
-        if run_dir.is_empty() {
-            return Err(NodeError::Param {
-                name: "resume".into(),
-                message: "resume needs run_dir: the run folder whose checkpoint.json to continue"
-                    .into(),
-            });
-        }
-        let dir = PathBuf::from(&run_dir);
+    let (dir, mut learning) = if let Some(dir) = resume_dir(&t)? {
         match resume_checkpoint(&dir).map_err(|e| run_err(&e))? {
             Some(ck) => (dir.clone(), resumed(&node, &dir, ck, &params)?),
             None => {
@@ -408,8 +426,9 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
 }
 
 /// The learning a checkpoint continues, after checking it is of this trainer's game.
-fn resumed(
-    node: &RosNode,
+/// The learning continued from `dir`'s checkpoint `ck`, refused if it is of another game
+/// or shape than `params`.
+fn resume_learning(
     dir: &std::path::Path,
     ck: maddpg_learn::run::Checkpoint,
     params: &TrainParams,
@@ -425,14 +444,23 @@ fn resumed(
             ),
         });
     }
-    let learning = Learning::resume(
+    Learning::resume(
         params.clone(),
         ck.learner,
         ck.log,
         ck.shaped_log,
         ck.train_step,
     )
-    .map_err(|e| NodeError::Run(e.to_string()))?;
+    .map_err(|e| NodeError::Run(e.to_string()))
+}
+
+fn resumed(
+    node: &RosNode,
+    dir: &std::path::Path,
+    ck: maddpg_learn::run::Checkpoint,
+    params: &TrainParams,
+) -> Result<Learning, NodeError> {
+    let learning = resume_learning(dir, ck, params)?;
     node.log(&format!(
         "resumed {} from its checkpoint: episode {}, step {} (the replay buffer warms up again)",
         dir.display(),

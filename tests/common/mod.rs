@@ -79,3 +79,95 @@ pub fn number_before(text: &str, suffix: &str) -> Option<u64> {
     let (head, _) = text.split_once(suffix)?;
     head.rsplit(' ').next()?.parse().ok()
 }
+
+/// A child process whose standard output and error are gathered as they come, so that a
+/// test can wait for the line that says something happened instead of sleeping.
+#[allow(dead_code)] // only the DDS test binaries watch processes
+pub struct Watched {
+    /// The process.
+    pub child: Child,
+    output: std::sync::Arc<std::sync::Mutex<String>>,
+    readers: Vec<std::thread::JoinHandle<()>>,
+}
+
+#[allow(dead_code)]
+impl Watched {
+    /// Starts `cmd` with both outputs piped and read line by line.
+    pub fn spawn(cmd: &mut Command) -> Self {
+        use std::io::{BufRead, BufReader, Read};
+        use std::process::Stdio;
+        let mut child = cmd
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("the process starts");
+        let output = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+        let streams: Vec<Box<dyn Read + Send>> = vec![
+            Box::new(child.stdout.take().expect("piped")),
+            Box::new(child.stderr.take().expect("piped")),
+        ];
+        let readers = streams
+            .into_iter()
+            .map(|s| {
+                let output = output.clone();
+                std::thread::spawn(move || {
+                    for line in BufReader::new(s).lines().map_while(Result::ok) {
+                        let mut o = output.lock().unwrap_or_else(|p| p.into_inner());
+                        o.push_str(&line);
+                        o.push('\n');
+                    }
+                })
+            })
+            .collect();
+        Self {
+            child,
+            output,
+            readers,
+        }
+    }
+
+    /// Everything it printed so far.
+    pub fn text(&self) -> String {
+        self.output
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+    }
+
+    /// Waits until it has printed `needle` (panics with its output if that takes longer
+    /// than `within`, or if it exits first).
+    pub fn wait_for(&mut self, needle: &str, within: Duration) {
+        let deadline = Instant::now() + within;
+        while !self.text().contains(needle) {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                // Its last lines may still be in the pipe.
+                std::thread::sleep(Duration::from_millis(200));
+                if self.text().contains(needle) {
+                    return;
+                }
+                panic!("exited ({s}) before printing {needle:?}:\n{}", self.text());
+            }
+            assert!(
+                Instant::now() < deadline,
+                "no {needle:?} within {within:?}:\n{}",
+                self.text()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Waits for it to exit; its status and everything it printed.
+    pub fn wait(mut self) -> (std::process::ExitStatus, String) {
+        let status = self.child.wait().expect("the process is waited for");
+        for r in self.readers.drain(..) {
+            let _ = r.join();
+        }
+        (status, self.text())
+    }
+
+    /// Stops it as Ctrl-C would (see [`interrupt`]); everything it printed.
+    pub fn stop(mut self) -> String {
+        interrupt(&mut self.child);
+        self.wait().1
+    }
+}

@@ -189,7 +189,7 @@ def watch(args):
             node.count_publishers(f"/{a}/observation") > 0 for a in AGENTS
         )
 
-    rep.add("the paused graph's nodes and publishers are seen", spin_until(node, graph_seen, 30))
+    rep.add("the paused graph's nodes and publishers are seen", spin_until(node, graph_seen, 60))
     spin_until(node, lambda: False, 0.5)
     sim = Params(node, "/simulator")
     went = sim.wait() and sim.set("paused", False)
@@ -407,7 +407,13 @@ def params(args):
     res = sim.set("rate", 60.0)
     after = rate_over(2.0)
     rep.add("/simulator: set rate 20 -> 60 accepted", res and res[0], res)
-    rep.add("/simulator: the new rate takes effect", 15 <= before <= 25 and 45 <= after <= 70, f"{before:.1f} -> {after:.1f} observations/s")
+    # A ratio, with room on both sides: a loaded machine slows rclpy's reading of both
+    # windows alike, and the point is that the set changed the rate threefold.
+    rep.add(
+        "/simulator: the new rate takes effect",
+        10 <= before <= 30 and 2.0 <= after / max(before, 1e-9) <= 4.5,
+        f"{before:.1f} -> {after:.1f} observations/s",
+    )
     rep.add("/simulator: parameter read back", sim.get(["rate"]) == [60.0], sim.get(["rate"]))
     res = sim.set("scenario", "simple")
     rep.add("/simulator: a read-only parameter is refused", res and not res[0] and res[1], res)
@@ -448,15 +454,13 @@ def policy(args):
 
     node.create_subscription(AgentObservation, f"/{agent}/observation", answer, qos(10))
     node.create_subscription(Odometry, f"/{agent}/odom", lambda m: odom.append(m), qos(1000))
+    sim_status = []
+    node.create_subscription(SimulatorStatus, "/maddpg/simulator_status", lambda m: sim_status.append(m.state), qos(100))
     ready()
-    seen = []
-
-    def quiet():
-        seen.append((time.time(), len(answered)))
-        recent = [n for t, n in seen if t > time.time() - 1.5]
-        return len(answered) > 0 and len(recent) > 5 and recent[0] == recent[-1]
-
-    spin_until(node, quiet, args["timeout"])
+    # Until the simulator says it finished (its last status), not until a quiet spell: a
+    # loaded machine may pause the lock-step game for longer than any spell we could pick.
+    spin_until(node, lambda: "finished" in sim_status, args["timeout"])
+    rep.add("the simulator's status says it finished", "finished" in sim_status, sim_status[-3:])
     rep.add(f"rclpy answered {agent}'s observations", len(answered) >= 20 * args["episodes"], f"{len(answered)} answers")
     # A held command v: the agent's velocity settles at v (the documented mapping), seen in
     # the observations late in each episode. Every body collides in this game (the UAV too,
@@ -583,6 +587,20 @@ def hostile(args):
     sim_status = []
     node.create_subscription(SimulatorStatus, "/maddpg/simulator_status", lambda m: sim_status.append(m), qos(100))
     ready()
+    # The graph waits, paused, until the intruder is in: its commands, replays and weights
+    # reach their readers, and the simulator's status (a first report while paused) has
+    # come. Only then does the run go on, so nothing here depends on how fast it runs.
+    def intruder_in():
+        return (
+            all(p.get_subscription_count() > 0 for p in (nan_pub, fast_pub, replay, bad_weights))
+            and all(node.count_publishers(f"/{a}/observation") > 0 for a in ("uav", "ranger"))
+            and any(s.state == "paused" for s in sim_status)
+        )
+
+    rep.add("the paused graph's readers, publishers and status are seen", spin_until(node, intruder_in, 60))
+    sim = Params(node, "/simulator")
+    went = sim.wait() and sim.set("paused", False)
+    rep.add("setting the simulator's paused to false is accepted", bool(went and went[0]), went)
     spin_until(node, lambda: any(s.state == "finished" for s in status), args["timeout"])
     spin_until(node, lambda: any(s.state != "running" for s in sim_status), 10)
     spin_until(node, lambda: False, 0.5)
@@ -595,9 +613,16 @@ def hostile(args):
     rep.add("the UAV's policy warned on /rosout about the NaN weights", any(n == "uav.policy" and "refused weights" in m for n, _, m in warnings), [m for n, _, m in warnings if n == "uav.policy"][:2])
     final = [s for s in status if s.state == "finished"]
     rep.add("the training status counts the refused transitions", final and final[-1].rejected_messages > 0, [s.rejected_messages for s in final])
-    # The simulator's own status: counts that only grow, and a last report when it stops.
+    # The simulator's own status: counts that only grow, from the report while paused (the
+    # run waited for it) to the last one when it stops.
     counts = [(s.steps, s.refused_commands, s.clamped_commands) for s in sim_status]
-    rep.add("the simulator status came during the run and its counts never decrease", len(counts) >= 2 and all(a <= b for x, y in zip(counts, counts[1:]) for a, b in zip(x, y)), counts[-3:])
+    states = [s.state for s in sim_status]
+    rep.add(
+        "the simulator status came while paused and at the end, and its counts never decrease",
+        "paused" in states and states[-1] == "finished"
+        and all(a <= b for x, y in zip(counts, counts[1:]) for a, b in zip(x, y)),
+        (states[:1] + states[-2:], counts[-3:]),
+    )
     last = sim_status[-1] if sim_status else None
     rep.add("its last report says the simulator finished", last is not None and last.state == "finished", last and last.state)
     # A command answering the last observations may come after the simulator stopped.

@@ -57,6 +57,19 @@ impl Ending {
     }
 }
 
+/// How an episode ended, as a person reads it: `poacher caught at step 12`.
+impl std::fmt::Display for Ending {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Ending::PoacherCaught { step } => write!(f, "poacher caught at step {step}"),
+            Ending::AnimalCaptured { animal, step } => {
+                write!(f, "animal {animal} captured at step {step}")
+            }
+            Ending::TimeOut { steps } => write!(f, "time-out after {steps} steps"),
+        }
+    }
+}
+
 /// A finished episode: its index, how it ended and what each agent earned.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeOutcome {
@@ -182,11 +195,10 @@ impl Env {
         self.game.reset(&mut || rng.random::<f64>());
         self.step_in_episode = 0;
         self.returns.fill(0.0);
-        if let Some(s) = &mut self.shaping {
-            if let Some(t) = self.game.shaping_terms(&s.weights) {
+        if let Some(s) = &mut self.shaping
+            && let Some(t) = self.game.shaping_terms(&s.weights) {
                 s.before = t;
             }
-        }
     }
 
     /// Starts the next episode (after one ended, or abandoning the current one).
@@ -203,8 +215,8 @@ impl Env {
         for (ret, r) in self.returns.iter_mut().zip(&self.rewards) {
             *ret += r;
         }
-        if let Some(s) = &mut self.shaping {
-            if let Some(after) = self.game.shaping_terms(&s.weights) {
+        if let Some(s) = &mut self.shaping
+            && let Some(after) = self.game.shaping_terms(&s.weights) {
                 s.weights.shape(
                     &self.rewards,
                     &s.before,
@@ -215,7 +227,6 @@ impl Env {
                 );
                 s.before = after;
             }
-        }
         let timed_out = self.step_in_episode >= self.max_episode_len;
         let outcome = (report.done || timed_out).then(|| self.finish(report.event));
         StepResult {

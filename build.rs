@@ -1,0 +1,48 @@
+//! Decides at build time which end-to-end tests can run here, so that `cargo test` shows
+//! the others as ignored, with the command that runs them, instead of passing them
+//! silently. libtest has no run-time skip; a `cfg` from here is how a test says so.
+//!
+//! - `no_jazzy`: `JAZZY_VENV` (a ROS 2 Jazzy venv, `scripts/jazzy-venv`) is not set, so
+//!   the rclpy interop suite (`tests/interop.rs`) cannot run.
+//! - `no_numpy`: neither that venv's Python nor `python3` imports numpy, so the numpy
+//!   policy example (`tests/policy_example.rs`) cannot run.
+//! - `not_root`: the build does not run as root, so the full-disk test (`tests/cli.rs`),
+//!   which mounts a small tmpfs, cannot run.
+//!
+//! Under `CI` neither is ever set: there a missing venv or numpy fails the tests that
+//! need them instead of skipping them.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn imports_numpy(python: &PathBuf) -> bool {
+    Command::new(python)
+        .args(["-c", "import numpy"])
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+fn main() {
+    println!("cargo::rustc-check-cfg=cfg(no_jazzy)");
+    println!("cargo::rustc-check-cfg=cfg(no_numpy)");
+    println!("cargo::rustc-check-cfg=cfg(not_root)");
+    println!("cargo::rerun-if-env-changed=JAZZY_VENV");
+    println!("cargo::rerun-if-env-changed=CI");
+    println!("cargo::rerun-if-changed=build.rs");
+    if std::env::var_os("CI").is_some() {
+        return;
+    }
+    let venv = std::env::var_os("JAZZY_VENV").map(PathBuf::from);
+    if venv.is_none() {
+        println!("cargo::rustc-cfg=no_jazzy");
+    }
+    let mut pythons: Vec<PathBuf> = venv.iter().map(|v| v.join("bin/python")).collect();
+    pythons.push(PathBuf::from("python3"));
+    if !pythons.iter().any(imports_numpy) {
+        println!("cargo::rustc-cfg=no_numpy");
+    }
+    let uid = Command::new("id").arg("-u").output();
+    if !uid.is_ok_and(|o| o.stdout.trim_ascii() == b"0") {
+        println!("cargo::rustc-cfg=not_root");
+    }
+}
