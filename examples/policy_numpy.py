@@ -15,7 +15,16 @@ import struct
 import sys
 from pathlib import Path
 
-import numpy as np
+try:
+    import numpy as np
+except ImportError:
+    # A stock Python has no numpy: say what to do instead of showing a traceback.
+    print(
+        "policy_numpy.py needs numpy, which this Python does not have; "
+        "install it with: python3 -m pip install numpy",
+        file=sys.stderr,
+    )
+    sys.exit(2)
 
 
 def load(path):
@@ -38,10 +47,14 @@ def load(path):
 
 
 def control(tensors, meta, agent, obs):
-    """The deterministic control of `agent` (a name from the metadata) for `obs`."""
+    """The deterministic control of `agent` for `obs`: a name from the metadata, or the
+    same with '_' for ' ' (`agent_0` names the file's `agent 0`, as in `maddpg act`)."""
     agents = json.loads(meta["agents"])
-    if agent not in agents:
-        raise ValueError(f"unknown agent {agent!r}; the file has {agents}")
+    by_name = {a.replace(" ", "_"): a for a in agents}
+    name = by_name.get(agent.replace(" ", "_"))
+    if name is None:
+        raise ValueError(f"unknown agent {agent!r}; the file's agents: {', '.join(by_name)}")
+    agent = name
     x = np.asarray(obs, dtype=np.float32)
     layers = sum(1 for k in tensors if k.startswith(agent + ".") and k.endswith(".weight"))
     for l in range(layers):
@@ -63,7 +76,11 @@ def main():
         sys.exit(2)
     tensors, meta = load(sys.argv[1])
     obs = [float(v) for v in sys.argv[3].split(",")]
-    u = control(tensors, meta, sys.argv[2], obs)
+    try:
+        u = control(tensors, meta, sys.argv[2], obs)
+    except ValueError as e:
+        print(f"policy_numpy.py: {e}", file=sys.stderr)
+        sys.exit(2)
     print(json.dumps({"control": [float(v) for v in u]}))
 
 

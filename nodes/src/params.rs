@@ -411,6 +411,9 @@ pub struct ParamDecl {
     pub additional_constraints: String,
     /// Whether the parameter services may change it.
     pub read_only: bool,
+    /// What a [`Constraint::OneOf`] string names (e.g. `game`): a string outside it is
+    /// then "unknown game 'x'; known games: ...", the words the command line uses.
+    pub one_of_noun: Option<&'static str>,
 }
 
 impl ParamDecl {
@@ -423,6 +426,7 @@ impl ParamDecl {
             constraint: Constraint::None,
             additional_constraints: String::new(),
             read_only: false,
+            one_of_noun: None,
         }
     }
 
@@ -456,6 +460,12 @@ impl ParamDecl {
     pub fn one_of<S: AsRef<str>>(mut self, values: &[S]) -> Self {
         self.constraint = Constraint::OneOf(values.iter().map(|s| s.as_ref().into()).collect());
         self
+    }
+
+    /// Allowing only these strings, each a `noun` (e.g. `game`), which a refusal names.
+    pub fn one_of_named<S: AsRef<str>>(mut self, noun: &'static str, values: &[S]) -> Self {
+        self.one_of_noun = Some(noun);
+        self.one_of(values)
     }
 
     /// With this free-text constraint note.
@@ -504,6 +514,19 @@ impl ParamDecl {
 
     /// Why `value` (already of the declared type) is outside the constraint, if it is.
     fn out_of_range(&self, value: &ParameterValue) -> Option<String> {
+        if let (Constraint::OneOf(allowed), Some(noun)) = (&self.constraint, self.one_of_noun) {
+            let strings: &[String] = match value {
+                ParameterValue::String(s) => std::slice::from_ref(s),
+                ParameterValue::StringArray(v) => v,
+                _ => &[],
+            };
+            if let Some(s) = strings.iter().find(|s| !allowed.contains(s)) {
+                return Some(format!(
+                    "{s:?} is out of range: unknown {noun} '{s}'; known {noun}s: {}",
+                    allowed.join(", ")
+                ));
+            }
+        }
         let bad = match (&self.constraint, value) {
             (Constraint::None, _) => None,
             (Constraint::Integer(r), ParameterValue::Integer(i)) => {
@@ -727,6 +750,11 @@ impl ParamTable {
         })?;
         self.entries.extend(trial.entries);
         Ok(())
+    }
+
+    /// Names what `name`'s allowed strings are (see [`ParamDecl::one_of_named`]).
+    pub fn name_choices(&mut self, name: &str, noun: &'static str) -> Result<(), DeclareError> {
+        self.modify(name, |d| d.one_of_noun = Some(noun))
     }
 
     fn modify(&mut self, name: &str, f: impl FnOnce(&mut ParamDecl)) -> Result<(), DeclareError> {

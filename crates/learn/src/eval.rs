@@ -212,8 +212,9 @@ impl std::fmt::Display for Estimate {
     }
 }
 
-/// The results of an evaluation.
-#[derive(Clone, Debug, Serialize)]
+/// The results of an evaluation. As JSON (`maddpg eval --json`) each of `returns` names
+/// its agent: `{"agent": "poacher", "mean": ..., "low": ..., "high": ...}`.
+#[derive(Clone, Debug)]
 pub struct EvalReport {
     /// The game.
     pub scenario: GameName,
@@ -231,6 +232,41 @@ pub struct EvalReport {
     pub final_distance: Option<Estimate>,
     /// Mean episode length in steps.
     pub mean_steps: f64,
+}
+
+/// One agent's mean return with its name, the form `returns` takes in JSON.
+#[derive(Serialize)]
+struct NamedEstimate<'a> {
+    agent: &'a str,
+    #[serde(flatten)]
+    estimate: &'a Estimate,
+}
+
+impl Serialize for EvalReport {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let names = self.scenario.agent_names();
+        // A reader of the JSON should not have to know the game's agent order.
+        let returns: Vec<NamedEstimate<'_>> = self
+            .returns
+            .iter()
+            .enumerate()
+            .map(|(i, estimate)| NamedEstimate {
+                agent: names.get(i).copied().unwrap_or("?"),
+                estimate,
+            })
+            .collect();
+        let mut st = s.serialize_struct("EvalReport", 8)?;
+        st.serialize_field("scenario", &self.scenario)?;
+        st.serialize_field("episodes", &self.episodes)?;
+        st.serialize_field("caught", &self.caught)?;
+        st.serialize_field("captured", &self.captured)?;
+        st.serialize_field("timeout", &self.timeout)?;
+        st.serialize_field("returns", &returns)?;
+        st.serialize_field("final_distance", &self.final_distance)?;
+        st.serialize_field("mean_steps", &self.mean_steps)?;
+        st.end()
+    }
 }
 
 impl EvalReport {
@@ -388,6 +424,58 @@ mod tests {
                 what: "max_episode_len"
             })
         ));
+    }
+
+    #[test]
+    fn the_json_report_names_each_agents_return() {
+        let spec = EvalSpec {
+            scenario: GameName::RangerPoacherUav,
+            sources: vec![PolicySource::Builtin(BuiltinPolicy::Scripted); 3],
+            episodes: 4,
+            seed: 1,
+            max_episode_len: 50,
+            explore: false,
+            gif: None,
+            gif_episodes: 0,
+        };
+        let report = evaluate(&spec).unwrap();
+        let json = serde_json::to_value(&report).unwrap();
+        let mut keys: Vec<&str> = json
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(|k| k.as_str())
+            .collect();
+        keys.sort_unstable();
+        let mut want = vec![
+            "scenario",
+            "episodes",
+            "caught",
+            "captured",
+            "timeout",
+            "returns",
+            "final_distance",
+            "mean_steps",
+        ];
+        want.sort_unstable();
+        assert_eq!(keys, want);
+        let returns = json["returns"].as_array().unwrap();
+        for (i, (r, name)) in returns.iter().zip(["poacher", "ranger", "uav"]).enumerate() {
+            assert_eq!(r["agent"], name);
+            assert_eq!(r["mean"], report.returns[i].mean);
+            assert_eq!(r["low"], report.returns[i].low);
+            assert_eq!(r["high"], report.returns[i].high);
+        }
+        assert_eq!(returns.len(), 3);
+        let simple = EvalSpec {
+            scenario: GameName::Simple,
+            sources: vec![PolicySource::Builtin(BuiltinPolicy::Scripted)],
+            max_episode_len: 25,
+            ..spec
+        };
+        let json = serde_json::to_value(evaluate(&simple).unwrap()).unwrap();
+        assert_eq!(json["returns"][0]["agent"], "agent_0");
+        assert_eq!(json["scenario"], "simple");
     }
 
     #[test]

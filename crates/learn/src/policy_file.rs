@@ -2,14 +2,15 @@
 //!
 //! Tensors are named `<agent>.fc<l>.weight` (shape `[fan_in, fan_out]`, row-major f32)
 //! and `<agent>.fc<l>.bias` (`[fan_out]`); hidden layers are `relu(x W + b)`, the last
-//! layer is linear. The metadata (all strings) says how to use them:
+//! layer is linear. `<agent>` is the original code's name: `poacher`, `ranger`, `uav`,
+//! and `agent 0` (with a space) in `simple`, where users type `agent_0`. The metadata (all strings) says how to use them:
 //!
 //! | key | value |
 //! |---|---|
 //! | `format` | `maddpg-policy` |
 //! | `version` | `1` |
 //! | `scenario` | the game (`simple`, `ranger_poacher_uav`) |
-//! | `agents` | JSON list of agent names, in id order |
+//! | `agents` | JSON list of the agents' tensor names, in id order |
 //! | `obs_dims` | JSON list of each agent's observation length |
 //! | `actor_head` | `gumbel`: 5 logits; deterministic action `softmax`, control `u = (a1 - a2, a3 - a4)`; or `tanh`: `u = tanh(out)` |
 //! | `hidden` | JSON list of hidden sizes |
@@ -24,7 +25,15 @@ use maddpg_world::GameName;
 use crate::files::write_atomic;
 use crate::maddpg::{ActorHead, CriticAction, Maddpg, Policy};
 use crate::mlp::Mlp;
-use crate::run::agent_names;
+
+/// The agents' names in the file, in id order: the original code's, which files written
+/// before `agent_0` became the name users type also carry, so every file stays readable.
+fn file_agent_names(scenario: GameName) -> &'static [&'static str] {
+    match scenario {
+        GameName::Simple => &["agent 0"],
+        GameName::RangerPoacherUav => &["poacher", "ranger", "uav"],
+    }
+}
 
 /// `format` metadata value.
 pub const POLICY_FORMAT: &str = "maddpg-policy";
@@ -51,23 +60,18 @@ pub struct PolicySet {
 }
 
 impl PolicySet {
-    /// The deterministic control of `agent` (a name, or an id) for one network input.
+    /// The deterministic control of `agent` (a name such as `agent_0`, the original's
+    /// `agent 0`, or an id) for one network input.
     pub fn control(&self, agent: &str, obs: &[f32]) -> Result<[f32; 2], PolicyFileError> {
-        let names = agent_names(self.scenario);
         let err = |message: String| PolicyFileError {
             path: format!("policy of '{}'", self.scenario),
             message,
         };
-        let i = names
-            .iter()
-            .position(|n| *n == agent)
-            .or_else(|| agent.parse::<usize>().ok().filter(|&i| i < names.len()))
-            .ok_or_else(|| {
-                err(format!(
-                    "unknown agent '{agent}'; agents: {}",
-                    names.join(", ")
-                ))
-            })?;
+        let i = self
+            .scenario
+            .agent(agent)
+            .map_err(|e| err(e.to_string()))?
+            .0;
         let mut policy = self.policies[i].clone();
         // Deterministic mode draws no noise; the generator is only a formality.
         let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
@@ -96,7 +100,7 @@ pub fn write_policy_file(
         path: path.display().to_string(),
         message: m,
     };
-    let names = agent_names(scenario);
+    let names = file_agent_names(scenario);
     let mut bytes_of: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
     let mut head = ActorHead::Gumbel;
     let mut hidden = Vec::new();
@@ -196,7 +200,7 @@ pub fn policy_set_from_bytes(bytes: &[u8], origin: &str) -> Result<PolicySet, Po
     let tensors =
         SafeTensors::deserialize(bytes).map_err(|e| err(format!("not a safetensors file: {e}")))?;
     let mut policies = Vec::new();
-    for (i, name) in agent_names(scenario).iter().enumerate() {
+    for (i, name) in file_agent_names(scenario).iter().enumerate() {
         let mut sizes = vec![scenario.obs_dims()[i]];
         sizes.extend(&hidden);
         sizes.push(head.output_dim());

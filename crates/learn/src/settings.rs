@@ -25,6 +25,22 @@ pub enum RewardChoice {
     Shaped,
 }
 
+impl RewardChoice {
+    /// The parameter's spelling, as users type it: `original` or `shaped`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RewardChoice::Original => "original",
+            RewardChoice::Shaped => "shaped",
+        }
+    }
+}
+
+impl std::fmt::Display for RewardChoice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// The actor head by name.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -502,6 +518,15 @@ pub fn layered(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_reward_prints_as_its_parameter_spelling() {
+        for r in [RewardChoice::Original, RewardChoice::Shaped] {
+            assert_eq!(serde_json::to_value(r).unwrap(), r.to_string());
+        }
+        assert_eq!(RewardChoice::Original.to_string(), "original");
+        assert_eq!(RewardChoice::Shaped.to_string(), "shaped");
+    }
 
     fn repo_file(name: &str) -> std::path::PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -21,7 +21,9 @@ impl fmt::Display for AgentId {
 }
 
 /// The games this crate knows.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+// Deserialized through `FromStr` (below), so a parameter file's unknown game gets the
+// same message as a command-line flag's, instead of serde's "unknown variant".
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GameName {
     /// One agent walks to one landmark.
@@ -57,6 +59,45 @@ impl GameName {
             GameName::RangerPoacherUav => &[ranger_poacher_uav::OBS_DIM; 3],
         }
     }
+
+    /// The agents' names in id order, as users type them and as the ROS 2 graph's
+    /// namespaces: `agent_0` in `simple`; `poacher`, `ranger`, `uav`.
+    pub fn agent_names(self) -> &'static [&'static str] {
+        match self {
+            GameName::Simple => &["agent_0"],
+            GameName::RangerPoacherUav => &["poacher", "ranger", "uav"],
+        }
+    }
+
+    /// The agent `name` names: one of [`GameName::agent_names`], the original code's
+    /// spelling with a space (`agent 0`, which policy files and messages still carry), or
+    /// the id (`0`).
+    pub fn agent(self, name: &str) -> Result<AgentId, UnknownAgent> {
+        let names = self.agent_names();
+        names
+            .iter()
+            .position(|n| *n == name || n.replace('_', " ") == name)
+            .or_else(|| name.parse::<usize>().ok().filter(|&i| i < names.len()))
+            .map(AgentId)
+            .ok_or_else(|| UnknownAgent {
+                given: name.to_string(),
+                game: self,
+            })
+    }
+}
+
+/// An agent name that is none of its game's agents.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "unknown agent '{given}' in {game}; agents: {} (or the id, 0 to {})",
+    game.agent_names().join(", "),
+    game.agent_names().len() - 1
+)]
+pub struct UnknownAgent {
+    /// What was asked for.
+    pub given: String,
+    /// The game it was asked of.
+    pub game: GameName,
 }
 
 impl fmt::Display for GameName {
@@ -86,6 +127,22 @@ impl FromStr for GameName {
             .ok_or_else(|| UnknownGame {
                 given: s.to_string(),
             })
+    }
+}
+
+impl<'de> Deserialize<'de> for GameName {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Name;
+        impl serde::de::Visitor<'_> for Name {
+            type Value = GameName;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                write!(f, "a game name ({})", known_games())
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<GameName, E> {
+                s.parse().map_err(E::custom)
+            }
+        }
+        d.deserialize_str(Name)
     }
 }
 
@@ -197,5 +254,59 @@ mod tests {
         let err = "tag".parse::<GameName>().unwrap_err().to_string();
         assert!(err.contains("'tag'"), "{err}");
         assert!(err.contains("simple, ranger_poacher_uav"), "{err}");
+    }
+
+    #[test]
+    fn a_parameter_file_gets_the_same_unknown_game_message_as_a_flag() {
+        for g in GameName::ALL {
+            let json = serde_json::to_value(g).unwrap();
+            assert_eq!(json, g.as_str());
+            assert_eq!(serde_json::from_value::<GameName>(json).unwrap(), g);
+        }
+        let err = serde_json::from_value::<GameName>(serde_json::json!("tag"))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            "unknown game 'tag'; known games: simple, ranger_poacher_uav"
+        );
+        let err = serde_json::from_value::<GameName>(serde_json::json!(3))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("a game name (simple, ranger_poacher_uav)"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn agents_answer_to_their_name_the_original_spelling_and_their_id() {
+        assert_eq!(GameName::Simple.agent("agent_0"), Ok(AgentId(0)));
+        assert_eq!(GameName::Simple.agent("agent 0"), Ok(AgentId(0)));
+        assert_eq!(GameName::Simple.agent("0"), Ok(AgentId(0)));
+        assert_eq!(GameName::RangerPoacherUav.agent("uav"), Ok(AgentId(2)));
+        assert_eq!(GameName::RangerPoacherUav.agent("1"), Ok(AgentId(1)));
+        let err = GameName::Simple.agent("agent_1").unwrap_err().to_string();
+        assert_eq!(
+            err,
+            "unknown agent 'agent_1' in simple; agents: agent_0 (or the id, 0 to 0)"
+        );
+        let err = GameName::RangerPoacherUav
+            .agent("3")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            "unknown agent '3' in ranger_poacher_uav; agents: poacher, ranger, uav (or the id, 0 to 2)"
+        );
+        // The names are the world's own bodies', spaces made underscores for ROS.
+        for g in GameName::ALL {
+            let game = g.build();
+            let bodies: Vec<String> = game.world().bodies[..game.n_agents()]
+                .iter()
+                .map(|b| b.name.replace(' ', "_"))
+                .collect();
+            assert_eq!(bodies, g.agent_names(), "{g}");
+        }
     }
 }

@@ -16,5 +16,7 @@ pub mod render;
 pub mod shaping;
 
 pub use episode::{Ending, Env, EpisodeOutcome, NoShaping, StepResult};
-pub use game::{AgentId, Game, GameName, Observation, StepEvent, StepReport, UnknownGame};
+pub use game::{
+    AgentId, Game, GameName, Observation, StepEvent, StepReport, UnknownAgent, UnknownGame,
+};
 pub use physics::{Body, Control, PhysicsParams, Vec2, World};

@@ -667,6 +667,37 @@ fn wrong_types_say_the_expected_type() {
 }
 
 #[test]
+fn an_unknown_game_gets_the_words_of_the_command_line() {
+    // The message `maddpg train --scenario tag` prints, from the world crate.
+    let world = maddpg_world::UnknownGame {
+        given: "tag".into(),
+    }
+    .to_string();
+    let f = TempFile::new("simulator:\n  ros__parameters:\n    scenario: tag\n");
+    for (name, mut t) in [
+        ("simulator", crate::simulator::params()),
+        (
+            "trainer",
+            crate::trainer::params(GameName::RangerPoacherUav),
+        ),
+        ("policy", crate::policy::params()),
+    ] {
+        let e = load(&mut t, &["--ros-args", "-p", "scenario:=tag"], name, "/")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("command line: parameter 'scenario'"), "{e}");
+        assert!(e.ends_with(&world), "{name}: {e}");
+        let e = load_files(&mut t, &[&f], &["-r", "__node:=simulator"], name, "/")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with(&f.arg()) && e.ends_with(&world),
+            "{name}: {e}"
+        );
+    }
+}
+
+#[test]
 fn out_of_range_says_the_range() {
     let f = TempFile::new("sim:\n  ros__parameters:\n    hidden: [64, 0]\n");
     let mut t = table();
