@@ -4,17 +4,22 @@ mod graph_cmd;
 mod reproduce_cmd;
 
 use std::collections::BTreeMap;
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{ProgressBar, ProgressFinish, ProgressStyle};
 use maddpg_learn::curve::Block;
 use maddpg_learn::eval::{EvalSpec, PolicySource, baseline_matchups, crossplay, evaluate};
 use maddpg_learn::policy_file::read_policy_file;
+use maddpg_learn::reproduce::reference::{
+    self, ORIGINAL_CURVES_SOURCE, original_curve, original_provenance,
+};
+use maddpg_learn::reproduce::{ExperimentId, Plan};
 use maddpg_learn::settings::TrainParams;
 use maddpg_learn::train::TrainObserver;
-use maddpg_learn::{Maddpg, run, settings, study};
+use maddpg_learn::{Maddpg, run, settings, speed, study};
 use maddpg_world::EpisodeOutcome;
 
 use anyhow::{Context, Result};
@@ -62,7 +67,7 @@ struct ActArgs {
     /// Run folder or policy.safetensors.
     #[arg(long)]
     policy: PathBuf,
-    /// Agent name (poacher, ranger, uav; `agent 0` for simple) or id.
+    /// Agent name (poacher, ranger, uav; agent_0 in simple, as its ROS namespace) or id.
     #[arg(long)]
     agent: String,
     /// The network input, comma-separated (34 values for ranger_poacher_uav, 4 for simple).
@@ -88,19 +93,16 @@ struct BenchmarkArgs {
     /// Folder for the runs.
     #[arg(long, default_value = "runs/benchmark")]
     out: PathBuf,
-    /// Episodes per evaluation of each matchup.
-    #[arg(long, default_value_t = 1000)]
-    eval_episodes: usize,
-}
-
-/// The original code's curves measured on this machine (shared/reference/original-curves.csv).
-fn reference_line(game: GameName) -> &'static str {
-    match game {
-        GameName::Simple => "-35.96, -27.96, -6.49, -6.24, -6.39 in 86 s",
-        GameName::RangerPoacherUav => {
-            "poacher -0.038, -0.046, -0.072, -0.088, -0.072, -0.072 (ranger, uav the negation) in 562 s"
-        }
-    }
+    /// Episodes per evaluation of each matchup [default: 1000; with --quick 40].
+    #[arg(long)]
+    eval_episodes: Option<usize>,
+    /// Short smoke-test variant (seconds): the tiny runs of `reproduce --quick` and short
+    /// timings. Its figures show the output's shape, not the program's speed.
+    #[arg(long)]
+    quick: bool,
+    /// No progress bar, only a line per block (also when standard output is not a terminal).
+    #[arg(long)]
+    quiet: bool,
 }
 
 fn fmt_agents(v: &[f64]) -> String {
@@ -108,45 +110,140 @@ fn fmt_agents(v: &[f64]) -> String {
     format!("[{}]", parts.join(", "))
 }
 
+/// The training parameters `benchmark` runs for `game`: the original's, or with `--quick`
+/// those of `reproduce --quick` (one definition of the tiny runs).
+fn benchmark_params(game: GameName, quick: bool) -> TrainParams {
+    let id = match game {
+        GameName::Simple => ExperimentId::Simple,
+        GameName::RangerPoacherUav => ExperimentId::Rpu,
+    };
+    let plan = if quick { Plan::quick() } else { Plan::full() };
+    plan.experiment(id)
+        .map_or_else(|| TrainParams::for_game(game), |e| e.params.clone())
+}
+
 fn benchmark(args: &BenchmarkArgs) -> Result<()> {
-    for &game in &args.games {
-        let params = TrainParams::for_game(game);
+    let effort = if args.quick {
+        speed::Effort::QUICK
+    } else {
+        speed::Effort::FULL
+    };
+    let eval_episodes = args
+        .eval_episodes
+        .unwrap_or(if args.quick { 40 } else { 1000 });
+    if eval_episodes == 0 {
+        anyhow::bail!("--eval-episodes must be at least 1, got 0");
+    }
+    // A bar on a terminal only: redirected output keeps the block lines and no bar.
+    let quiet = args.quiet || !std::io::stdout().is_terminal();
+    println!("this machine: {}", speed::machine());
+    if args.quick {
         println!(
-            "== {game}: {} episodes of at most {} steps, blocks of {}, seeds {:?} ==",
-            params.episodes, params.max_episode_len, params.save_rate, args.seeds
+            "--quick: tiny runs and short timings; the figures show the output, not the speed"
         );
-        let runs = study::train_seeds(&params, game.as_str(), &args.seeds, &args.out, &mut |_| {
-            Box::new(())
-        })?;
-        for r in &runs {
-            let blocks: Vec<String> = r.blocks.iter().map(|b| fmt_agents(&b.agents)).collect();
-            println!(
-                "seed {}: {:.2} s  blocks {}",
-                r.seed,
-                r.summary.seconds,
-                blocks.join(" ")
-            );
-            if let Some(b) = r.blocks.last() {
-                println!("        final block {}", fmt_agents(&b.agents));
+    }
+    for &game in &args.games {
+        let params = benchmark_params(game, args.quick);
+        println!(
+            "== {game}: {} episodes of at most {} steps, blocks of {}, batch {}, seeds {:?} ==",
+            params.episodes,
+            params.max_episode_len,
+            params.save_rate,
+            params.batch_size,
+            args.seeds
+        );
+        let mut runs = Vec::with_capacity(args.seeds.len());
+        // One seed per call, so each seed's line comes as soon as it finishes.
+        for &seed in &args.seeds {
+            let mut observer = |s: u64| -> Box<dyn TrainObserver> {
+                let mut p = Progress::new(params.episodes, 0, game, quiet)
+                    .labelled(format!("{game} seed {s}"));
+                // The trainer drops it at the end of the run: that takes the bar off the screen.
+                p.bar = p.bar.clone().with_finish(ProgressFinish::AndClear);
+                Box::new(p)
+            };
+            let done =
+                study::train_seeds(&params, game.as_str(), &[seed], &args.out, &mut observer)?;
+            for r in &done {
+                let m = &r.summary;
+                println!(
+                    "seed {}: {} episodes, {} steps in {:.2} s: {:.0} episodes/s, {:.0} steps/s",
+                    r.seed,
+                    m.episodes,
+                    m.train_step,
+                    m.seconds,
+                    m.episodes as f64 / m.seconds,
+                    m.train_step as f64 / m.seconds
+                );
+                let blocks: Vec<String> = r.blocks.iter().map(|b| fmt_agents(&b.agents)).collect();
+                println!("        blocks {}", blocks.join(" "));
+                if let Some(b) = r.blocks.last() {
+                    println!("        final block {}", fmt_agents(&b.agents));
+                }
             }
+            runs.extend(done);
         }
         let secs: Vec<f64> = runs.iter().map(|r| r.summary.seconds).collect();
         let total: f64 = secs.iter().sum();
+        let per_run = total / runs.len().max(1) as f64;
         println!(
-            "wall time: {total:.2} s for {} seeds ({:.2} s per run)",
-            runs.len(),
-            total / runs.len().max(1) as f64
+            "wall time: {total:.2} s for {} seeds ({per_run:.2} s per run)",
+            runs.len()
         );
-        println!("original code on this machine: {}", reference_line(game));
+
+        let config = params.learner_config();
+        let round = speed::RoundSpeed::measure(game.obs_dims(), &config, effort)?;
+        let two = round.two_threads.map_or(String::new(), |t| {
+            format!("{:.3} ms on 2 threads, ", t * 1e3)
+        });
+        let load = speed::load_average()
+            .map(|l| format!(", load average {l}"))
+            .unwrap_or_default();
+        println!(
+            "update round (batch {}, measured now{load}): {two}{:.3} ms on 1 thread; sgemm floor of its {} products {:.3} ms on 1 thread ({:.1} GFLOP/s; all products {:.3} ms); round / floor {} on 1 thread",
+            config.batch_size,
+            round.one_thread * 1e3,
+            round.floor.products.len(),
+            round.floor.sgemm_seconds() * 1e3,
+            round.floor.sgemm_gflops(),
+            round.floor.all_seconds() * 1e3,
+            round.over_floor().map_or("-".into(), |r| format!("{r:.2}"))
+        );
+
+        let original = original_curve(game).map_err(|e| {
+            anyhow::anyhow!(
+                "{ORIGINAL_CURVES_SOURCE} (built into the program): {e}; rebuild from an intact checkout"
+            )
+        })?;
+        println!(
+            "original code ({ORIGINAL_CURVES_SOURCE}: {}):",
+            original_provenance()
+        );
+        let blocks: Vec<String> = original.iter().map(|b| fmt_agents(&b.agents)).collect();
+        println!(
+            "        blocks {}; {} episodes in {:.1} s (the sum of its blocks' seconds)",
+            blocks.join(" "),
+            reference::total_episodes(&original),
+            reference::total_seconds(&original)
+        );
+        if let Some(x) = reference::original_over_ours(&original, per_run, params.episodes) {
+            println!(
+                "original / ours, per episode: {x:.1}x ({:.1} s for {} episodes against {per_run:.2} s for {}; measured on different occasions: it holds for this machine only if the original ran on it)",
+                reference::total_seconds(&original),
+                reference::total_episodes(&original),
+                params.episodes
+            );
+        }
+
         if game == GameName::RangerPoacherUav {
             for r in &runs {
                 println!(
-                    "seed {} against the baselines ({} deterministic episodes each):",
-                    r.seed, args.eval_episodes
+                    "seed {} against the baselines ({eval_episodes} deterministic episodes each):",
+                    r.seed
                 );
                 let rows = crossplay(
                     &baseline_matchups(r.dir()),
-                    args.eval_episodes,
+                    eval_episodes,
                     777,
                     params.max_episode_len,
                 )?;
@@ -280,7 +377,7 @@ struct TrainArgs {
     config: Option<PathBuf>,
     /// Game: simple or ranger_poacher_uav (default ranger_poacher_uav).
     #[arg(long)]
-    scenario: Option<String>,
+    scenario: Option<GameName>,
     /// Episodes to train.
     #[arg(long)]
     episodes: Option<u64>,
@@ -347,7 +444,7 @@ impl TrainArgs {
                 o.insert(k.to_string(), v);
             }
         };
-        put("scenario", self.scenario.as_ref().map(|v| json!(v)));
+        put("scenario", self.scenario.map(|v| json!(v.as_str())));
         put("episodes", self.episodes.map(|v| json!(v)));
         put("max_episode_len", self.max_episode_len.map(|v| json!(v)));
         put("save_rate", self.save_rate.map(|v| json!(v)));
@@ -369,11 +466,17 @@ impl TrainArgs {
     }
 }
 
-/// Shows training progress: a bar with episodes/s, ETA and recent rewards, and a line per block.
+/// Shows training progress: a bar with episodes/s, ETA and recent rewards, and a line per
+/// block with its rewards and, in ranger_poacher_uav, how its episodes ended.
 struct Progress {
     bar: ProgressBar,
+    game: GameName,
     names: &'static [&'static str],
     recent: Vec<Vec<f64>>,
+    /// Episodes of the open block that ended caught, captured, by time-out.
+    outcomes: [u64; 3],
+    /// Put before each block line (several runs share one output).
+    label: String,
     start: Instant,
 }
 
@@ -394,16 +497,31 @@ impl Progress {
         let names = run::agent_names(game);
         Self {
             bar,
+            game,
             names,
             recent: vec![Vec::new(); names.len()],
+            outcomes: [0; 3],
+            label: String::new(),
             start: Instant::now(),
         }
+    }
+
+    /// The same, with `label` before each block line.
+    fn labelled(mut self, label: String) -> Self {
+        self.label = label;
+        self
     }
 }
 
 impl TrainObserver for Progress {
     fn episode(&mut self, outcome: &EpisodeOutcome, _train_step: u64) {
         self.bar.inc(1);
+        let k = match outcome.ending {
+            Ending::PoacherCaught { .. } => 0,
+            Ending::AnimalCaptured { .. } => 1,
+            Ending::TimeOut { .. } => 2,
+        };
+        self.outcomes[k] += 1;
         for (r, v) in self.recent.iter_mut().zip(&outcome.returns) {
             r.push(*v);
             if r.len() > 100 {
@@ -424,8 +542,22 @@ impl TrainObserver for Progress {
 
     fn block(&mut self, block: &Block, _learner: &Maddpg) {
         let agents: Vec<String> = block.agents.iter().map(|a| format!("{a:.3}")).collect();
+        // simple has no catch or capture: every episode ends by the time limit.
+        let outcomes = match self.game {
+            GameName::RangerPoacherUav => {
+                let [c, a, t] = self.outcomes;
+                format!(", episodes caught {c}, captured {a}, time-out {t}")
+            }
+            GameName::Simple => String::new(),
+        };
+        self.outcomes = [0; 3];
+        let label = if self.label.is_empty() {
+            String::new()
+        } else {
+            format!("{}: ", self.label)
+        };
         let line = format!(
-            "steps: {}, episodes: {}, mean episode reward: {:.3}, agent episode reward: [{}], time: {:.1} s ({:.1} s total)",
+            "{label}steps: {}, episodes: {}, mean episode reward: {:.3}, agent episode reward: [{}]{outcomes}, time: {:.1} s ({:.1} s total)",
             block.train_step,
             block.episode,
             block.total,
@@ -493,7 +625,7 @@ fn train(args: &TrainArgs) -> Result<()> {
     };
     let done = resume.as_ref().map_or(0, |c| c.log.episodes_done());
     println!(
-        "training {} for {} episodes (seed {}, reward {:?}) into {}",
+        "training {} for {} episodes (seed {}, reward {}) into {}",
         params.scenario,
         params.episodes,
         params.seed,
@@ -568,9 +700,10 @@ struct RenderArgs {
     /// Seed of the episodes' starting positions (and of random policies).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Time limit of an episode in steps.
-    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..))]
-    max_episode_len: u32,
+    /// Time limit of an episode in steps (default: the game's, 25 for simple, 50 for
+    /// ranger_poacher_uav).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    max_episode_len: Option<u32>,
     /// Image side in pixels.
     #[arg(long, default_value_t = 700)]
     size: u32,
@@ -583,7 +716,11 @@ struct RenderArgs {
 }
 
 fn render(args: &RenderArgs) -> Result<()> {
-    let mut env = Env::new(args.scenario, args.seed, args.max_episode_len);
+    // The game's own time limit unless asked otherwise, as train and eval use.
+    let limit = args
+        .max_episode_len
+        .unwrap_or(TrainParams::for_game(args.scenario).max_episode_len);
+    let mut env = Env::new(args.scenario, args.seed, limit);
     let mut policies = args.roster.policies(args.scenario, args.seed);
     let camera = Camera {
         width: args.size,
@@ -638,6 +775,12 @@ fn error_chain(e: &anyhow::Error) -> String {
 }
 
 fn main() -> ExitCode {
+    // A reader that goes away (`maddpg train | head -1`) ends the program as it ends any
+    // Unix tool, instead of a panic in println!: Rust ignores SIGPIPE unless told not to.
+    // SAFETY: setting a signal's disposition to its default, before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Render(args) => render(args),

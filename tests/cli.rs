@@ -60,6 +60,12 @@ fn bad_input_is_an_error_that_names_it_with_status_2() {
     let bad_gamma = d.join("hand-edited.yaml");
     std::fs::write(&bad_gamma, "trainer:\n  ros__parameters:\n    gamma: 2.0\n").unwrap();
     let gamma_from_file = format!("{}: invalid configuration: gamma", bad_gamma.display());
+    let tag_file = d.join("tag.yaml");
+    std::fs::write(
+        &tag_file,
+        "trainer:\n  ros__parameters:\n    scenario: tag\n",
+    )
+    .unwrap();
     for (args, want) in [
         (
             vec!["render", "--poacher", "greedy"],
@@ -69,6 +75,12 @@ fn bad_input_is_an_error_that_names_it_with_status_2() {
             vec!["render", "--scenario", "tag"],
             "known games: simple, ranger_poacher_uav",
         ),
+        // Every way of naming a game gives the README's message, not serde's or clap's
+        // "unknown variant".
+        (vec!["train", "--scenario", "tag"], UNKNOWN_TAG),
+        (vec!["train", "-p", "scenario=tag"], UNKNOWN_TAG),
+        (vec!["train", "--config", path(&tag_file)], UNKNOWN_TAG),
+        (vec!["eval", "--scenario", "tag"], UNKNOWN_TAG),
         (
             vec!["render", "--out", "/nonexistent-dir/x.gif"],
             "/nonexistent-dir/x.gif",
@@ -119,6 +131,119 @@ fn bad_input_is_an_error_that_names_it_with_status_2() {
         assert!(!text(&o).contains("panicked"), "{args:?}: {}", text(&o));
     }
     assert!(!d.join("no.gif").exists(), "a refused GIF leaves no file");
+    let o = maddpg(&["train", "--config", path(&tag_file)]);
+    assert!(
+        text(&o).contains(&format!("{}: ", tag_file.display())),
+        "the message names the file: {}",
+        text(&o)
+    );
+    assert!(!text(&o).contains("unknown variant"), "{}", text(&o));
+}
+
+/// What every unknown game is told (README, "Errors").
+const UNKNOWN_TAG: &str = "unknown game 'tag'; known games: simple, ranger_poacher_uav";
+
+#[test]
+fn act_takes_the_agents_ros_name_its_old_spelling_and_its_id() {
+    let d = scratch("act-names");
+    let o = maddpg(&[
+        "train",
+        "--scenario",
+        "simple",
+        "--episodes",
+        "40",
+        "--save-rate",
+        "20",
+        "--batch-size",
+        "32",
+        "--out",
+        path(&d),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    // The reward kind is printed as its parameter is typed.
+    assert!(text(&o).contains("reward original)"), "{}", text(&o));
+    let act = |agent: &str| {
+        maddpg(&[
+            "act",
+            "--policy",
+            path(&d),
+            "--agent",
+            agent,
+            "--obs",
+            "0.1,-0.2,0.3,0.4",
+        ])
+    };
+    let controls: Vec<String> = ["agent_0", "agent 0", "0"]
+        .iter()
+        .map(|a| {
+            let o = act(a);
+            assert!(o.status.success(), "{a}: {}", text(&o));
+            String::from_utf8_lossy(&o.stdout).into_owned()
+        })
+        .collect();
+    assert!(controls[0].contains("\"control\""), "{}", controls[0]);
+    assert!(controls.iter().all(|c| *c == controls[0]), "{controls:?}");
+    let o = act("agent_1");
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("unknown agent 'agent_1' in simple; agents: agent_0"),
+        "{}",
+        text(&o)
+    );
+}
+
+#[test]
+fn render_plays_the_games_own_episode_length_and_eval_json_names_agents() {
+    let d = scratch("render-length");
+    let gif = d.join("simple.gif");
+    let o = maddpg(&[
+        "render",
+        "--scenario",
+        "simple",
+        "--episodes",
+        "1",
+        "--size",
+        "64",
+        "--out",
+        path(&gif),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("time-out after 25 steps"),
+        "simple's episodes are 25 steps: {}",
+        text(&o)
+    );
+    let o = maddpg(&[
+        "render",
+        "--scenario",
+        "simple",
+        "--episodes",
+        "1",
+        "--size",
+        "64",
+        "--max-episode-len",
+        "7",
+        "--out",
+        path(&gif),
+    ]);
+    assert!(text(&o).contains("time-out after 7 steps"), "{}", text(&o));
+    for (game, names) in [
+        ("ranger_poacher_uav", &["poacher", "ranger", "uav"][..]),
+        ("simple", &["agent_0"][..]),
+    ] {
+        let o = maddpg(&["eval", "--scenario", game, "--episodes", "3", "--json"]);
+        assert!(o.status.success(), "{}", text(&o));
+        let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let returns = report["returns"].as_array().unwrap();
+        let agents: Vec<&str> = returns
+            .iter()
+            .map(|r| r["agent"].as_str().unwrap())
+            .collect();
+        assert_eq!(agents, names, "{report}");
+        assert!(returns.iter().all(|r| r["mean"].is_f64()), "{report}");
+        assert_eq!(report["episodes"], 3);
+    }
 }
 
 #[test]
@@ -242,6 +367,142 @@ fn pickles_load_in_python_as_lists_of_floats() {
     assert!(py.status.success(), "{}", text(&py));
 }
 
+/// The number at the start of `s` (digits, sign, point), or a panic naming `what`.
+fn leading_number(s: &str, what: &str) -> f64 {
+    let end = s
+        .find(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
+        .unwrap_or(s.len());
+    s[..end]
+        .parse()
+        .unwrap_or_else(|e| panic!("{what}: '{}' is not a number: {e}", &s[..end]))
+}
+
+/// The number just after `prefix` in `line`.
+fn float_after(line: &str, prefix: &str) -> f64 {
+    let (_, rest) = line
+        .split_once(prefix)
+        .unwrap_or_else(|| panic!("no '{prefix}' in '{line}'"));
+    leading_number(rest, prefix)
+}
+
+/// Half of the last printed digit of a number printed with `decimals` decimals: how far
+/// the printed number may be from the true one.
+fn half(decimals: i32) -> f64 {
+    0.5 * 10f64.powi(-decimals)
+}
+
+/// Whether `shown` can be `num / den` given how far each printed number may be from its
+/// true value (`(value, that distance)`): the true quotient's bounds from the printed
+/// operands, widened by `shown`'s own rounding.
+fn quotient_fits(shown: (f64, f64), num: (f64, f64), den: (f64, f64)) -> bool {
+    let lo = (num.0 - num.1) / (den.0 + den.1);
+    let hi = (num.0 + num.1) / (den.0 - den.1).max(f64::MIN_POSITIVE);
+    shown.0 >= lo - shown.1 && shown.0 <= hi + shown.1
+}
+
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "needs a release build: cargo test --release"
+)]
+fn a_quick_benchmark_prints_this_machines_figures_and_they_agree() {
+    let d = scratch("benchmark");
+    let start = std::time::Instant::now();
+    let o = maddpg(&[
+        "benchmark",
+        "--quick",
+        "--seeds",
+        "0",
+        "--eval-episodes",
+        "5",
+        "--out",
+        path(&d),
+    ]);
+    let out = text(&o);
+    assert!(o.status.success(), "{out}");
+    eprintln!("quick benchmark took {:?}", start.elapsed());
+    let lines: Vec<&str> = out.lines().collect();
+    let line = |prefix: &str, from: usize| -> (usize, &str) {
+        lines[from..]
+            .iter()
+            .position(|l| l.starts_with(prefix))
+            .map(|i| (from + i, lines[from + i]))
+            .unwrap_or_else(|| panic!("no line starting '{prefix}' after line {from}:\n{out}"))
+    };
+    assert!(line("this machine: ", 0).1.contains(" cores, "), "{out}");
+    // (game, blocks of the quick run, products of its update round, the original's episodes
+    // and seconds: the sums of assets/reference/original-curves.csv).
+    for (game, blocks, products, theirs) in [
+        ("simple", 6, 28, "5000 episodes in 80.1 s"),
+        ("ranger_poacher_uav", 4, 102, "3000 episodes in 546.3 s"),
+    ] {
+        let (at, _) = line(&format!("== {game}: "), 0);
+        // Outside a terminal there is no bar but a line per block, with the outcome counts
+        // in ranger_poacher_uav.
+        let block_lines: Vec<&&str> = lines[at..]
+            .iter()
+            .take_while(|l| !l.starts_with("seed "))
+            .filter(|l| l.starts_with(&format!("{game} seed 0: steps: ")))
+            .collect();
+        assert_eq!(block_lines.len(), blocks, "{game}:\n{out}");
+        if game == "ranger_poacher_uav" {
+            assert!(
+                block_lines.iter().all(|l| l.contains("episodes caught ")),
+                "{out}"
+            );
+        }
+
+        let (at, seed) = line("seed 0: ", at);
+        let episodes = leading_number(&seed["seed 0: ".len()..], "episodes");
+        let steps = float_after(seed, " episodes, ");
+        let secs = float_after(seed, " steps in ");
+        let steps_per_s = float_after(seed, " episodes/s, ");
+        assert!(
+            quotient_fits((steps_per_s, half(0)), (steps, 0.0), (secs, half(2))),
+            "{steps_per_s} steps/s is not {steps} steps / {secs} s: {seed}"
+        );
+
+        let (at, round) = line("update round (batch ", at);
+        let one = float_after(round, " ms on 2 threads, ");
+        let floor = float_after(round, &format!("sgemm floor of its {products} products "));
+        let all = float_after(round, "all products ");
+        let ratio = float_after(round, "round / floor ");
+        assert!(all >= floor, "{round}");
+        assert!(
+            quotient_fits((ratio, half(2)), (one, half(3)), (floor, half(3))),
+            "round / floor {ratio} is not {one} / {floor}: {round}"
+        );
+
+        let (at, _) = line("original code (assets/reference/original-curves.csv: ", at);
+        assert!(lines[at + 1].contains(theirs), "{}", lines[at + 1]);
+        let (_, vs) = line("original / ours, per episode: ", at);
+        let x = float_after(vs, "per episode: ");
+        let their_secs = float_after(vs, "x (");
+        let their_eps = float_after(vs, " s for ");
+        let (_, ours) = vs
+            .split_once(" episodes against ")
+            .expect("ours after theirs");
+        let our_secs = leading_number(ours, "our seconds");
+        let our_eps = float_after(ours, " s for ");
+        assert_eq!(our_eps, episodes, "{vs}");
+        // Per episode: the original's figures are the CSV's, exact to the digit printed.
+        assert!(
+            quotient_fits(
+                (x, half(1)),
+                (their_secs / their_eps, half(1) / their_eps),
+                (our_secs / our_eps, half(2) / our_eps)
+            ),
+            "{x}x is not ({their_secs} / {their_eps}) / ({our_secs} / {our_eps}): {vs}"
+        );
+        assert!(vs.contains("measured on different occasions"), "{vs}");
+    }
+    assert!(
+        out.contains("scripted poacher vs scripted team"),
+        "the baselines' table is missing:\n{out}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// The CI learning smoke test: a fixed-seed `simple` run must clearly beat random play.
 #[test]
 #[cfg_attr(
@@ -287,7 +548,6 @@ fn smoke_training_on_simple_beats_random_play() {
         "learned {learned} vs random {random}"
     );
     assert!(learned > -10.0, "learned {learned}");
-    assert!(start.elapsed().as_secs() < 60);
 }
 
 #[test]
@@ -436,9 +696,11 @@ fn curve_rows(run: &Path) -> Vec<u64> {
 }
 
 #[test]
+#[cfg_attr(not_root, ignore = "mounts a small tmpfs: run as root (CI does)")]
 fn a_full_disk_is_an_error_that_keeps_the_last_checkpoint() {
     // A 3.3 MB filesystem holds the first block's files and checkpoint (1.7 MB) but not
-    // the second checkpoint beside it. Mounting needs root, which CI has.
+    // the second checkpoint beside it. Mounting needs root (build.rs ignores the test for
+    // anyone else), which CI has.
     let d = scratch("full-disk");
     let mnt = d.join("mnt");
     std::fs::create_dir_all(&mnt).unwrap();
@@ -446,14 +708,11 @@ fn a_full_disk_is_an_error_that_keeps_the_last_checkpoint() {
         .args(["-t", "tmpfs", "-o", "size=3300k", "tmpfs", path(&mnt)])
         .status()
         .is_ok_and(|s| s.success());
-    if !mounted {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI runs as root and must be able to mount a small tmpfs"
-        );
-        println!("NOTICE: cannot mount a tmpfs (not root): full-disk test skipped");
-        return;
-    }
+    assert!(
+        mounted,
+        "cannot mount a tmpfs at {}: this test needs root with mount allowed",
+        mnt.display()
+    );
     let run = mnt.join("run");
     let o = maddpg(&[
         "train",

@@ -8,7 +8,8 @@ use std::process::Command;
 
 use common::{maddpg, scratch, text};
 
-/// A Python with numpy: the Jazzy venv CI builds (`JAZZY_VENV`), else `python3`.
+/// A Python with numpy: the Jazzy venv CI builds (`JAZZY_VENV`), else `python3`. The
+/// test is ignored where build.rs found neither.
 fn python_with_numpy() -> Option<PathBuf> {
     let mut candidates = Vec::new();
     if let Some(v) = std::env::var_os("JAZZY_VENV") {
@@ -24,19 +25,20 @@ fn python_with_numpy() -> Option<PathBuf> {
 }
 
 #[test]
+#[cfg_attr(
+    no_numpy,
+    ignore = "needs a Python with numpy: python3 -m pip install numpy, or JAZZY_VENV (scripts/jazzy-venv)"
+)]
 fn numpy_example_computes_the_rust_policys_control() {
-    let Some(py) = python_with_numpy() else {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI must provide numpy (the Jazzy venv of .ci/run)"
-        );
-        eprintln!("NOTICE: no Python with numpy here; the policy example check did not run");
-        return;
-    };
+    let py = python_with_numpy().expect(
+        "no Python with numpy (JAZZY_VENV's or python3): python3 -m pip install numpy, \
+         or make the venv with scripts/jazzy-venv (CI does)",
+    );
     let d = scratch("policy-example");
     for (game, agents, dim) in [
         ("ranger_poacher_uav", &["poacher", "ranger", "uav"][..], 34),
-        ("simple", &["agent 0"][..], 4),
+        // agent_0 is the name users type; the original's `agent 0` still works.
+        ("simple", &["agent_0", "agent 0"][..], 4),
     ] {
         let run = d.join(game);
         let o = maddpg(&[
@@ -105,4 +107,29 @@ fn numpy_example_computes_the_rust_policys_control() {
             }
         }
     }
+}
+
+#[test]
+fn numpy_example_without_numpy_says_how_to_get_it() {
+    // A numpy that fails to import stands in for a Python without one, wherever the test
+    // runs (a stock python3 may or may not have numpy).
+    let d = scratch("policy-example-no-numpy");
+    std::fs::create_dir_all(d.join("numpy")).unwrap();
+    std::fs::write(
+        d.join("numpy/__init__.py"),
+        "raise ImportError('No module named numpy')\n",
+    )
+    .unwrap();
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/policy_numpy.py");
+    let o = Command::new("python3")
+        .arg(&example)
+        .args(["runs/none", "ranger", "0"])
+        .env("PYTHONPATH", &d)
+        .output()
+        .expect("python3 is needed to run the numpy example");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert_eq!(err.lines().count(), 1, "one line, no traceback: {err}");
+    assert!(err.contains("needs numpy"), "{err}");
+    assert!(err.contains("python3 -m pip install numpy"), "{err}");
 }

@@ -35,6 +35,28 @@ fn num(s: &str) -> f64 {
         .unwrap_or_else(|e| panic!("'{s}' is not a number: {e}"))
 }
 
+/// Per game of `assets/reference/original-curves.csv`: the sum of its `block_seconds` and
+/// its last block's episode, read from the file here, not through the program.
+fn original_seconds_and_episodes() -> HashMap<String, (f64, u64)> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/reference/original-curves.csv");
+    let t = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = t.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let (scenario, episode, seconds) = (
+        col(&header, "scenario"),
+        col(&header, "episode"),
+        col(&header, "block_seconds"),
+    );
+    let mut out: HashMap<String, (f64, u64)> = HashMap::new();
+    for l in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        let e = out.entry(f[scenario].to_string()).or_insert((0.0, 0));
+        e.0 += num(f[seconds]);
+        e.1 = num(f[episode]) as u64;
+    }
+    out
+}
+
 /// Width and height from a PNG's IHDR, after checking the signature.
 fn png_size(path: &Path) -> (u32, u32) {
     let b = std::fs::read(path).unwrap();
@@ -194,8 +216,14 @@ fn quick_reproduction_writes_every_file_and_a_consistent_report() {
     let simple_final = num(&rows[0][mean]);
     assert_eq!(rows[0][0], "simple");
 
-    let (_, times) = csv(&out.join("times.csv"));
+    let (times_h, times) = csv(&out.join("times.csv"));
+    assert_eq!(
+        times_h,
+        ["stage", "seed", "episodes", "steps", "seconds"],
+        "times.csv header"
+    );
     assert_eq!(times.last().unwrap()[0], "total");
+    let seconds = col(&times_h, "seconds");
 
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     for section in [
@@ -233,7 +261,12 @@ fn quick_reproduction_writes_every_file_and_a_consistent_report() {
     }
     // Numbers in the report are the CSVs' numbers.
     let s = format!("{simple_final:.3}");
-    assert!(md.contains(&format!("| simple | agent 0 | {s} [")), "{s}");
+    assert!(md.contains(&format!("| simple | agent_0 | {s} [")), "{s}");
+    // The reward each experiment trained on, spelled as the parameter a user types.
+    for row in ["| simple | original |", "| ranger_poacher_uav | shaped |"] {
+        assert!(md.contains(row), "report.md lacks '{row}'");
+    }
+    assert!(!md.contains("Original |") && !md.contains("Shaped |"));
     let uu = &pooled[&("unshaped".to_string(), "unshaped".to_string())];
     let c = format!(
         "{:.3} [{:.3}, {:.3}]",
@@ -245,8 +278,54 @@ fn quick_reproduction_writes_every_file_and_a_consistent_report() {
         md.contains(&format!("| unshaped poacher | {c} |")),
         "caught rate {c} of unshaped vs unshaped not in the report"
     );
-    let total = num(&times.last().unwrap()[1]);
+    let total = num(&times.last().unwrap()[seconds]);
     assert!(md.contains(&format!("Total, start to report: {total:.1} s")));
+
+    // The wall-time table recomputes from times.csv and the original's reference CSV: each
+    // experiment's per-seed mean [min, max], and the original / ours ratio per episode.
+    let reference = original_seconds_and_episodes();
+    for (name, game) in [
+        ("simple", "simple"),
+        ("ranger_poacher_uav", "ranger_poacher_uav"),
+        ("ranger_poacher_uav_shaped", "ranger_poacher_uav"),
+    ] {
+        let stage = format!("train_{name}");
+        let seeds: Vec<&Vec<String>> = times
+            .iter()
+            .filter(|r| r[0] == stage && r[1] != "all")
+            .collect();
+        assert_eq!(seeds.len(), 2, "{stage}: a row per seed in times.csv");
+        let secs: Vec<f64> = seeds.iter().map(|r| num(&r[seconds])).collect();
+        let episodes = num(&seeds[0][2]) as u64;
+        assert!(seeds.iter().all(|r| num(&r[2]) as u64 == episodes));
+        assert!(seeds.iter().all(|r| num(&r[3]) >= num(&r[2])), "{stage}");
+        let mean = secs.iter().sum::<f64>() / secs.len() as f64;
+        let lo = secs.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = secs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let all = times
+            .iter()
+            .find(|r| r[0] == stage && r[1] == "all")
+            .unwrap_or_else(|| panic!("{stage}: no row for all seeds"));
+        assert!(num(&all[seconds]) >= hi, "{all:?}");
+        let (theirs, theirs_episodes) = reference[game];
+        let ratio = (theirs / theirs_episodes as f64) / (mean / episodes as f64);
+        let row = format!(
+            "| {name} | 2 | {episodes} | {:.1} s | {mean:.1} s [{lo:.1}, {hi:.1}] | {theirs:.1} s for {theirs_episodes} episodes",
+            num(&all[seconds])
+        );
+        let line = md
+            .lines()
+            .find(|l| l.starts_with(&row))
+            .unwrap_or_else(|| panic!("report.md has no row '{row}'"));
+        assert!(
+            line.contains(&format!("| {ratio:.1}x |")),
+            "{name}: ratio {ratio:.1}x from times.csv and the reference CSV, report says {line}"
+        );
+    }
+    assert!(
+        md.contains("80.1 s for 5000 episodes") && md.contains("546.3 s for 3000 episodes"),
+        "the original's times are the sums of the reference CSV's block_seconds"
+    );
     let _ = std::fs::remove_dir_all(&out);
 }
 

@@ -68,17 +68,18 @@ fn package_xml_depends_on_every_package_used() {
     for m in all_messages().iter().filter(|m| m.package == PACKAGE) {
         for (_, ty) in m.fields {
             if let Some((pkg, _)) = ty.split_once('/')
-                && pkg != PACKAGE {
-                    assert!(
-                        xml.contains(&format!("<depend>{pkg}</depend>")),
-                        "package.xml lacks <depend>{pkg}</depend> ({} uses {ty})",
-                        m.type_name
-                    );
-                    assert!(
-                        cmake.contains(&format!("find_package({pkg} REQUIRED)")),
-                        "CMakeLists.txt lacks find_package({pkg} REQUIRED)"
-                    );
-                }
+                && pkg != PACKAGE
+            {
+                assert!(
+                    xml.contains(&format!("<depend>{pkg}</depend>")),
+                    "package.xml lacks <depend>{pkg}</depend> ({} uses {ty})",
+                    m.type_name
+                );
+                assert!(
+                    cmake.contains(&format!("find_package({pkg} REQUIRED)")),
+                    "CMakeLists.txt lacks find_package({pkg} REQUIRED)"
+                );
+            }
         }
     }
 }

@@ -44,7 +44,7 @@ pub fn scenario_decl() -> ParamDecl {
         "scenario",
         ParameterValue::String("ranger_poacher_uav".into()),
     )
-    .one_of(&["simple", "ranger_poacher_uav"])
+    .one_of_named("game", &GameName::ALL.map(GameName::as_str))
     .read_only(true)
     .description("The game")
 }

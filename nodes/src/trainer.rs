@@ -45,8 +45,9 @@ pub fn params(game: GameName) -> ParamTable {
     }
     t.constrain(
         "scenario",
-        crate::Constraint::OneOf(vec!["simple".into(), "ranger_poacher_uav".into()]),
+        crate::Constraint::OneOf(GameName::ALL.map(|g| g.as_str().to_string()).to_vec()),
     )
+    .and_then(|()| t.name_choices("scenario", "game"))
     .expect("scenario is a declared string parameter");
     let own = [
         ParamDecl::new("run_dir", ParameterValue::String(String::new()))
@@ -163,9 +164,10 @@ fn resume_dir(t: &ParamTable) -> Result<Option<PathBuf>, NodeError> {
 pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
     let params = train_params(&startup.params)?;
     if let Some(dir) = resume_dir(&startup.params)?
-        && let Some(ck) = resume_checkpoint(&dir).map_err(|e| NodeError::Run(e.to_string()))? {
-            resume_learning(&dir, ck, &params)?;
-        }
+        && let Some(ck) = resume_checkpoint(&dir).map_err(|e| NodeError::Run(e.to_string()))?
+    {
+        resume_learning(&dir, ck, &params)?;
+    }
     Ok(())
 }
 

@@ -32,10 +32,11 @@ pub fn message(bytes: &[u8]) {
         }
     }
     if let Some(w) = decode::<PolicyWeights>(bytes)
-        && let Ok(mut p) = crate::weights::policy_from_message(&w, TANH_NOISE_STD) {
-            let dim = p.obs_dim();
-            let _ = p.act(&vec![0.0; dim], true, &mut rng());
-        }
+        && let Ok(mut p) = crate::weights::policy_from_message(&w, TANH_NOISE_STD)
+    {
+        let dim = p.obs_dim();
+        let _ = p.act(&vec![0.0; dim], true, &mut rng());
+    }
     if let Some(c) = decode::<TwistStamped>(bytes) {
         let v = Vec2::new(c.twist.linear.x, c.twist.linear.y);
         if v.x.is_finite() && v.y.is_finite() {
@@ -99,9 +100,11 @@ pub fn node_parameter_file(bytes: &[u8]) {
         let Ok(identity) = NodeIdentity::new(name, namespace) else {
             continue;
         };
-        if table.load_file_bytes(bytes, "fuzz.yaml", &identity).is_ok() && name == "trainer"
-            && let Ok(p) = crate::trainer::train_params(&table) {
-                let _ = p.validate();
-            }
+        if table.load_file_bytes(bytes, "fuzz.yaml", &identity).is_ok()
+            && name == "trainer"
+            && let Ok(p) = crate::trainer::train_params(&table)
+        {
+            let _ = p.validate();
+        }
     }
 }

@@ -7,13 +7,14 @@
 //! 2. A printed table: every product of one update round for the `simple`
 //!    and ranger_poacher_uav shapes, timed one by one through the crate's
 //!    own dispatch, giving the round's GEMM floor (the sgemm products alone)
-//!    and its total product time.
+//!    and its total product time (`maddpg_learn::speed`, which `maddpg
+//!    benchmark` also prints beside the round's own time).
 
-use std::hint::black_box;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group};
 use maddpg_learn::linalg::{self, MatMut, MatRef};
+use maddpg_learn::{Config, speed};
 use nalgebra::DMatrix;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -156,126 +157,40 @@ fn small(c: &mut Criterion) {
     g.finish();
 }
 
-#[derive(Clone, Copy)]
-enum Op {
-    Fwd,
-    GradW,
-    GradX,
-}
-
-/// Every product of one update round, (op, m outputs, k inputs), mirroring `Maddpg::update`.
-fn round_products(
-    obs: &[usize],
-    act: usize,
-    head: usize,
-    hidden: &[usize],
-) -> Vec<(Op, usize, usize)> {
-    let sizes = |i: usize, o: usize| {
-        let mut s = vec![i];
-        s.extend_from_slice(hidden);
-        s.push(o);
-        s
-    };
-    let layers = |s: &[usize]| s.windows(2).map(|w| (w[1], w[0])).collect::<Vec<_>>();
-    let cin = obs.iter().sum::<usize>() + obs.len() * act;
-    let mut ps = Vec::new();
-    for &oi in obs {
-        let actor = layers(&sizes(oi, head));
-        let critic = layers(&sizes(cin, 1));
-        let fwd = |ps: &mut Vec<_>, net: &[(usize, usize)]| {
-            ps.extend(net.iter().map(|&(m, k)| (Op::Fwd, m, k)))
-        };
-        for &oj in obs {
-            fwd(&mut ps, &layers(&sizes(oj, head)));
-        }
-        fwd(&mut ps, &critic); // target critic
-        fwd(&mut ps, &critic); // critic step
-        for (l, &(m, k)) in critic.iter().enumerate() {
-            ps.push((Op::GradW, m, k));
-            if l > 0 {
-                ps.push((Op::GradX, m, k));
-            }
-        }
-        fwd(&mut ps, &actor);
-        fwd(&mut ps, &critic);
-        for (l, &(m, k)) in critic.iter().enumerate() {
-            ps.push((Op::GradX, m, if l > 0 { k } else { act }));
-        }
-        for (l, &(m, k)) in actor.iter().enumerate() {
-            ps.push((Op::GradW, m, k));
-            if l > 0 {
-                ps.push((Op::GradX, m, k));
-            }
-        }
-    }
-    ps
-}
-
-fn time_product(op: Op, m: usize, k: usize) -> f64 {
-    let mut r = ChaCha8Rng::seed_from_u64(1);
-    let w = rand_mat(&mut r, m, k);
-    let x = rand_mat(&mut r, k, B);
-    let dz = rand_mat(&mut r, m, B);
-    let bias = vec![0.0f32; m];
-    let mut out = DMatrix::<f32>::zeros(m, B);
-    let mut dw = DMatrix::<f32>::zeros(m, k);
-    let mut db = vec![0.0f32; m];
-    let mut dx = DMatrix::<f32>::zeros(k, B);
-    let mut scratch = vec![0.0f32; linalg::scratch_len(m, k)];
-    let mut run = || match op {
-        Op::Fwd => linalg::affine(mref(&w), &bias, mref(&x), mmut(&mut out), &mut scratch),
-        Op::GradW => {
-            linalg::grad_weights(mref(&dz), mref(&x), mmut(&mut dw), &mut db, &mut scratch)
-        }
-        Op::GradX => linalg::grad_input(mref(&w), mref(&dz), mmut(&mut dx), &mut scratch),
-    };
-    for _ in 0..20 {
-        run();
-    }
-    let reps = 200;
-    let t = Instant::now();
-    for _ in 0..reps {
-        run();
-    }
-    black_box((&out, &dw, &dx));
-    t.elapsed().as_secs_f64() * 1e3 / f64::from(reps)
-}
-
+/// Every product of one update round for both games' shapes, timed one by one through the
+/// crate's own dispatch by `maddpg_learn::speed` (what `maddpg benchmark` prints too).
 fn floor_table() {
+    eprintln!("this machine: {}", speed::machine());
+    let config = Config::default();
     for (name, obs) in [
         ("simple (1 agent, obs 4)", vec![4usize]),
         ("ranger_poacher_uav (3 agents, obs 34)", vec![34, 34, 34]),
     ] {
-        let ps = round_products(&obs, 2, 5, &[64, 64]);
-        let (mut gemm_ms, mut small_ms, mut gemm_flop) = (0.0, 0.0, 0.0);
-        for &(op, m, k) in &ps {
-            let ms = time_product(op, m, k);
-            // The crate's dispatch: sgemm unless a side is few outputs or few inputs.
-            let sgemm = m > linalg::FEW_OUTPUTS && k > linalg::FEW_INPUTS;
-            if std::env::var_os("KERNELS_VERBOSE").is_some() {
-                let kind = match op {
-                    Op::Fwd => "fwd",
-                    Op::GradW => "dW",
-                    Op::GradX => "dX",
-                };
+        let products = speed::config_round_products(&obs, &config);
+        let floor = speed::Floor::measure(&products, B, speed::Effort::FULL.product_reps);
+        if std::env::var_os("KERNELS_VERBOSE").is_some() {
+            for p in &floor.products {
+                let (m, k) = (p.product.outputs, p.product.inputs);
                 eprintln!(
-                    "  {kind} {m}x{k}: {ms:.4} ms, {:.1} GFLOP/s{}",
-                    2.0 * (m * k * B) as f64 / ms / 1e6,
-                    if sgemm { " sgemm" } else { "" }
+                    "  {} {m}x{k}: {:.4} ms, {:.1} GFLOP/s{}",
+                    p.product.kind.label(),
+                    p.seconds * 1e3,
+                    p.product.flop(B) / p.seconds / 1e9,
+                    if p.product.takes_sgemm(B) {
+                        " sgemm"
+                    } else {
+                        ""
+                    }
                 );
-            }
-            if sgemm {
-                gemm_ms += ms;
-                gemm_flop += 2.0 * (m * k * B) as f64;
-            } else {
-                small_ms += ms;
             }
         }
         eprintln!(
-            "{name}: {} products per round; sgemm products {gemm_ms:.3} ms ({:.1} GFLOP/s), small-dimension kernels {small_ms:.3} ms, all products {:.3} ms",
-            ps.len(),
-            gemm_flop / gemm_ms / 1e6,
-            gemm_ms + small_ms
+            "{name}: {} products per round; sgemm products {:.3} ms ({:.1} GFLOP/s), small-dimension kernels {:.3} ms, all products {:.3} ms",
+            products.len(),
+            floor.sgemm_seconds() * 1e3,
+            floor.sgemm_gflops(),
+            floor.small_seconds() * 1e3,
+            floor.all_seconds() * 1e3
         );
     }
 }

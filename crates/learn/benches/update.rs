@@ -1,82 +1,62 @@
 //! One full update round (every agent: targets, critic step, actor step,
 //! soft updates) at batch 1024 for the `simple` and ranger_poacher_uav
-//! shapes, with the round's two batch halves on one thread and on two.
+//! shapes, with the round's two batch halves on one thread and on two, and
+//! beside it the round's GEMM floor measured in the same run
+//! (`maddpg_learn::speed`, what `maddpg benchmark` prints too).
 
 use std::hint::black_box;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use criterion::measurement::WallTime;
 use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main};
-use maddpg_learn::{Algorithm, Config, Maddpg};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-
-fn warmed_learner(obs_dims: &[usize], update_threads: usize) -> Maddpg {
-    let config = Config {
-        update_threads,
-        ..Config::default()
-    };
-    let algorithms = vec![Algorithm::Maddpg; obs_dims.len()];
-    let mut m = Maddpg::new(obs_dims, &algorithms, config, 0).expect("valid shapes");
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut obs: Vec<Vec<f32>> = obs_dims.iter().map(|&d| vec![0.0; d]).collect();
-    let mut next = obs.clone();
-    while !m.warmed_up() {
-        for v in obs.iter_mut().chain(next.iter_mut()) {
-            v.iter_mut().for_each(|x| *x = rng.random_range(-1.0..1.0));
-        }
-        let acts: Vec<_> = (0..obs_dims.len())
-            .map(|i| m.act(i, &obs[i], true).unwrap())
-            .collect();
-        let rew: Vec<f32> = (0..obs_dims.len())
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect();
-        let o: Vec<&[f32]> = obs.iter().map(|v| &v[..]).collect();
-        let nx: Vec<&[f32]> = next.iter().map(|v| &v[..]).collect();
-        m.store(&o, &acts, &rew, &nx, false).unwrap();
-    }
-    m
-}
+use maddpg_learn::settings::TrainParams;
+use maddpg_learn::speed::{self, Effort, RoundSpeed};
+use maddpg_learn::{Config, Maddpg};
+use maddpg_world::GameName;
 
 fn bench_updates(c: &mut Criterion) {
+    eprintln!("this machine: {}", speed::machine());
     let mut group = c.benchmark_group("update_round");
     group
         .sample_size(20)
         .measurement_time(Duration::from_secs(8))
         .warm_up_time(Duration::from_secs(2));
-    for (shape, dims) in [
-        ("simple_1x4", vec![4]),
-        ("ranger_poacher_uav_3x34", vec![34, 34, 34]),
+    for (shape, game) in [
+        ("simple_1x4", GameName::Simple),
+        ("ranger_poacher_uav_3x34", GameName::RangerPoacherUav),
     ] {
+        let config = TrainParams::for_game(game).learner_config();
+        let dims = game.obs_dims();
+        // A plain timing as well, so the numbers are printed even under `--bench` filters.
+        let s = RoundSpeed::measure(dims, &config, Effort::FULL).expect("valid shapes");
+        eprintln!(
+            "{shape}: {:.3} ms per update round on 1 thread, {} on 2 (mean of {}); sgemm floor of its products {:.3} ms on 1 thread (all products {:.3} ms); round / floor {:.2}",
+            s.one_thread * 1e3,
+            s.two_threads
+                .map_or("-".into(), |t| format!("{:.3} ms", t * 1e3)),
+            Effort::FULL.rounds,
+            s.floor.sgemm_seconds() * 1e3,
+            s.floor.all_seconds() * 1e3,
+            s.over_floor().unwrap_or(f64::NAN)
+        );
         for threads in [1, 2] {
-            bench_one(
-                &mut group,
-                &format!("{shape}/threads_{threads}"),
-                &dims,
-                threads,
-            );
+            let config = Config {
+                update_threads: threads,
+                ..config.clone()
+            };
+            let m = speed::warmed_learner(dims, config).expect("valid shapes");
+            bench_one(&mut group, &format!("{shape}/threads_{threads}"), m);
         }
     }
     group.finish();
 }
 
-fn bench_one(group: &mut BenchmarkGroup<'_, WallTime>, name: &str, dims: &[usize], threads: usize) {
-    let mut m = warmed_learner(dims, threads);
+fn bench_one(group: &mut BenchmarkGroup<'_, WallTime>, name: &str, mut m: Maddpg) {
+    let every = m.config().update_every;
     let mut step = 0u64;
-    // A plain timing as well, so the number is printed even under `--bench` filters.
-    let rounds = 30;
-    let t0 = Instant::now();
-    for _ in 0..rounds {
-        step += 100;
-        black_box(m.update(step).expect("warmed up"));
-    }
-    eprintln!(
-        "{name}: {:.3} ms per update round (mean of {rounds})",
-        t0.elapsed().as_secs_f64() * 1e3 / rounds as f64
-    );
     group.bench_function(name, |b| {
         b.iter(|| {
-            step += 100;
+            step += every;
             black_box(m.update(step).expect("warmed up"))
         })
     });

@@ -18,6 +18,7 @@ pub mod reproduce;
 pub mod rng;
 pub mod run;
 pub mod settings;
+pub mod speed;
 pub mod study;
 pub mod tanh_head;
 pub mod train;

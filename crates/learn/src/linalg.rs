@@ -669,6 +669,13 @@ fn uses_gemm(m: usize, k: usize, n: usize) -> bool {
     m > NALGEBRA_SMALL_DIM && k > NALGEBRA_SMALL_DIM && n > NALGEBRA_SMALL_DIM
 }
 
+/// Whether a product with an `m x k` weight matrix over `n` batch columns goes to sgemm,
+/// in `affine`, `grad_weights` and `grad_input` alike; every other shape runs this
+/// module's loops. What `crate::speed` counts as a round's GEMM floor.
+pub fn takes_sgemm(m: usize, k: usize, n: usize) -> bool {
+    m > FEW_OUTPUTS && k > FEW_INPUTS && uses_gemm(m, k, n)
+}
+
 // The `*_gemm` kernels are only entered when nalgebra will take its sgemm
 // path: its own small-dimension fallback, given a transposed (strided) view,
 // trips slice-bounds preconditions in nalgebra 0.35.
@@ -826,7 +833,7 @@ fn affine_act(
     debug_assert_eq!(x.rows, k);
     debug_assert_eq!(bias.len(), m);
     debug_assert_eq!((out.rows, out.cols), (m, n));
-    if m > FEW_OUTPUTS && k > FEW_INPUTS && uses_gemm(m, k, n) {
+    if takes_sgemm(m, k, n) {
         return affine_gemm(w, bias, x, out, relu);
     }
     if m <= FEW_OUTPUTS {

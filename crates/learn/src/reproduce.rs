@@ -9,7 +9,7 @@
 //! <out>/ranger_poacher_uav.gif, ranger_poacher_uav_shaped.gif               evaluation episodes
 //! <out>/crossplay.csv     outcome rates and behaviour, per seed and pooled
 //! <out>/summary.csv       final rewards per agent beside the original's
-//! <out>/times.csv         wall time of each stage
+//! <out>/times.csv         wall time of each seed and stage
 //! <out>/report.md         the write-up
 //! <out>/runs/<experiment>-seed<k>/   each training run's folder
 //! ```
@@ -31,9 +31,7 @@ use maddpg_world::{AgentId, Env, GameName};
 
 use crate::eval::{EvalError, EvalReport, PolicySource, build_policy};
 use crate::files::write_atomic;
-use crate::plot::{
-    AGENT_COLORS, LegendPosition, PlotError, PlotSpec, Series, plot_png_with_legend,
-};
+use crate::plot::{AGENT_COLORS, PlotError, PlotSpec, Series, plot_png};
 use crate::run::RunError;
 use crate::settings::{RewardChoice, TrainParams};
 use crate::study::{SeedRun, across_seeds, train_seeds};
@@ -221,7 +219,7 @@ impl Plan {
             };
             if e.params.scenario != id.game() || e.params.reward != id.reward() {
                 return bad(format!(
-                    "experiment '{}' must train {} on reward {:?}",
+                    "experiment '{}' must train {} on reward {}",
                     id.name(),
                     id.game(),
                     id.reward()
@@ -780,7 +778,7 @@ fn write_curve_files(r: &ExperimentResult, out: &Path) -> Result<(), ReproduceEr
     let y_label = format!("mean episode reward, last {} episodes", p.save_rate);
     let png = out.join(format!("{}.png", id.name()));
     let series = curve_series(r, r.runs.len());
-    plot_png_with_legend(
+    plot_png(
         &png,
         &PlotSpec {
             title: &title,
@@ -789,68 +787,8 @@ fn write_curve_files(r: &ExperimentResult, out: &Path) -> Result<(), ReproduceEr
             size: PLOT_SIZE,
         },
         &series,
-        legend_position(&series),
     )?;
     Ok(())
-}
-
-/// The right-hand legend spot (top, middle, bottom) that covers the fewest curve points:
-/// the box takes about the right third of the width and 20 px of height per entry.
-fn legend_position(series: &[Series]) -> LegendPosition {
-    let mut pts: Vec<[f64; 2]> = Vec::new();
-    for s in series {
-        // Sample along each segment, so a line crossing the box counts too.
-        for w in s.points.windows(2) {
-            for k in 0..=20 {
-                let t = f64::from(k) / 20.0;
-                pts.push([
-                    w[0][0] + t * (w[1][0] - w[0][0]),
-                    w[0][1] + t * (w[1][1] - w[0][1]),
-                ]);
-            }
-        }
-        pts.extend(s.points.iter().copied());
-        for b in &s.band {
-            for k in 0..=10 {
-                let t = f64::from(k) / 10.0;
-                pts.push([b[0], b[1] + t * (b[2] - b[1])]);
-            }
-        }
-    }
-    let finite = |v: &f64| v.is_finite();
-    let xs: Vec<f64> = pts.iter().map(|p| p[0]).filter(finite).collect();
-    let ys: Vec<f64> = pts.iter().map(|p| p[1]).filter(finite).collect();
-    let range = |v: &[f64]| {
-        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        (lo, (hi - lo).max(1e-9))
-    };
-    let ((x0, xw), (y0, yw)) = (range(&xs), range(&ys));
-    // The plot pads y by 8% on each side; the drawing area is about 480 px high.
-    let (y0, yw) = (y0 - 0.08 * yw, yw * 1.16);
-    let h = ((series.len() as f64 * 20.0 + 16.0) / 480.0).min(0.9);
-    let boxes = [
-        (LegendPosition::LowerRight, 0.0, h + 0.03),
-        (LegendPosition::UpperRight, 0.97 - h, 1.0),
-        (
-            LegendPosition::MiddleRight,
-            0.5 - h / 2.0 - 0.02,
-            0.5 + h / 2.0 + 0.02,
-        ),
-    ];
-    let cost = |lo: f64, hi: f64| {
-        pts.iter()
-            .filter(|p| {
-                let x = (p[0] - x0) / xw;
-                let y = (p[1] - y0) / yw;
-                x >= 0.62 && y >= lo && y <= hi
-            })
-            .count()
-    };
-    boxes
-        .iter()
-        .min_by_key(|(_, lo, hi)| cost(*lo, *hi))
-        .map_or(LegendPosition::LowerRight, |b| b.0)
 }
 
 fn crossplay_table(
@@ -1044,13 +982,30 @@ fn write_summary_csv(results: &[ExperimentResult], path: &Path) -> Result<(), Re
     write_atomic(path, s.as_bytes()).map_err(|e| io_err(path, e))
 }
 
+/// The header of `times.csv`: a row per training seed (`seed` set), then per experiment
+/// (`seed` is `all`: its seeds one after another), the evaluation and the total.
+pub const TIMES_HEADER: &str = "stage,seed,episodes,steps,seconds";
+
+/// Writes `times.csv`. Seconds are written in full (the shortest text that reads back as
+/// the same number), so the report's means and ratios recompute exactly from the file.
 fn write_times_csv(r: &Reproduction, path: &Path) -> Result<(), ReproduceError> {
-    let mut s = String::from("stage,seconds\n");
+    let mut s = format!("{TIMES_HEADER}\n");
     for e in &r.experiments {
-        let _ = writeln!(s, "train_{},{:.3}", e.experiment.id.name(), e.wall_seconds);
+        let stage = format!("train_{}", e.experiment.id.name());
+        for run in &e.runs {
+            let m = &run.summary;
+            let _ = writeln!(
+                s,
+                "{stage},{},{},{},{}",
+                run.seed, m.episodes, m.train_step, m.seconds
+            );
+        }
+        let episodes: u64 = e.runs.iter().map(|r| r.summary.episodes).sum();
+        let steps: u64 = e.runs.iter().map(|r| r.summary.train_step).sum();
+        let _ = writeln!(s, "{stage},all,{episodes},{steps},{}", e.wall_seconds);
     }
-    let _ = writeln!(s, "evaluation,{:.3}", r.eval_seconds);
-    let _ = writeln!(s, "total,{:.3}", r.total_seconds);
+    let _ = writeln!(s, "evaluation,,,,{}", r.eval_seconds);
+    let _ = writeln!(s, "total,,,,{}", r.total_seconds);
     write_atomic(path, s.as_bytes()).map_err(|e| io_err(path, e))
 }
 

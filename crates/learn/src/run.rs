@@ -203,12 +203,9 @@ pub fn agent_series(params: &TrainParams, log: &RewardLog) -> Vec<Series> {
         .collect()
 }
 
-/// The agents' names, in id order.
+/// The agents' names, in id order, as users type them (`agent_0`; `poacher`, ...).
 pub fn agent_names(game: maddpg_world::GameName) -> &'static [&'static str] {
-    match game {
-        maddpg_world::GameName::Simple => &["agent 0"],
-        maddpg_world::GameName::RangerPoacherUav => &["poacher", "ranger", "uav"],
-    }
+    game.agent_names()
 }
 
 /// Writes `checkpoint.json` atomically.
@@ -303,19 +300,19 @@ pub fn resume_checkpoint(path: &Path) -> Result<Option<Checkpoint>, RunError> {
     // this folder's name: refuse it. Only the game is compared, since a resume with a
     // new --episodes, say, rewrites params.yaml before its next checkpoint.
     let listed = path.join("params.yaml");
-    if path.is_dir() {
-        if let Ok(values) = crate::settings::read_ros_params(&listed, TRAINER_NODE) {
-            let game = values.get("scenario").and_then(|v| v.as_str());
-            if let Some(game) = game.filter(|g| *g != ck.params.scenario.as_str()) {
-                return Err(RunError::Checkpoint {
-                    path: path.join("checkpoint.json"),
-                    message: format!(
-                        "checkpoint is of game '{}' but {} says '{game}': the folder mixes two runs; resume a folder holding one run's files",
-                        ck.params.scenario,
-                        listed.display()
-                    ),
-                });
-            }
+    if path.is_dir()
+        && let Ok(values) = crate::settings::read_ros_params(&listed, TRAINER_NODE)
+    {
+        let game = values.get("scenario").and_then(|v| v.as_str());
+        if let Some(game) = game.filter(|g| *g != ck.params.scenario.as_str()) {
+            return Err(RunError::Checkpoint {
+                path: path.join("checkpoint.json"),
+                message: format!(
+                    "checkpoint is of game '{}' but {} says '{game}': the folder mixes two runs; resume a folder holding one run's files",
+                    ck.params.scenario,
+                    listed.display()
+                ),
+            });
         }
     }
     Ok(Some(ck))

@@ -1,12 +1,19 @@
 //! World steps per second for both games on one core, beside the original's cost per step.
 //!
-//! `cargo bench -p maddpg-world --bench step`. The original numpy code costs about
-//! 25 us per `simple` step and 2.1 ms per `ranger_poacher_uav` step on this machine.
+//! `cargo bench -p maddpg-world --bench step`. The original numpy code's cost per step
+//! ([`original_us`]) is printed beside, with where it was measured ([`ORIGINAL_PROVENANCE`]):
+//! not by this bench nor in the same run, so a ratio of it to this bench's figures holds
+//! only on that machine.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use maddpg_world::{AgentId, Control, Env, GameName, Vec2};
+
+/// Where and when [`original_us`] was measured.
+const ORIGINAL_PROVENANCE: &str = "measured with the original code (numpy MPE) on the project's \
+     2-core machine, where assets/reference/original-curves.csv was made, on an earlier \
+     occasion (../shared/SCENARIO.md, 'Reference results measured here')";
 
 /// The original's measured cost per environment step (numpy), in microseconds.
 fn original_us(game: GameName) -> f64 {
@@ -56,7 +63,7 @@ fn bench_game(c: &mut Criterion, game: GameName, max_len: u32) {
     });
     group.finish();
     eprintln!(
-        "{}: the original (numpy) costs {} us per step on this machine",
+        "{}: the original (numpy) cost {} us per step, {ORIGINAL_PROVENANCE}",
         game,
         original_us(game)
     );

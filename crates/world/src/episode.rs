@@ -196,9 +196,10 @@ impl Env {
         self.step_in_episode = 0;
         self.returns.fill(0.0);
         if let Some(s) = &mut self.shaping
-            && let Some(t) = self.game.shaping_terms(&s.weights) {
-                s.before = t;
-            }
+            && let Some(t) = self.game.shaping_terms(&s.weights)
+        {
+            s.before = t;
+        }
     }
 
     /// Starts the next episode (after one ended, or abandoning the current one).
@@ -216,17 +217,18 @@ impl Env {
             *ret += r;
         }
         if let Some(s) = &mut self.shaping
-            && let Some(after) = self.game.shaping_terms(&s.weights) {
-                s.weights.shape(
-                    &self.rewards,
-                    &s.before,
-                    &after,
-                    report.done,
-                    s.gamma,
-                    &mut s.rewards,
-                );
-                s.before = after;
-            }
+            && let Some(after) = self.game.shaping_terms(&s.weights)
+        {
+            s.weights.shape(
+                &self.rewards,
+                &s.before,
+                &after,
+                report.done,
+                s.gamma,
+                &mut s.rewards,
+            );
+            s.before = after;
+        }
         let timed_out = self.step_in_episode >= self.max_episode_len;
         let outcome = (report.done || timed_out).then(|| self.finish(report.event));
         StepResult {

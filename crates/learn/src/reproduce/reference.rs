@@ -87,6 +87,42 @@ pub fn parse_curves(text: &str, game: GameName) -> Result<Vec<RefBlock>, String>
     Ok(out)
 }
 
+/// Where and how the reference curves were measured: the CSV's first comment line.
+pub fn original_provenance() -> &'static str {
+    ORIGINAL_CURVES_CSV
+        .lines()
+        .find_map(|l| l.strip_prefix('#'))
+        .map_or("provenance not recorded", |l| {
+            l.trim().trim_end_matches('.')
+        })
+}
+
+/// Seconds the original's training took over `blocks`: the sum of its blocks' seconds
+/// (the training loop, without the start-up before the first episode).
+pub fn total_seconds(blocks: &[RefBlock]) -> f64 {
+    blocks.iter().map(|b| b.seconds).sum()
+}
+
+/// Episodes `blocks` cover: the last block's end.
+pub fn total_episodes(blocks: &[RefBlock]) -> u64 {
+    blocks.last().map_or(0, |b| b.episode)
+}
+
+/// How many times more seconds per episode the original took than `ours_seconds` for
+/// `ours_episodes`: per episode, since the two ran different episode counts. `None`
+/// when either side has no time or no episodes.
+pub fn original_over_ours(
+    blocks: &[RefBlock],
+    ours_seconds: f64,
+    ours_episodes: u64,
+) -> Option<f64> {
+    let (theirs, theirs_episodes) = (total_seconds(blocks), total_episodes(blocks));
+    if theirs_episodes == 0 || ours_episodes == 0 || ours_seconds <= 0.0 {
+        return None;
+    }
+    Some((theirs / theirs_episodes as f64) / (ours_seconds / ours_episodes as f64))
+}
+
 /// The assignment's figure for the final reward of each agent ("about -6"; "[-0.06, 0.06, 0.06]").
 pub fn assignment_final(game: GameName) -> Vec<f64> {
     match game {
@@ -120,5 +156,25 @@ mod tests {
         let bad = "scenario,episode,block,total,agent0,block_seconds\nsimple,1,1,x,x,1\n";
         let e = parse_curves(bad, GameName::Simple).unwrap_err();
         assert!(e.contains("line 2"), "{e}");
+    }
+
+    #[test]
+    fn the_originals_times_are_the_sums_of_its_blocks() {
+        let s = original_curve(GameName::Simple).unwrap();
+        assert!(
+            (total_seconds(&s) - 80.1).abs() < 1e-9,
+            "{}",
+            total_seconds(&s)
+        );
+        assert_eq!(total_episodes(&s), 5000);
+        let r = original_curve(GameName::RangerPoacherUav).unwrap();
+        assert!((total_seconds(&r) - 546.3).abs() < 1e-9);
+        // 80.1 s for 5000 episodes against 1 s for 500: 1.602 s against 1 s per 100.
+        let ratio = original_over_ours(&s, 1.0, 500).unwrap();
+        assert!((ratio - 8.01).abs() < 1e-9, "{ratio}");
+        assert_eq!(original_over_ours(&s, 0.0, 500), None);
+        assert_eq!(original_over_ours(&[], 1.0, 500), None);
+        assert!(original_provenance().contains("2-core machine"));
+        assert!(!original_provenance().starts_with('#'));
     }
 }

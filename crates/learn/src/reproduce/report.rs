@@ -171,7 +171,7 @@ fn setup(s: &mut String, r: &Reproduction) {
         let p = &e.experiment.params;
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:?} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
             e.experiment.id.name(),
             e.experiment.id.task(),
             p.scenario,
@@ -367,12 +367,16 @@ fn times(s: &mut String, r: &Reproduction) {
     let _ = writeln!(s, "{}\n", SECTIONS[3]);
     let _ = writeln!(
         s,
-        "Wall-clock time on this machine ([times.csv](times.csv)); training runs one seed \
-         after another.\n"
+        "Wall-clock time on the machine this report was made on ([times.csv](times.csv), one \
+         row per seed and stage); training runs one seed after another. The original code's \
+         times are the sums of its blocks' seconds in `{ORIGINAL_CURVES_SOURCE}` ({}), \
+         measured on another occasion: the ratio holds for this machine only if it is that \
+         one.\n",
+        reference::original_provenance()
     );
     let _ = writeln!(
         s,
-        "| experiment | seeds | episodes per seed | wall time, all seeds | per seed: mean [min, max] | original code, one run (this machine) | original / this port, per run | assignment |"
+        "| experiment | seeds | episodes per seed | wall time, all seeds | per seed: mean [min, max] | original code, one run | original / this port, per episode | assignment |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     for e in &r.experiments {
@@ -382,16 +386,10 @@ fn times(s: &mut String, r: &Reproduction) {
         let mean = secs.iter().sum::<f64>() / n;
         let lo = secs.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = secs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let orig: f64 = e.reference.iter().map(|b| b.seconds).sum();
-        let orig_eps = e.reference.last().map_or(0, |b| b.episode);
-        // The original was timed on its own episode count; compare per episode.
-        let ours_per_episode = mean / e.experiment.params.episodes.max(1) as f64;
-        let theirs_per_episode = orig / orig_eps.max(1) as f64;
-        let ratio = if ours_per_episode > 0.0 {
-            format!("{:.1}x", theirs_per_episode / ours_per_episode)
-        } else {
-            "—".into()
-        };
+        let orig = reference::total_seconds(&e.reference);
+        let orig_eps = reference::total_episodes(&e.reference);
+        let ratio = reference::original_over_ours(&e.reference, mean, e.experiment.params.episodes)
+            .map_or("—".into(), |x| format!("{x:.1}x"));
         let which = if e.experiment.id == ExperimentId::RpuShaped {
             " (unshaped run)"
         } else {
@@ -1121,14 +1119,14 @@ fn task_3_4(s: &mut String, r: &Reproduction) {
     let scripted_clear = team
         .iter()
         .any(|(p, v)| *p == Side::Scripted && *v != Verdict::Unclear);
-    if let Some((_, k, n)) = team_seeds.iter().find(|(p, _, _)| *p == Side::Scripted) {
-        if scripted_clear {
-            let _ = write!(
-                team_line,
-                " Against the scripted poacher the shaped team's catch rate is the higher in \
+    if let Some((_, k, n)) = team_seeds.iter().find(|(p, _, _)| *p == Side::Scripted)
+        && scripted_clear
+    {
+        let _ = write!(
+            team_line,
+            " Against the scripted poacher the shaped team's catch rate is the higher in \
                  {k} of {n} training seeds."
-            );
-        }
+        );
     }
     let _ = writeln!(s, "- {team_line}");
     let _ = writeln!(s, "- {}", side_answer(&poacher, "poacher", "team"));
@@ -1309,7 +1307,10 @@ fn files(s: &mut String, r: &Reproduction) {
         s,
         "- [summary.csv](summary.csv): final rewards per agent beside the original's."
     );
-    let _ = writeln!(s, "- [times.csv](times.csv): wall time of each stage.");
+    let _ = writeln!(
+        s,
+        "- [times.csv](times.csv): wall time of each training seed (with its episodes and steps), each experiment, the evaluation and the whole run."
+    );
     for e in &r.experiments {
         for run in &e.runs {
             let rel = run
