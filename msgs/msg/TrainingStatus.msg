@@ -27,6 +27,6 @@ float32[] p_loss
 # non-finite values, unknown stream).
 uint64 rejected_messages
 
-# What the trainer is doing, e.g. "waiting" (no transitions yet), "warming_up" (filling the
-# buffer), "training", "paused" or "finished".
+# What the trainer is doing: "waiting" (no transitions yet), "warming_up" (filling the
+# buffer), "training", "finished" (every episode learned from) or "stopped" (before that).
 string state

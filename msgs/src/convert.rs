@@ -373,7 +373,7 @@ pub enum TransitionError {
 }
 
 /// Control values per agent in a [`Transition`].
-pub const CONTROL_DIM: usize = 2;
+pub const CONTROL_DIM: usize = maddpg_world::Control::DIM;
 
 /// The largest magnitude a transition's observation or reward may have. The games stay
 /// far inside it (positions of a few world units, rewards of a few units per step); a

@@ -22,6 +22,7 @@ pub mod idl;
 pub mod msg;
 pub mod ros2msg;
 mod standard;
+pub mod state;
 
 pub use convert::{ObservationError, StepMeta, TransitionError, WeightsError, agent_names};
 pub use msg::*;
@@ -30,6 +31,7 @@ pub use standard::{
     builtin_interfaces, geometry_msgs, nav_msgs, rosgraph_msgs, sensor_msgs, std_msgs,
     visualization_msgs,
 };
+pub use state::NodeState;
 
 /// One field of a message schema: its name and its ROS type (`float64`, `geometry_msgs/Point[]`).
 pub type FieldSchema = (&'static str, &'static str);

@@ -160,7 +160,8 @@ ros_message! {
         pub p_loss: Vec<f32> => "float32[]",
         /// Messages dropped for not fitting the game.
         pub rejected_messages: u64 => "uint64",
-        /// What the trainer is doing (`waiting`, `warming_up`, `training`, ...).
+        /// What the trainer is doing ([`crate::NodeState`]: `waiting`, `warming_up`,
+        /// `training`, `finished`, `stopped`).
         pub state: String => "string",
     }
 }
@@ -171,7 +172,7 @@ ros_message! {
     pub struct SimulatorStatus: "maddpg_msgs" / "SimulatorStatus" {
         /// The stream this simulator plays.
         pub stream_id: String => "string",
-        /// `running`, `paused`, `finished` or `stopped`.
+        /// [`crate::NodeState`]: `running`, `paused`, `finished` or `stopped`.
         pub state: String => "string",
         /// Steps taken.
         pub steps: u64 => "uint64",

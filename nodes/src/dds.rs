@@ -15,6 +15,7 @@ use ros2_client::{
     qos::{Durability, History, WhenFull},
 };
 
+use crate::ros_args::LogOutput;
 use crate::{NodeStartup, ParamTable, ParameterValue, StartupError};
 
 /// Why a node stopped with an error.
@@ -100,6 +101,8 @@ pub struct RosNode {
     params: Arc<Mutex<ParamTable>>,
     params_changed: Arc<AtomicU64>,
     rosout: Option<Publisher<ros2_client::Log>>,
+    /// What `--log-level` and `--enable-/--disable-*-logs` asked for.
+    log: LogOutput,
     _spinner: std::thread::JoinHandle<()>,
     _context: Context,
 }
@@ -243,7 +246,14 @@ impl RosNode {
         let mut node = context
             .new_node(name, options)
             .map_err(|e| NodeError::dds("creating the node", e))?;
-        let rosout = rosout_publisher(&mut node);
+        let log = startup
+            .args
+            .log_output(&logger_name(&identity.fully_qualified_name()));
+        let rosout = if log.rosout {
+            rosout_publisher(&mut node)
+        } else {
+            None
+        };
         let spinner = node
             .spinner()
             .map_err(|e| NodeError::dds("starting the node's services", e))?;
@@ -262,6 +272,7 @@ impl RosNode {
             params,
             params_changed,
             rosout,
+            log,
             _spinner: spinner,
             _context: context,
         })
@@ -359,10 +370,13 @@ impl RosNode {
     }
 
     fn log_at(&self, level: LogLevel, text: &str) {
-        log_line(&format!("[{}] {text}", self.fqn()));
-        // rclpy names a node's logger by its full name with dots: /poacher/policy logs as
-        // `poacher.policy`, which is what ROS 2 tools filter /rosout by.
-        let logger = self.fqn().trim_start_matches('/').replace('/', ".");
+        if (level as u8) < self.log.min.severity() {
+            return;
+        }
+        if self.log.console {
+            log_line(&format!("[{}] {text}", self.fqn()));
+        }
+        let logger = logger_name(&self.fqn());
         if let Some(w) = &self.rosout {
             // A log line that cannot be sent must not stop the node.
             let _ = w.publish(ros2_client::Log {
@@ -376,6 +390,13 @@ impl RosNode {
             });
         }
     }
+}
+
+/// The logger name of the node `fqn`, as rclpy names it: its full name with dots
+/// (`/poacher/policy` logs as `poacher.policy`), which is what ROS 2 tools filter
+/// `/rosout` and `--log-level logger:=LEVEL` by.
+fn logger_name(fqn: &str) -> String {
+    fqn.trim_start_matches('/').replace('/', ".")
 }
 
 /// Writes `line` and a newline to stderr in one write, so that the lines of the

@@ -230,6 +230,9 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
             }
             if let Some(t) = &train {
                 p.push(format!("seed:={}", t.seed.wrapping_add(1000 * s as u64)));
+                // The exploration noise is the policies' to draw: the trainer's value
+                // (file or --set) reaches them as it reaches the trainer.
+                p.push(format!("tanh_noise_std:={}", t.tanh_noise_std));
             }
             out.push(node("policy", &pns, p, false, format!("{pns}/policy")));
         }
@@ -397,6 +400,21 @@ mod tests {
                 .all(|s| s.args.contains(&"seed:=5".to_string()) && !s.main)
         );
         assert!(plan[0].main && plan[0].label == "/trainer");
+        let noisy = LaunchSpec {
+            trainer_overrides: vec!["tanh_noise_std:=0.3".into()],
+            ..spec
+        };
+        let (plan, _) = super::plan(&noisy).unwrap();
+        let policies: Vec<&ChildPlan> = plan
+            .iter()
+            .filter(|c| c.label.ends_with("/policy"))
+            .collect();
+        assert_eq!(policies.len(), 6);
+        assert!(
+            policies
+                .iter()
+                .all(|p| p.args.contains(&"tanh_noise_std:=0.3".to_string()))
+        );
     }
 
     #[test]

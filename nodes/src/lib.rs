@@ -130,6 +130,10 @@ impl NodeKind {
     /// defaults are its game's, so it reads the scenario first.
     pub fn startup(self, args: Vec<OsString>, env: RosEnv) -> Result<NodeStartup, StartupError> {
         let name = self.default_name();
+        let user_args = RosArgs::from_os_args(args.clone())?.user_args;
+        if !user_args.is_empty() {
+            return Err(RosArgsError::UnknownArguments(user_args).into());
+        }
         match self {
             NodeKind::Simulator => NodeStartup::new(args, env, name, "/", simulator::params()),
             NodeKind::Policy => NodeStartup::new(args, env, name, "/", policy::params()),
@@ -198,6 +202,29 @@ impl NodeKind {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_node_refuses_arguments_outside_ros_args() {
+        let env = RosEnv {
+            domain_id: 0,
+            discovery_range: DiscoveryRange::Localhost,
+            localhost_only_deprecated: false,
+        };
+        let args =
+            ["--typo", "--list-params", "--ros-args", "-p", "rate:=50.0"].map(OsString::from);
+        let e = NodeKind::Simulator
+            .startup(args.to_vec(), env)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with(
+                "unknown arguments '--typo' '--list-params': the node takes only ROS arguments"
+            ),
+            "{e}"
+        );
+        let fine = ["--ros-args", "-p", "rate:=50.0"].map(OsString::from);
+        NodeKind::Simulator.startup(fine.to_vec(), env).unwrap();
+    }
 
     #[test]
     fn startup_combines_remaps_environment_and_parameters() {

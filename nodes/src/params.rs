@@ -3,8 +3,9 @@
 //! `--params-file` files and `-p` assignments, and set at run time with the same checks.
 //!
 //! Loading order: the declared defaults, then every `--params-file` in command-line
-//! order (in each, the `/**` entry and then the node's own entry, keyed by its fully
-//! qualified name with or without the leading `/`, e.g. `trainer`, `/trainer`,
+//! order (in each, every entry whose key names the node, rcl's wildcards included, from
+//! the most general to the node's own: `/**`, `/**/policy`, `/*/policy`, `/s1/**`, then
+//! its fully qualified name with or without the leading `/`, e.g. `trainer`, `/trainer`,
 //! `ranger/policy`, `/ranger/policy`), then the untargeted `-p name:=value`, then
 //! `-p node:name:=value` for this node. Later sources win.
 

@@ -180,19 +180,14 @@ fn setup(t: &ParamTable, namespace: &str) -> Result<Setup, NodeError> {
     let mut policy: Option<Policy> = None;
     let file = t.get_string("weights_file").unwrap_or_default().to_string();
     if !file.is_empty() {
-        let path = Path::new(&file);
-        let path = if path.is_dir() {
-            path.join("policy.safetensors")
-        } else {
-            path.to_path_buf()
-        };
-        let set = read_policy_file(&path).map_err(|e| bad("weights_file", e.to_string()))?;
+        // A run folder or its policy file: read_policy_file resolves which.
+        let set =
+            read_policy_file(Path::new(&file)).map_err(|e| bad("weights_file", e.to_string()))?;
         if set.scenario != game {
             return Err(bad(
                 "weights_file",
                 format!(
-                    "{} holds policies of {}, this node plays {game}",
-                    path.display(),
+                    "{file} holds policies of {}, this node plays {game}",
                     set.scenario
                 ),
             ));

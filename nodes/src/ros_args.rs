@@ -89,6 +89,32 @@ impl LogLevel {
     }
 }
 
+impl LogLevel {
+    /// rcutils' severity number (`DEBUG` 10 ... `FATAL` 50; `UNSET` 0), what `/rosout`
+    /// messages carry in `level`.
+    pub fn severity(self) -> u8 {
+        match self {
+            Self::Unset => 0,
+            Self::Debug => 10,
+            Self::Info => 20,
+            Self::Warn => 30,
+            Self::Error => 40,
+            Self::Fatal => 50,
+        }
+    }
+}
+
+/// Where a node's log lines go and from what severity, as its `--ros-args` ask.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LogOutput {
+    /// Lines below this severity are dropped (rcl's default is info).
+    pub min: LogLevel,
+    /// Lines go to `/rosout` (`--disable-rosout-logs` turns it off).
+    pub rosout: bool,
+    /// Lines go to the console, stderr (`--disable-stdout-logs` turns it off).
+    pub console: bool,
+}
+
 /// One `--log-level [logger:=]LEVEL`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct LogLevelArg {
@@ -136,6 +162,14 @@ pub enum RosArgsError {
         /// It with bad bytes replaced.
         lossy: String,
     },
+    /// Arguments outside `--ros-args` that the node does not take (every setting of
+    /// these nodes is a ROS argument).
+    #[error(
+        "unknown argument{} {}: the node takes only ROS arguments, after --ros-args (-p name:=value, -r __ns:=/x, --params-file F); --list-params goes right after the node kind",
+        if .0.len() == 1 { "" } else { "s" },
+        .0.iter().map(|a| format!("'{a}'")).collect::<Vec<_>>().join(" ")
+    )]
+    UnknownArguments(Vec<String>),
     /// A flag at the end of the line without its value.
     #[error("'{flag}' needs a value: {expected}")]
     MissingValue {
@@ -198,6 +232,29 @@ impl RosArgs {
     /// Parses this process's arguments (without the program name).
     pub fn from_env() -> Result<Self, RosArgsError> {
         Self::from_os_args(std::env::args_os().skip(1))
+    }
+
+    /// The log output for a node whose logger is `logger` (rclpy's dotted name,
+    /// `poacher.policy`), as rcl settles it: the last `--log-level` naming that logger,
+    /// else the last naming none, else info (`unset` also means info); `/rosout` and the
+    /// console on unless disabled.
+    pub fn log_output(&self, logger: &str) -> LogOutput {
+        let last = |wanted: Option<&str>| {
+            self.log_levels
+                .iter()
+                .rev()
+                .find(|l| l.logger.as_deref() == wanted)
+                .map(|l| l.level)
+        };
+        let min = match last(Some(logger)).or_else(|| last(None)) {
+            None | Some(LogLevel::Unset) => LogLevel::Info,
+            Some(level) => level,
+        };
+        LogOutput {
+            min,
+            rosout: self.rosout_logs.unwrap_or(true),
+            console: self.stdout_logs.unwrap_or(true),
+        }
     }
 
     /// Parses arguments that may not be UTF-8 (without the program name).
@@ -473,6 +530,40 @@ fn parse_enclave(arg: &str) -> Result<String, RosArgsError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn log_flags_settle_the_output_as_rcl_does() {
+        let parse = |a: &[&str]| RosArgs::from_os_args(a.iter().map(OsString::from)).unwrap();
+        let plain = parse(&[]).log_output("poacher.policy");
+        assert_eq!(
+            plain,
+            LogOutput {
+                min: LogLevel::Info,
+                rosout: true,
+                console: true
+            }
+        );
+        let a = parse(&[
+            "--ros-args",
+            "--log-level",
+            "warn",
+            "--log-level",
+            "poacher.policy:=debug",
+            "--disable-rosout-logs",
+        ]);
+        assert_eq!(a.log_output("poacher.policy").min, LogLevel::Debug);
+        assert_eq!(a.log_output("simulator").min, LogLevel::Warn);
+        assert!(!a.log_output("simulator").rosout && a.log_output("simulator").console);
+        let b = parse(&[
+            "--ros-args",
+            "--log-level",
+            "unset",
+            "--disable-stdout-logs",
+        ]);
+        assert_eq!(b.log_output("trainer").min, LogLevel::Info);
+        assert!(!b.log_output("trainer").console);
+        assert_eq!(LogLevel::Warn.severity(), 30);
+    }
     use proptest::prelude::*;
     use serde_json::json;
 

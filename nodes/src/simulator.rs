@@ -16,8 +16,8 @@ use maddpg_msgs::rosgraph_msgs::Clock;
 use maddpg_msgs::std_msgs::{ColorRGBA, Header};
 use maddpg_msgs::visualization_msgs::{Marker, MarkerArray};
 use maddpg_msgs::{
-    AgentObservation, Episode, RosMessage, SimulatorStatus, StepMeta, TrainingStatus, Transition,
-    TransitionBatch, agent_names,
+    AgentObservation, Episode, NodeState, RosMessage, SimulatorStatus, StepMeta, TrainingStatus,
+    Transition, TransitionBatch, agent_names,
 };
 use maddpg_world::{AgentId, Control, Ending, Env, EpisodeOutcome, GameName, Vec2};
 use ros2_client::{Publisher, Subscription};
@@ -164,7 +164,7 @@ fn build_env(t: &ParamTable) -> Result<Env, NodeError> {
     settings
         .validate()
         .map_err(|e| bad("reward", e.to_string()))?;
-    Ok(game_stream(&settings, 0))
+    game_stream(&settings, 0).map_err(|e| bad("reward", e.to_string()))
 }
 
 /// Everything the node would refuse at start, without opening DDS: the game and its
@@ -491,7 +491,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             }
             if last_status.elapsed() >= live.status_period {
                 last_status = Instant::now();
-                let report = status_message(&stream_id, "paused", &stats, &agents);
+                let report = status_message(&stream_id, NodeState::Paused, &stats, &agents);
                 publish(&own_status, report, "/maddpg/simulator_status")?;
             }
             std::thread::sleep(Duration::from_millis(10));
@@ -621,7 +621,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         }
         if last_status.elapsed() >= live.status_period {
             last_status = Instant::now();
-            let report = status_message(&stream_id, "running", &stats, &agents);
+            let report = status_message(&stream_id, NodeState::Running, &stats, &agents);
             publish(&own_status, report, "/maddpg/simulator_status")?;
         }
         if let Some(o) = outcome {
@@ -646,7 +646,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     }
     tape.finish(&node);
     let finished = live.episodes > 0 && stats.episodes >= live.episodes;
-    let state = if finished { "finished" } else { "stopped" };
+    let state = NodeState::last(finished);
     let report = status_message(&stream_id, state, &stats, &agents);
     publish(&own_status, report, "/maddpg/simulator_status")?;
     // ros2-client does not expose RustDDS's wait for acknowledgements, and a trainer busy
@@ -656,7 +656,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         let deadline = Instant::now() + startup_timeout;
         'linger: while Instant::now() < deadline && !stop.load(Ordering::Relaxed) {
             while let Ok(Some((s, _))) = status.take() {
-                if s.state == "finished" || s.state == "stopped" {
+                if NodeState::parse(&s.state).is_some_and(NodeState::is_over) {
                     break 'linger;
                 }
             }
@@ -684,7 +684,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
 /// The status report of a simulator: its counts so far and its silent agents.
 fn status_message(
     stream_id: &str,
-    state: &str,
+    state: NodeState,
     stats: &SimulatorStats,
     agents: &[AgentLink],
 ) -> SimulatorStatus {

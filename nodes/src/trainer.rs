@@ -14,7 +14,7 @@ use maddpg_learn::run::{
 use maddpg_learn::settings::TrainParams;
 use maddpg_learn::train::Learning;
 use maddpg_learn::{Action, CriticAction};
-use maddpg_msgs::{PolicyWeights, TrainingStatus, TransitionBatch, agent_names};
+use maddpg_msgs::{NodeState, PolicyWeights, TrainingStatus, TransitionBatch, agent_names};
 use maddpg_world::GameName;
 use ros2_client::{Publisher, Subscription};
 use serde_json::Value;
@@ -264,7 +264,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
     let mut last_status = Instant::now();
     let mut started: Option<Instant> = None;
     let mut actions: Vec<Action> = Vec::with_capacity(n);
-    let mut state = "waiting";
+    let mut state = NodeState::Waiting;
     while !stop.load(Ordering::Relaxed) && learning.episodes_done() < params.episodes {
         let mut took = false;
         while learning.episodes_done() < params.episodes {
@@ -342,7 +342,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
                 }
                 if let Some(s) = stats {
                     updates += 1;
-                    state = "training";
+                    state = NodeState::Training;
                     last_loss = Some((
                         s.agents.iter().map(|a| a.q_loss).collect(),
                         s.agents.iter().map(|a| a.p_loss).collect(),
@@ -351,8 +351,8 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
                         version += 1;
                         publish_weights(&learning, version)?;
                     }
-                } else if state == "waiting" {
-                    state = "warming_up";
+                } else if state == NodeState::Waiting {
+                    state = NodeState::WarmingUp;
                 }
                 if tr.episode_over {
                     learning.add_rewards(&stream.original, &stream.shaped);
@@ -396,7 +396,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
         updates,
         rejected,
         &last_loss,
-        if finished { "finished" } else { "stopped" },
+        NodeState::last(finished),
     );
     publish(&status_pub, status, "/maddpg/training_status")?;
     publish_weights(&learning, version + 1)?;
@@ -414,7 +414,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
     };
     node.log(&format!(
         "{} after {} episodes, {} steps, {} updates in {:.1} s; transitions per stream {:?}; {} refused; run folder {}",
-        if finished { "finished" } else { "stopped" },
+        NodeState::last(finished),
         summary.episodes,
         summary.train_step,
         summary.updates,
@@ -477,7 +477,7 @@ fn status_message(
     updates: u64,
     rejected: u64,
     loss: &Option<(Vec<f32>, Vec<f32>)>,
-    state: &str,
+    state: NodeState,
 ) -> TrainingStatus {
     let log = learning.log();
     TrainingStatus {
@@ -493,7 +493,7 @@ fn status_message(
         q_loss: loss.as_ref().map(|l| l.0.clone()).unwrap_or_default(),
         p_loss: loss.as_ref().map(|l| l.1.clone()).unwrap_or_default(),
         rejected_messages: rejected,
-        state: state.into(),
+        state: state.to_string(),
     }
 }
 

@@ -1,5 +1,9 @@
-//! The two noise primitives the heads need, defined bit-for-bit on top of
-//! `Rng::next_u32` so a seed reproduces on every machine.
+//! The two noise primitives the heads need, on top of `Rng::next_u32`. What a seed
+//! reproduces: the Gumbel noise of the default head (uniforms and this module's own
+//! [`ln`]) is bit-for-bit the same on every machine; the Gaussian noise of the tanh head
+//! ([`standard_normal`]) calls the platform's `ln` and `cos` (libm), so it is the same
+//! wherever the same libm runs (glibc on x86-64 here) and may differ in the last bit
+//! elsewhere.
 
 use rand::Rng;
 
@@ -82,7 +86,9 @@ unsafe fn uniform_to_gumbel_avx2(out: &mut [f32]) {
     uniform_to_gumbel_body(out);
 }
 
-/// Standard normal sample (Box-Muller, cosine branch only, so one draw is two uniforms).
+/// Standard normal sample (Box-Muller, cosine branch only, so one draw is two uniforms),
+/// with the platform's `ln` and `cos`: reproducible where the libm is the same (see the
+/// module's note).
 #[inline]
 pub fn standard_normal(rng: &mut impl Rng) -> f32 {
     let u1 = open_uniform(rng);

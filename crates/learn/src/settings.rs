@@ -345,9 +345,11 @@ impl ParamError {
     }
 }
 
-/// The parameters of `node` in a ROS 2 parameter file (`node: ros__parameters: {...}`;
-/// a `/**` entry applies to every node and is read first, then `/**/<name>` for a node of
-/// that name in any namespace, then the node's own entry).
+/// The parameters of `node` (its fully qualified name, with or without the leading `/`)
+/// in a ROS 2 parameter file (`node: ros__parameters: {...}`). Every entry whose key
+/// names the node counts, with rcl's wildcards ([`key_names_node`]: `/**`, `/**/policy`,
+/// `/*/policy`, `/s1/**`), from the most general to the node's own entry, so a more
+/// specific entry's value wins.
 pub fn read_ros_params(path: &Path, node: &str) -> Result<BTreeMap<String, Value>, ParamError> {
     let bytes = std::fs::read(path).map_err(|e| ParamError::File {
         path: path.display().to_string(),
@@ -380,11 +382,11 @@ pub fn parse_ros_params(
     };
     let mut out = BTreeMap::new();
     let mut found = false;
-    let any_namespace = format!("/**/{}", node.rsplit('/').next().unwrap_or(node));
-    for key in ["/**", any_namespace.as_str(), node, &format!("/{node}")] {
-        let Some(entry) = nodes.get(key) else {
-            continue;
-        };
+    let fqn = format!("/{}", node.trim_start_matches('/'));
+    let mut keys: Vec<&String> = nodes.keys().filter(|k| key_names_node(k, &fqn)).collect();
+    keys.sort_by_key(|k| generality(k));
+    for key in keys {
+        let entry = &nodes[key];
         let params = entry
             .get("ros__parameters")
             .ok_or_else(|| file_err(format!("entry '{key}' has no 'ros__parameters' table")))?;
@@ -401,6 +403,46 @@ pub fn parse_ros_params(
         )));
     }
     Ok(out)
+}
+
+/// Whether a parameter file's key names the node `fqn` (`/s1/ranger/policy`), as rcl
+/// matches them: the key is a fully qualified name (the leading `/` optional) in which
+/// `*` stands for one namespace level or the name, and `**` for any number of levels,
+/// none included. `/**` names every node.
+pub fn key_names_node(key: &str, fqn: &str) -> bool {
+    fn levels(s: &str) -> Vec<&str> {
+        s.split('/').filter(|t| !t.is_empty()).collect()
+    }
+    fn matches(pattern: &[&str], name: &[&str]) -> bool {
+        match pattern.split_first() {
+            None => name.is_empty(),
+            Some((&"**", rest)) => (0..=name.len()).any(|k| matches(rest, &name[k..])),
+            Some((&"*", rest)) => !name.is_empty() && matches(rest, &name[1..]),
+            Some((level, rest)) => name.first() == Some(level) && matches(rest, &name[1..]),
+        }
+    }
+    matches(&levels(key), &levels(fqn))
+}
+
+/// The order entries apply in: more `**`, then more `*`, then fewer named levels first,
+/// so the node's own entry comes last and wins.
+fn generality(
+    key: &str,
+) -> (
+    std::cmp::Reverse<usize>,
+    std::cmp::Reverse<usize>,
+    usize,
+    String,
+) {
+    let levels: Vec<&str> = key.split('/').filter(|t| !t.is_empty()).collect();
+    let count = |w: &str| levels.iter().filter(|l| **l == w).count();
+    let (any, one) = (count("**"), count("*"));
+    (
+        std::cmp::Reverse(any),
+        std::cmp::Reverse(one),
+        levels.len() - any - one,
+        key.to_string(),
+    )
 }
 
 fn flatten(
@@ -518,6 +560,29 @@ pub fn layered(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn keys_name_nodes_as_rcl_matches_them() {
+        for (key, fqn, names) in [
+            ("/**", "/trainer", true),
+            ("/**", "/s1/uav/policy", true),
+            ("trainer", "/trainer", true),
+            ("/trainer", "/trainer", true),
+            ("/trainer", "/s1/trainer", false),
+            ("/**/policy", "/policy", true),
+            ("/**/policy", "/s1/uav/policy", true),
+            ("/*/policy", "/uav/policy", true),
+            ("/*/policy", "/s1/uav/policy", false),
+            ("/*/policy", "/policy", false),
+            ("/s1/**", "/s1/uav/policy", true),
+            ("/s1/**", "/s2/uav/policy", false),
+            ("/s1/*/policy", "/s1/uav/policy", true),
+            ("/**/uav/**", "/s1/uav/policy", true),
+            ("/uav/policy", "/uav/policy/x", false),
+        ] {
+            assert_eq!(key_names_node(key, fqn), names, "{key} names {fqn}");
+        }
+    }
 
     #[test]
     fn a_reward_prints_as_its_parameter_spelling() {
@@ -642,6 +707,28 @@ mod tests {
             Some(2)
         );
         assert!(read_ros_params(&p, "trainer").is_err());
+        // rcl's other wildcards: `*` for one level, `**` for any number, anywhere.
+        std::fs::write(
+            &p,
+            "/*/policy:\n  ros__parameters:\n    seed: 5\n/s1/**:\n  ros__parameters:\n    seed: 6\n    lr: 0.25\n/s1/*/policy:\n  ros__parameters:\n    seed: 7\n",
+        )
+        .unwrap();
+        let seed = |node: &str| read_ros_params(&p, node).map(|v| v["seed"].as_i64());
+        assert_eq!(seed("uav/policy").unwrap(), Some(5));
+        assert_eq!(
+            seed("/s1/uav/policy").unwrap(),
+            Some(7),
+            "the most specific wins"
+        );
+        assert_eq!(seed("s1/simulator").unwrap(), Some(6));
+        assert_eq!(
+            read_ros_params(&p, "s1/uav/policy").unwrap()["lr"].as_f64(),
+            Some(0.25)
+        );
+        assert!(
+            read_ros_params(&p, "s2/ranger/policy").is_err(),
+            "`*` is one level"
+        );
         std::fs::write(&p, "simulator:\n  ros__parameters:\n    seed: 1\n").unwrap();
         let e = resolve(Some(&p), "trainer", &BTreeMap::new())
             .unwrap_err()

@@ -6,7 +6,7 @@ use rand::Rng;
 use crate::linalg::{MatMut, MatRef};
 
 /// Number of outputs: the planar control.
-pub const CONTROL_DIM: usize = 2;
+pub const CONTROL_DIM: usize = maddpg_world::Control::DIM;
 
 /// Deterministic control `tanh(out)`.
 pub fn control(out: &[f32]) -> [f32; CONTROL_DIM] {

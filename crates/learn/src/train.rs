@@ -222,7 +222,7 @@ pub struct Trainer {
 impl Trainer {
     /// A fresh run.
     pub fn new(settings: TrainParams) -> Result<Self, LearnError> {
-        Ok(Self::around(Learning::new(settings)?))
+        Self::around(Learning::new(settings)?)
     }
 
     /// Continues a run from its learner, curves and step count (a checkpoint's contents).
@@ -234,13 +234,13 @@ impl Trainer {
         shaped_log: Option<RewardLog>,
         train_step: u64,
     ) -> Result<Self, LearnError> {
-        Ok(Self::around(Learning::resume(
+        Self::around(Learning::resume(
             settings, learner, log, shaped_log, train_step,
-        )?))
+        )?)
     }
 
-    fn around(learning: Learning) -> Self {
-        let env = game_stream(learning.settings(), learning.episodes_done());
+    fn around(learning: Learning) -> Result<Self, LearnError> {
+        let env = game_stream(learning.settings(), learning.episodes_done())?;
         let dims = learning.settings().scenario.obs_dims();
         let n = dims.len();
         let mut t = Self {
@@ -256,7 +256,7 @@ impl Trainer {
             shaped: vec![0.0; n],
         };
         t.observe_into_obs();
-        t
+        Ok(t)
     }
 
     /// The learning side: learner, curves, step count.
@@ -359,7 +359,7 @@ impl Trainer {
 /// The game of a run as its episode stream from episode `first` on: seeded by the run's
 /// seed, with the shaped reward when the run trains on it. The simulator node builds the
 /// same stream, so a graph run plays the episodes the in-process run plays.
-pub fn game_stream(settings: &TrainParams, first: u64) -> Env {
+pub fn game_stream(settings: &TrainParams, first: u64) -> Result<Env, LearnError> {
     let env = Env::starting_at(
         settings.scenario,
         settings.seed,
@@ -367,18 +367,12 @@ pub fn game_stream(settings: &TrainParams, first: u64) -> Env {
         first,
     );
     match settings.reward {
-        RewardChoice::Original => env,
+        RewardChoice::Original => Ok(env),
+        // validate() refuses a shaped reward for a game without one; should it not, the
+        // run stops here rather than train on the unshaped reward it did not ask for.
         RewardChoice::Shaped => env
             .with_shaping(ShapingWeights::default(), f64::from(settings.gamma))
-            // validate() has checked that the game has a shaped reward.
-            .unwrap_or_else(|_| {
-                Env::starting_at(
-                    settings.scenario,
-                    settings.seed,
-                    settings.max_episode_len,
-                    first,
-                )
-            }),
+            .map_err(|e| LearnError::Config(e.to_string())),
     }
 }
 
@@ -425,6 +419,18 @@ mod tests {
             c.train_step(),
             "another seed, other episodes"
         );
+    }
+
+    #[test]
+    fn a_shaped_reward_the_game_lacks_is_an_error_not_the_unshaped_reward() {
+        let mut p = TrainParams::for_game(GameName::Simple);
+        p.reward = RewardChoice::Shaped;
+        let Err(e) = game_stream(&p, 0) else {
+            panic!("simple has no shaped reward, yet a shaped game stream was made");
+        };
+        assert!(e.to_string().contains("has no shaped reward"), "{e}");
+        p.reward = RewardChoice::Original;
+        assert!(game_stream(&p, 0).is_ok());
     }
 
     #[test]

@@ -109,6 +109,10 @@ impl Body {
 pub struct Control(pub Vec2);
 
 impl Control {
+    /// Values in a control: the plane's two axes (an actor's outputs, a transition's
+    /// action per agent).
+    pub const DIM: usize = 2;
+
     /// No control: the agent drifts.
     pub const ZERO: Control = Control(Vec2::new(0.0, 0.0));
 
