@@ -459,7 +459,9 @@ fn a_realtime_simulator_keeps_running_through_a_dead_policy_and_picks_it_up_agai
         &sim_log,
     );
     let slog = || std::fs::read_to_string(&sim_log).unwrap_or_default();
-    wait_in_log(&sim_log, "agents connected");
+    // The simulator warns of an agent that falls silent, so the ranger must have been
+    // heard before it is killed.
+    wait_in_log(&sim_log, "first cmd_vel from ranger");
     ranger.kill().unwrap();
     ranger.wait().unwrap();
     wait_in_log(&sim_log, "no cmd_vel from ranger");

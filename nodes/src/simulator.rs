@@ -195,6 +195,8 @@ struct AgentLink {
     answered: bool,
     /// Real time: its last command has gone past `command_timeout` (warned once).
     silent: bool,
+    /// Real time: a command of its has come since the simulator started (said once).
+    heard: bool,
 }
 
 /// How the episodes so far ended, for the progress lines.
@@ -419,6 +421,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             latest: None,
             answered: false,
             silent: false,
+            heard: false,
         });
     }
     let clock: Publisher<Clock> = node.publisher("clock", qos::best_effort(1))?;
@@ -524,6 +527,12 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             for (c, a) in controls.iter_mut().zip(agents.iter_mut()) {
                 let fresh = a.latest.filter(|(_, at)| at.elapsed() <= timeout);
                 *c = fresh.map_or(Control::ZERO, |(u, _)| u);
+                // Its first command: from here on, a silence is a policy node gone (a
+                // tool, or a test, waits for this line before it takes one away).
+                if a.latest.is_some() && !a.heard {
+                    a.heard = true;
+                    node.log(&format!("first cmd_vel from {}", a.name));
+                }
                 // Say once when an agent falls silent (a dead policy node) and once when
                 // it is back; in between it drifts under zero control.
                 match (fresh.is_some(), a.silent) {
