@@ -9,7 +9,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use common::{interrupt, kill_moments, number_after, scratch, text};
+use common::{Reaped, interrupt, kill_moments, number_after, scratch, text};
 
 /// One graph at a time: each is several processes on a 2-core machine.
 static GRAPH: Mutex<()> = Mutex::new(());
@@ -28,19 +28,22 @@ fn maddpg_in(domain: u16, args: &[&str]) -> Output {
         .expect("the maddpg binary runs")
 }
 
-fn spawn_node(domain: u16, args: &[&str], log: &Path) -> Child {
+/// A node logging to `log`, killed if the test fails before it stops it.
+fn spawn_node(domain: u16, args: &[&str], log: &Path) -> Reaped {
     let file = std::fs::File::create(log).unwrap();
-    dds_env(&mut Command::new(env!("CARGO_BIN_EXE_maddpg")), domain)
-        .arg("node")
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(file)
-        .spawn()
-        .expect("a node starts")
+    Reaped(
+        dds_env(&mut Command::new(env!("CARGO_BIN_EXE_maddpg")), domain)
+            .arg("node")
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(file)
+            .spawn()
+            .expect("a node starts"),
+    )
 }
 
 /// A policy node for each agent of ranger_poacher_uav, each logging to `dir/<agent>.log`.
-fn spawn_policies(domain: u16, dir: &Path) -> Vec<Child> {
+fn spawn_policies(domain: u16, dir: &Path) -> Vec<Reaped> {
     ["poacher", "ranger", "uav"]
         .iter()
         .map(|a| {

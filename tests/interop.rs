@@ -157,7 +157,7 @@ fn realtime_graph(dir: &Path, paused: bool) -> PathBuf {
     std::fs::write(
         &params,
         format!(
-            "trainer:\n  ros__parameters:\n    scenario: ranger_poacher_uav\n\
+            "trainer:\n  ros__parameters:\n    scenario: ranger_poacher_uav\n    status_period: 0.2\n\
              /**/simulator:\n  ros__parameters:\n    mode: realtime\n    rate: 100.0\n    command_timeout: 0.5\n    visualization_every: 1\n    paused: {paused}\n\
              /**/policy:\n  ros__parameters:\n    explore: true\n"
         ),

@@ -8,7 +8,7 @@ use std::process::{Child, Command, ExitStatus};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use maddpg_learn::settings::{TrainParams, resolve};
+use maddpg_learn::settings::{TrainParams, resolve_values};
 use maddpg_msgs::agent_names;
 use maddpg_world::GameName;
 use serde_json::Value;
@@ -162,7 +162,13 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
             })
             .collect::<Result<_, _>>()
             .map_err(|e| LaunchError::Setup(e.to_string()))?;
-        let p = resolve(Some(&spec.params_file), "trainer", &overrides)
+        let from_file: std::collections::BTreeMap<String, Value> =
+            maddpg_learn::settings::read_ros_params(&spec.params_file, "trainer")
+                .map_err(|e| LaunchError::Setup(e.to_string()))?
+                .into_iter()
+                .filter(|(name, _)| training_names.iter().any(|n| n == name))
+                .collect();
+        let p = resolve_values(&from_file, &file, &overrides)
             .map_err(|e| LaunchError::Setup(e.to_string()))?;
         let mut extra = spec.trainer_overrides.clone();
         extra.push("progress:=true".into());
@@ -448,6 +454,38 @@ mod tests {
         check(&ok, env).unwrap();
         // A node parameter of the trainer's, not a training one: the plan passes it on and
         // the check judges it as the node would.
+        // The same for a node parameter in the file's trainer entry.
+        let dir = std::env::temp_dir().join(format!("launch-check-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let with_node_params = dir.join("graph.yaml");
+        std::fs::write(
+            &with_node_params,
+            "trainer:\n  ros__parameters:\n    status_period: 0.2\n    lr: 0.02\n/**/simulator:\n  ros__parameters:\n    mode: lockstep\n/**/policy:\n  ros__parameters:\n    explore: true\n",
+        )
+        .unwrap();
+        let (plan_of_file, train) = plan(&LaunchSpec {
+            params_file: with_node_params.clone(),
+            ..training(&[])
+        })
+        .unwrap();
+        assert_eq!(train.unwrap().lr, 0.02);
+        check(&plan_of_file, env).unwrap();
+        std::fs::write(
+            &with_node_params,
+            "trainer:\n  ros__parameters:\n    status_period: -1.0\n",
+        )
+        .unwrap();
+        let (bad_file, _) = plan(&LaunchSpec {
+            params_file: with_node_params,
+            ..training(&[])
+        })
+        .unwrap();
+        let e = check(&bad_file, env).unwrap_err().to_string();
+        assert!(
+            e.starts_with("/trainer: ") && e.contains("status_period"),
+            "{e}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
         let (resume, _) = plan(&training(&["resume:=true"])).unwrap();
         let e = check(&resume, env).unwrap_err().to_string();
         assert!(

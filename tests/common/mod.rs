@@ -156,8 +156,21 @@ impl Watched {
         }
     }
 
-    /// Waits for it to exit; its status and everything it printed.
-    pub fn wait(mut self) -> (std::process::ExitStatus, String) {
+    /// Waits for it to exit, for at most `within` (a deadline only a hung run reaches:
+    /// then it is stopped and the test fails with its output); its status and everything
+    /// it printed.
+    pub fn wait_within(mut self, within: Duration) -> (std::process::ExitStatus, String) {
+        let deadline = Instant::now() + within;
+        while self.child.try_wait().ok().flatten().is_none() {
+            if Instant::now() > deadline {
+                interrupt(&mut self.child);
+                panic!(
+                    "still running after {within:?}, stopped:\n{}",
+                    self.wait_within(Duration::from_secs(10)).1
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
         let status = self.child.wait().expect("the process is waited for");
         for r in self.readers.drain(..) {
             let _ = r.join();
@@ -165,9 +178,51 @@ impl Watched {
         (status, self.text())
     }
 
+    /// [`Watched::wait_within`] five minutes.
+    pub fn wait(self) -> (std::process::ExitStatus, String) {
+        self.wait_within(Duration::from_secs(300))
+    }
+
     /// Stops it as Ctrl-C would (see [`interrupt`]); everything it printed.
     pub fn stop(mut self) -> String {
         interrupt(&mut self.child);
         self.wait().1
+    }
+}
+
+/// A test that fails midway leaves no process behind: one still running is killed.
+impl Drop for Watched {
+    fn drop(&mut self) {
+        if self.child.try_wait().ok().flatten().is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// A child process that is killed when the test lets go of it, so that a failing test
+/// leaves nothing running; otherwise used as the [`Child`] it holds.
+#[allow(dead_code)] // only the DDS test binaries start nodes
+pub struct Reaped(pub Child);
+
+impl std::ops::Deref for Reaped {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Reaped {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        if self.0.try_wait().ok().flatten().is_none() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
     }
 }

@@ -10,6 +10,7 @@ The domain comes from ROS_DOMAIN_ID; ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST kee
 loopback.
 """
 
+import copy
 import json
 import math
 import sys
@@ -557,18 +558,27 @@ def hostile(args):
         pub.publish(cmd)
         sent[key] += 1
 
+    held = []
+
     def on_batch(b):
-        # The same batch again, as a second recorder or a replayed bag would send it.
-        if sent["replayed"] < 200:
-            replay.publish(b)
-            sent["replayed"] += 1
+        # The same batch again, as a second recorder or a replayed bag would send it: once
+        # the trainer has taken the simulator's own batches as the stream's (a training
+        # status with steps learned). Sent before that, a copy could reach the trainer
+        # ahead of the original on a loaded machine and take the stream over (first heard,
+        # first owner, see README "Errors"), which is a race this check is not about.
+        held.append(b)
+        if any(s.train_step > 0 for s in status):
+            while held and sent["replayed"] < 200:
+                replay.publish(held.pop(0))
+                sent["replayed"] += 1
         # A stream of its own with a finite but absurd observation: no publisher owns
         # it, so only the range check stands between it and the replay buffer.
         if sent["huge"] < 50:
-            for t in b.transitions:
+            forged = copy.deepcopy(b)
+            for t in forged.transitions:
                 t.stream_id = "/forged"
                 t.obs[0] = 1.0e30
-            replay.publish(b)
+            replay.publish(forged)
             sent["huge"] += 1
         # Weights for the UAV of the right shape, all NaN, with a version far ahead.
         if sent["nan_weights"] < 20:
