@@ -571,12 +571,15 @@ fn a_training_run_killed_again_and_again_resumes_each_time_without_gap_or_duplic
             .expect("maddpg starts")
     };
     let blocks = || curve_rows(&run);
-    let total = 400u64;
+    // Long enough that two kills, each at most 150 ms after a restart's first block, come
+    // long before the end even if this thread is held up: a whole 400-episode run takes
+    // only a few hundred milliseconds.
+    let total = 2000u64;
     let train_args = [
         "--scenario",
         "simple",
         "--episodes",
-        "400",
+        "2000",
         "--save-rate",
         "10",
         "--batch-size",
@@ -607,7 +610,7 @@ fn a_training_run_killed_again_and_again_resumes_each_time_without_gap_or_duplic
         assert!(!rows.is_empty());
         seen_before_kill.push(rows.len());
         let mut resume = vec!["train", "--resume", path(&run)];
-        resume.extend(["--episodes", "400", "--quiet"]);
+        resume.extend(["--episodes", "2000", "--quiet"]);
         child = spawn(&resume);
     }
     let status = child.wait().unwrap();

@@ -510,7 +510,9 @@ fn a_trainer_killed_again_and_again_resumes_from_its_checkpoint_and_the_curve_ha
     };
     let first = trainer_args(false);
     let mut trainer = spawn_node(domain, &as_refs(&first), &dir.join("trainer0.log"));
-    // The simulator plays until stopped; the trainer decides when the run is over.
+    // The simulator plays until stopped; the trainer decides when the run is over. In
+    // real time at 400 steps/s the run's 400 episodes take 10 s however fast the machine
+    // is (load only slows it), so the three kills below come well inside it.
     let mut sim = spawn_node(
         domain,
         &[
@@ -520,6 +522,10 @@ fn a_trainer_killed_again_and_again_resumes_from_its_checkpoint_and_the_curve_ha
             "max_episode_len:=10",
             "-p",
             "wait_for_trainer:=true",
+            "-p",
+            "mode:=realtime",
+            "-p",
+            "rate:=400.0",
         ],
         &dir.join("simulator.log"),
     );
@@ -597,7 +603,14 @@ fn a_simulator_killed_mid_run_is_replaced_and_the_trainer_takes_the_new_one() {
         "-p",
         "wait_for_trainer:=true",
     ];
-    let mut sim = spawn_node(domain, &sim_args, &dir.join("simulator1.log"));
+    // The first simulator plays 100 of the 300 episodes and can never finish the run
+    // alone, so it is killed mid-run however late this test gets to it.
+    let first: Vec<&str> = sim_args
+        .iter()
+        .copied()
+        .chain(["-p", "episodes:=100"])
+        .collect();
+    let mut sim = spawn_node(domain, &first, &dir.join("simulator1.log"));
     let mut policies = spawn_policies(domain, &dir);
     let blocks = || curve_blocks(&run);
     let start = Instant::now();
@@ -605,8 +618,8 @@ fn a_simulator_killed_mid_run_is_replaced_and_the_trainer_takes_the_new_one() {
         assert!(start.elapsed() < Duration::from_secs(60), "no progress");
         std::thread::sleep(Duration::from_millis(10));
     }
-    // Mid-episode, most likely: the new simulator plays the same stream id from its first
-    // episode, and the trainer drops the dead one's open episode.
+    // Mid-episode, or lingering after its 100: the new simulator plays the same stream id
+    // from its first episode, and the trainer drops a dead one's open episode.
     sim.kill().unwrap();
     sim.wait().unwrap();
     let at_kill = blocks();
@@ -621,8 +634,8 @@ fn a_simulator_killed_mid_run_is_replaced_and_the_trainer_takes_the_new_one() {
     assert!(log.contains("finished after 300 episodes"), "{log}");
     assert!(log.contains("has a new publisher"), "{log}");
     assert!(
-        at_kill < 15,
-        "the first simulator played {at_kill} of 15 blocks"
+        at_kill <= 5,
+        "the first simulator's 100 episodes made {at_kill} of the 15 blocks"
     );
     let curve = std::fs::read_to_string(run.join("curve.csv")).unwrap();
     assert_eq!(curve.lines().count(), 16, "{curve}");
