@@ -10,6 +10,8 @@
     command_timeout: 2.0
     episodes: 1000
     visualization_every: 10
+    # No line per episode: a thousand of them would only slow the measurement down.
+    progress: false
 /**/policy:
   ros__parameters:
     scenario: ranger_poacher_uav

@@ -201,8 +201,19 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
                 "wait_for_trainer:=true".into(),
             ]);
         } else {
-            // A deployment plays for a minute or so with nothing else to say: a line per episode.
-            sim.push("progress:=true".into());
+            // A deployment plays for a minute or so with nothing else to say: a line per
+            // episode, unless the file says otherwise (the speed benchmark does).
+            let sim_fqn = if ns == "/" {
+                "simulator".to_string()
+            } else {
+                format!("{}/simulator", ns.trim_start_matches('/'))
+            };
+            let file_sets_progress =
+                maddpg_learn::settings::read_ros_params(&spec.params_file, &sim_fqn)
+                    .is_ok_and(|v| v.contains_key("progress"));
+            if !file_sets_progress {
+                sim.push("progress:=true".into());
+            }
             if spec.deploy_episodes > 0 {
                 sim.push(format!("episodes:={}", spec.deploy_episodes));
             }
@@ -421,6 +432,27 @@ mod tests {
                 .iter()
                 .all(|p| p.args.contains(&"tanh_noise_std:=0.3".to_string()))
         );
+    }
+
+    #[test]
+    fn a_deployment_prints_its_episodes_unless_its_file_says_not_to() {
+        let deploy = |preset: &str| LaunchSpec {
+            params_file: repo_params()[0].join(preset),
+            streams: 2,
+            weights: Some(PathBuf::from("runs/x")),
+            trainer_overrides: vec![],
+            deploy_episodes: 0,
+            record: None,
+        };
+        let sims = |file: &str| -> Vec<bool> {
+            let (plan, _) = plan(&deploy(file)).unwrap();
+            plan.iter()
+                .filter(|c| c.label.ends_with("simulator"))
+                .map(|c| c.args.contains(&"progress:=true".to_string()))
+                .collect()
+        };
+        assert_eq!(sims("graph_deploy.yaml"), [true, true]);
+        assert_eq!(sims("graph_speed.yaml"), [false, false]);
     }
 
     #[test]
