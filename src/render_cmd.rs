@@ -9,7 +9,7 @@ use clap::Args;
 use maddpg_world::play::record_gif;
 use maddpg_world::policy::{BuiltinPolicy, Policy};
 use maddpg_world::render::{Camera, DEFAULT_FRAME_DELAY_CS};
-use maddpg_world::{AgentId, Ending, Env, GameName};
+use maddpg_world::{AgentId, Env, GameName};
 
 /// Which policy drives each agent.
 #[derive(Args)]
@@ -95,21 +95,15 @@ pub(crate) fn render(args: &RenderArgs) -> Result<()> {
     )
     .with_context(|| format!("rendering {} episodes", args.episodes))?;
     for o in &outcomes {
-        let how = match o.ending {
-            Ending::PoacherCaught { step } => format!("poacher caught at step {step}"),
-            Ending::AnimalCaptured { animal, step } => {
-                format!("animal {animal} captured at step {step}")
-            }
-            Ending::TimeOut { steps } => format!("time-out after {steps} steps"),
-        };
         let returns: Vec<String> = o.returns.iter().map(|r| format!("{r:.3}")).collect();
         let distance = o
             .final_distance
             .map(|d| format!(", final distance {d:.3}"))
             .unwrap_or_default();
         println!(
-            "episode {}: {how}; returns [{}]{distance}",
+            "episode {}: {}; returns [{}]{distance}",
             o.episode,
+            o.ending,
             returns.join(", ")
         );
     }

@@ -12,7 +12,7 @@ use maddpg_world::EpisodeOutcome;
 
 use anyhow::Result;
 use clap::Args;
-use maddpg_world::{Ending, GameName};
+use maddpg_world::{EndingCounts, GameName};
 
 #[derive(Args)]
 pub(crate) struct TrainArgs {
@@ -118,7 +118,7 @@ pub(crate) struct Progress {
     pub(crate) names: &'static [&'static str],
     pub(crate) recent: Vec<Vec<f64>>,
     /// Episodes of the open block that ended caught, captured, by time-out.
-    pub(crate) outcomes: [u64; 3],
+    pub(crate) outcomes: EndingCounts,
     /// Put before each block line (several runs share one output).
     pub(crate) label: String,
     pub(crate) start: Instant,
@@ -144,7 +144,7 @@ impl Progress {
             game,
             names,
             recent: vec![Vec::new(); names.len()],
-            outcomes: [0; 3],
+            outcomes: EndingCounts::default(),
             label: String::new(),
             start: Instant::now(),
         }
@@ -160,12 +160,7 @@ impl Progress {
 impl TrainObserver for Progress {
     fn episode(&mut self, outcome: &EpisodeOutcome, _train_step: u64) {
         self.bar.inc(1);
-        let k = match outcome.ending {
-            Ending::PoacherCaught { .. } => 0,
-            Ending::AnimalCaptured { .. } => 1,
-            Ending::TimeOut { .. } => 2,
-        };
-        self.outcomes[k] += 1;
+        self.outcomes.count(&outcome.ending);
         for (r, v) in self.recent.iter_mut().zip(&outcome.returns) {
             r.push(*v);
             if r.len() > 100 {
@@ -189,12 +184,16 @@ impl TrainObserver for Progress {
         // simple has no catch or capture: every episode ends by the time limit.
         let outcomes = match self.game {
             GameName::RangerPoacherUav => {
-                let [c, a, t] = self.outcomes;
-                format!(", episodes caught {c}, captured {a}, time-out {t}")
+                let EndingCounts {
+                    caught,
+                    captured,
+                    timed_out,
+                } = self.outcomes;
+                format!(", episodes caught {caught}, captured {captured}, time-out {timed_out}")
             }
             GameName::Simple => String::new(),
         };
-        self.outcomes = [0; 3];
+        self.outcomes = EndingCounts::default();
         let label = if self.label.is_empty() {
             String::new()
         } else {

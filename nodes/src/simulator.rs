@@ -19,7 +19,7 @@ use maddpg_msgs::{
     AgentObservation, Episode, NodeState, RosMessage, SimulatorStatus, StepMeta, TrainingStatus,
     Transition, TransitionBatch, agent_names,
 };
-use maddpg_world::{AgentId, Control, Ending, Env, EpisodeOutcome, GameName, Vec2};
+use maddpg_world::{AgentId, Control, EndingCounts, Env, EpisodeOutcome, GameName, Vec2};
 use ros2_client::{Publisher, Subscription};
 
 use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
@@ -199,36 +199,20 @@ struct AgentLink {
     heard: bool,
 }
 
-/// How the episodes so far ended, for the progress lines.
-#[derive(Debug, Default)]
-struct Outcomes {
-    caught: u64,
-    captured: u64,
-    timeouts: u64,
-}
-
-impl Outcomes {
-    fn count(&mut self, ending: &Ending) {
-        match ending {
-            Ending::PoacherCaught { .. } => self.caught += 1,
-            Ending::AnimalCaptured { .. } => self.captured += 1,
-            Ending::TimeOut { .. } => self.timeouts += 1,
-        }
-    }
-
-    /// `episode 3: poacher caught at step 12; returns [-1.00, 1.00, 1.00]; so far 2 caught, 0 captured, 1 timed out`.
-    fn line(&self, o: &EpisodeOutcome) -> String {
-        let returns: Vec<String> = o.returns.iter().map(|r| format!("{r:.2}")).collect();
-        format!(
-            "episode {}: {}; returns [{}]; so far {} caught, {} captured, {} timed out",
-            o.episode + 1,
-            o.ending,
-            returns.join(", "),
-            self.caught,
-            self.captured,
-            self.timeouts
-        )
-    }
+/// The progress line of episode `o`, with how the episodes so far ended: `episode 3:
+/// poacher caught at step 12; returns [-1.00, 1.00, 1.00]; so far 2 caught, 0 captured,
+/// 1 timed out`.
+fn progress_line(o: &EpisodeOutcome, so_far: &EndingCounts) -> String {
+    let returns: Vec<String> = o.returns.iter().map(|r| format!("{r:.2}")).collect();
+    format!(
+        "episode {}: {}; returns [{}]; so far {} caught, {} captured, {} timed out",
+        o.episode + 1,
+        o.ending,
+        returns.join(", "),
+        so_far.caught,
+        so_far.captured,
+        so_far.timed_out
+    )
 }
 
 /// The parameters that may change while the simulator runs, read from the table once
@@ -473,7 +457,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     let mut params_seen = node.params_generation();
     let mut next_due: Option<Instant> = None;
     let mut last_status = Instant::now();
-    let mut outcomes = Outcomes::default();
+    let mut endings = EndingCounts::default();
     while !stop.load(Ordering::Relaxed) {
         // A parameter set from outside (rclpy, say) takes effect from the next step on.
         if node.params_generation() != params_seen {
@@ -634,9 +618,9 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             publish(&own_status, report, "/maddpg/simulator_status")?;
         }
         if let Some(o) = outcome {
-            outcomes.count(&o.ending);
+            endings.count(&o.ending);
             if live.progress {
-                node.log(&outcomes.line(&o));
+                node.log(&progress_line(&o, &endings));
             }
             let episode = Episode::from_outcome(&stream_id, &o);
             tape.put(|t| t.episodes, &episode);
@@ -992,7 +976,8 @@ mod tests {
 
     #[test]
     fn progress_lines_count_every_ending() {
-        let mut o = Outcomes::default();
+        use maddpg_world::Ending;
+        let mut o = EndingCounts::default();
         let episode = |episode, ending| EpisodeOutcome {
             episode,
             ending,
@@ -1002,17 +987,15 @@ mod tests {
         let caught = episode(0, Ending::PoacherCaught { step: 12 });
         o.count(&caught.ending);
         assert_eq!(
-            o.line(&caught),
+            progress_line(&caught, &o),
             "episode 1: poacher caught at step 12; returns [-1.00, 1.00, 1.00]; so far 1 caught, 0 captured, 0 timed out"
         );
         let late = episode(1, Ending::TimeOut { steps: 50 });
         o.count(&late.ending);
         o.count(&Ending::AnimalCaptured { animal: 3, step: 7 });
         assert!(
-            o.line(&late)
-                .starts_with("episode 2: time-out after 50 steps;")
-                && o.line(&late)
-                    .ends_with("so far 1 caught, 1 captured, 1 timed out")
+            progress_line(&late, &o).starts_with("episode 2: time-out after 50 steps;")
+                && progress_line(&late, &o).ends_with("so far 1 caught, 1 captured, 1 timed out")
         );
     }
 

@@ -134,15 +134,23 @@ impl Watched {
             .clone()
     }
 
+    /// Whether it has printed `needle` so far (looked for in place, not copied out).
+    fn printed(&self, needle: &str) -> bool {
+        self.output
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .contains(needle)
+    }
+
     /// Waits until it has printed `needle` (panics with its output if that takes longer
     /// than `within`, or if it exits first).
     pub fn wait_for(&mut self, needle: &str, within: Duration) {
         let deadline = Instant::now() + within;
-        while !self.text().contains(needle) {
+        while !self.printed(needle) {
             if let Ok(Some(s)) = self.child.try_wait() {
                 // Its last lines may still be in the pipe.
                 std::thread::sleep(Duration::from_millis(200));
-                if self.text().contains(needle) {
+                if self.printed(needle) {
                     return;
                 }
                 panic!("exited ({s}) before printing {needle:?}:\n{}", self.text());

@@ -13,26 +13,14 @@
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group};
-use maddpg_learn::linalg::{self, MatMut, MatRef};
+use maddpg_learn::linalg;
+use maddpg_learn::speed::{mmut, mref, rand_mat};
 use maddpg_learn::{Config, speed};
 use nalgebra::DMatrix;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 const B: usize = 1024;
-
-fn rand_mat(r: &mut ChaCha8Rng, rows: usize, cols: usize) -> DMatrix<f32> {
-    DMatrix::from_fn(rows, cols, |_, _| r.random_range(-1.0..1.0))
-}
-
-fn mref(m: &DMatrix<f32>) -> MatRef<'_> {
-    MatRef::dense(m.as_slice(), m.nrows(), m.ncols()).expect("dense")
-}
-
-fn mmut(m: &mut DMatrix<f32>) -> MatMut<'_> {
-    let (r, c) = m.shape();
-    MatMut::dense(m.as_mut_slice(), r, c).expect("dense")
-}
 
 fn small(c: &mut Criterion) {
     let mut r = ChaCha8Rng::seed_from_u64(0);

@@ -134,15 +134,18 @@ pub fn config_round_products(obs_dims: &[usize], config: &Config) -> Vec<Product
     )
 }
 
-fn rand_mat(r: &mut ChaCha8Rng, rows: usize, cols: usize) -> DMatrix<f32> {
+/// A `rows x cols` matrix of uniform values in [-1, 1), the operands every timing uses.
+pub fn rand_mat(r: &mut ChaCha8Rng, rows: usize, cols: usize) -> DMatrix<f32> {
     DMatrix::from_fn(rows, cols, |_, _| r.random_range(-1.0..1.0))
 }
 
-fn mref(m: &DMatrix<f32>) -> MatRef<'_> {
+/// The crate's view of a dense matrix.
+pub fn mref(m: &DMatrix<f32>) -> MatRef<'_> {
     MatRef::dense(m.as_slice(), m.nrows(), m.ncols()).expect("a DMatrix is dense")
 }
 
-fn mmut(m: &mut DMatrix<f32>) -> MatMut<'_> {
+/// The crate's mutable view of a dense matrix.
+pub fn mmut(m: &mut DMatrix<f32>) -> MatMut<'_> {
     let (r, c) = m.shape();
     MatMut::dense(m.as_mut_slice(), r, c).expect("a DMatrix is dense")
 }

@@ -70,6 +70,28 @@ impl std::fmt::Display for Ending {
     }
 }
 
+/// How many episodes ended each way, for progress lines.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EndingCounts {
+    /// Ended by a catch.
+    pub caught: u64,
+    /// Ended by a capture.
+    pub captured: u64,
+    /// Ended by the time limit.
+    pub timed_out: u64,
+}
+
+impl EndingCounts {
+    /// Counts one more episode that ended so.
+    pub fn count(&mut self, ending: &Ending) {
+        match ending {
+            Ending::PoacherCaught { .. } => self.caught += 1,
+            Ending::AnimalCaptured { .. } => self.captured += 1,
+            Ending::TimeOut { .. } => self.timed_out += 1,
+        }
+    }
+}
+
 /// A finished episode: its index, how it ended and what each agent earned.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeOutcome {

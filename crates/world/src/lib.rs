@@ -15,7 +15,7 @@ pub mod policy;
 pub mod render;
 pub mod shaping;
 
-pub use episode::{Ending, Env, EpisodeOutcome, NoShaping, StepResult};
+pub use episode::{Ending, EndingCounts, Env, EpisodeOutcome, NoShaping, StepResult};
 pub use game::{
     AgentId, Game, GameName, Observation, StepEvent, StepReport, UnknownAgent, UnknownGame,
 };
