@@ -5,14 +5,14 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use indicatif::ProgressFinish;
-use maddpg_learn::eval::{baseline_matchups, crossplay};
-use maddpg_learn::reproduce::reference::{
+use maddpg_experiments::eval::{baseline_matchups, crossplay};
+use maddpg_experiments::reproduce::reference::{
     self, ORIGINAL_CURVES_SOURCE, original_curve, original_provenance,
 };
-use maddpg_learn::reproduce::{ExperimentId, Plan};
+use maddpg_experiments::reproduce::{ExperimentId, Plan};
+use maddpg_experiments::{speed, study};
 use maddpg_learn::settings::TrainParams;
 use maddpg_learn::train::TrainObserver;
-use maddpg_learn::{speed, study};
 
 use anyhow::Result;
 use clap::Args;

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use maddpg_learn::eval::{EvalSpec, PolicySource, evaluate};
+use maddpg_experiments::eval::{EvalSpec, PolicySource, evaluate};
 use maddpg_learn::policy_file::read_policy_file;
 use maddpg_learn::run;
 use maddpg_learn::settings::TrainParams;

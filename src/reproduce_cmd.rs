@@ -1,5 +1,5 @@
 //! `maddpg reproduce`: the assignment's experiments and report (the work is in
-//! `maddpg_learn::reproduce`; this parses, shows progress and prints).
+//! `maddpg_experiments::reproduce`; this parses, shows progress and prints).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -7,8 +7,8 @@ use std::time::Instant;
 use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use maddpg_learn::reproduce::{self, Experiment, Plan, Progress};
-use maddpg_learn::study::SeedRun;
+use maddpg_experiments::reproduce::{self, Experiment, Plan, Progress};
+use maddpg_experiments::study::SeedRun;
 use maddpg_learn::train::TrainObserver;
 use maddpg_world::EpisodeOutcome;
 

@@ -164,6 +164,7 @@ pub fn write_curve_csv(path: &Path, scenario: &str, log: &RewardLog) -> std::io:
 }
 
 /// Writes a list of floats as a Python pickle (`pickle.load` gives a list of floats).
+#[cfg(feature = "figures")]
 pub fn write_pickle_list(path: &Path, values: &[f64]) -> std::io::Result<()> {
     let bytes = serde_pickle::to_vec(&values, serde_pickle::SerOptions::new())
         .map_err(std::io::Error::other)?;
@@ -203,6 +204,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg(feature = "figures")]
     fn pickle_and_csv_are_written() {
         let dir = std::env::temp_dir().join(format!("curve-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();

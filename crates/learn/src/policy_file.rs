@@ -24,7 +24,7 @@ use maddpg_world::GameName;
 
 use crate::files::write_atomic;
 use crate::maddpg::{ActorHead, CriticAction, Maddpg, Policy};
-use crate::mlp::Mlp;
+use maddpg_nn::mlp::Mlp;
 
 /// The agents' names in the file, in id order: the original code's, which files written
 /// before `agent_0` became the name users type also carry, so every file stays readable.

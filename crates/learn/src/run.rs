@@ -17,9 +17,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::curve::{RewardLog, write_curve_csv, write_pickle_list};
+#[cfg(feature = "figures")]
+use crate::curve::write_pickle_list;
+use crate::curve::{RewardLog, write_curve_csv};
 use crate::files::write_atomic;
 use crate::maddpg::Maddpg;
+#[cfg(feature = "figures")]
 use crate::plot::{AGENT_COLORS, PlotSpec, Series, plot_png};
 use crate::settings::TrainParams;
 use crate::train::{Learning, Trainer};
@@ -148,7 +151,8 @@ pub fn exp_name(params: &TrainParams) -> String {
     params.scenario.as_str().to_string()
 }
 
-/// Writes the curve files (CSV, pickles, PNG) of what the trainer has done so far.
+/// Writes the curve files (CSV; with the `figures` feature also the pickles and PNG) of
+/// what the trainer has done so far.
 pub fn write_curves(dir: &Path, params: &TrainParams, trainer: &Learning) -> Result<(), RunError> {
     let scenario = params.scenario.as_str();
     let log = trainer.log();
@@ -158,6 +162,15 @@ pub fn write_curves(dir: &Path, params: &TrainParams, trainer: &Learning) -> Res
         let p = dir.join("shaped_curve.csv");
         write_curve_csv(&p, scenario, shaped).map_err(|e| io_err(&p, e))?;
     }
+    #[cfg(feature = "figures")]
+    write_figures(dir, params, log)?;
+    Ok(())
+}
+
+/// The original's pickles and `curve.png`.
+#[cfg(feature = "figures")]
+fn write_figures(dir: &Path, params: &TrainParams, log: &RewardLog) -> Result<(), RunError> {
+    let scenario = params.scenario.as_str();
     let exp = exp_name(params);
     let p = dir.join(format!("{exp}_rewards.pkl"));
     write_pickle_list(&p, &log.pickle_rewards()).map_err(|e| io_err(&p, e))?;
@@ -185,6 +198,7 @@ pub fn write_curves(dir: &Path, params: &TrainParams, trainer: &Learning) -> Res
 }
 
 /// One line per agent of a learning curve.
+#[cfg(feature = "figures")]
 pub fn agent_series(params: &TrainParams, log: &RewardLog) -> Vec<Series> {
     let names = agent_names(params.scenario);
     (0..names.len())

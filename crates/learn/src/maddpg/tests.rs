@@ -1,5 +1,12 @@
+use super::update::{ActorPass, NoisePlan, actor_loss_and_grads, critic_loss_and_grads, halves};
 use super::*;
-use crate::mlp::tests::{forward_f64, grad_close};
+use maddpg_nn::gradcheck::{forward_f64, grad_close};
+use maddpg_nn::gumbel::{self, MOVEMENT_DIM};
+use maddpg_nn::linalg::MatMut;
+use maddpg_nn::mlp::MlpWorkspace;
+use maddpg_nn::optim::{AdamConfig, sum_and_clip_tensors};
+use maddpg_nn::replay::Field;
+use rand::Rng;
 
 fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)

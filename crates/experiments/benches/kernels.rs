@@ -7,15 +7,16 @@
 //! 2. A printed table: every product of one update round for the `simple`
 //!    and ranger_poacher_uav shapes, timed one by one through the crate's
 //!    own dispatch, giving the round's GEMM floor (the sgemm products alone)
-//!    and its total product time (`maddpg_learn::speed`, which `maddpg
+//!    and its total product time (`maddpg_experiments::speed`, which `maddpg
 //!    benchmark` also prints beside the round's own time).
 
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group};
-use maddpg_learn::linalg;
-use maddpg_learn::speed::{mmut, mref, rand_mat};
-use maddpg_learn::{Config, speed};
+use maddpg_experiments::speed;
+use maddpg_experiments::speed::{mmut, mref, rand_mat};
+use maddpg_learn::Config;
+use maddpg_nn::linalg;
 use nalgebra::DMatrix;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -146,7 +147,7 @@ fn small(c: &mut Criterion) {
 }
 
 /// Every product of one update round for both games' shapes, timed one by one through the
-/// crate's own dispatch by `maddpg_learn::speed` (what `maddpg benchmark` prints too).
+/// crate's own dispatch by `maddpg_experiments::speed` (what `maddpg benchmark` prints too).
 fn floor_table() {
     eprintln!("this machine: {}", speed::machine());
     let config = Config::default();

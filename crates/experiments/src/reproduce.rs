@@ -30,12 +30,12 @@ use maddpg_world::render::{Camera, DEFAULT_FRAME_DELAY_CS};
 use maddpg_world::{AgentId, Env, GameName};
 
 use crate::eval::{EvalError, EvalReport, PolicySource, build_policy};
-use crate::files::write_atomic;
-use crate::plot::{AGENT_COLORS, PlotError, PlotSpec, Series, plot_png};
-use crate::run::RunError;
-use crate::settings::{RewardChoice, TrainParams};
 use crate::study::{SeedRun, across_seeds, train_seeds};
-use crate::train::TrainObserver;
+use maddpg_learn::files::write_atomic;
+use maddpg_learn::plot::{AGENT_COLORS, PlotError, PlotSpec, Series, plot_png};
+use maddpg_learn::run::RunError;
+use maddpg_learn::settings::{RewardChoice, TrainParams};
+use maddpg_learn::train::TrainObserver;
 
 use measure::{EpisodeRecord, Measured, Metric, play_measured};
 use reference::{RefBlock, original_curve};
@@ -587,7 +587,7 @@ fn train_experiment(
     let trained_curve = if exp.params.reward == RewardChoice::Shaped {
         let mut shaped_runs = Vec::with_capacity(runs.len());
         for r in &runs {
-            let ck = crate::run::read_checkpoint(r.dir())?;
+            let ck = maddpg_learn::run::read_checkpoint(r.dir())?;
             let blocks = ck
                 .shaped_log
                 .map(|l| l.blocks().to_vec())
@@ -693,7 +693,7 @@ fn darker(c: [u8; 3]) -> [u8; 3] {
 
 fn curve_series(r: &ExperimentResult, n_seeds: usize) -> Vec<Series> {
     let game = r.experiment.params.scenario;
-    let names = crate::run::agent_names(game);
+    let names = maddpg_learn::run::agent_names(game);
     let shared = game == GameName::RangerPoacherUav && same_curve(&r.curve, 1, 2);
     let ref_shared = game == GameName::RangerPoacherUav
         && r.reference

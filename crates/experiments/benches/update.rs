@@ -9,8 +9,8 @@ use std::time::Duration;
 
 use criterion::measurement::WallTime;
 use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main};
+use maddpg_experiments::speed::{self, Effort, RoundSpeed};
 use maddpg_learn::settings::TrainParams;
-use maddpg_learn::speed::{self, Effort, RoundSpeed};
 use maddpg_learn::{Config, Maddpg};
 use maddpg_world::GameName;
 

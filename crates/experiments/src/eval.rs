@@ -13,8 +13,8 @@ use maddpg_world::policy::{BuiltinPolicy, Policy as WorldPolicy};
 use maddpg_world::render::{Camera, DEFAULT_FRAME_DELAY_CS, RenderError};
 use maddpg_world::{AgentId, Control, Ending, Env, EpisodeOutcome, GameName, Observation, Vec2};
 
-use crate::maddpg::Policy;
-use crate::policy_file::{PolicyFileError, read_policy_file};
+use maddpg_learn::maddpg::Policy;
+use maddpg_learn::policy_file::{PolicyFileError, read_policy_file};
 
 /// Where an agent's policy comes from.
 #[derive(Clone, Debug, PartialEq)]

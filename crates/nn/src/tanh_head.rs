@@ -19,7 +19,7 @@ pub fn explore(out: &[f32], noise_std: f32, rng: &mut impl Rng) -> [f32; CONTROL
 }
 
 /// Batched deterministic control, written to `dst`; `u` keeps a copy for the backward pass.
-pub(crate) fn forward_batch(out: MatRef<'_>, u: &mut [f32], mut dst: MatMut<'_>) {
+pub fn forward_batch(out: MatRef<'_>, u: &mut [f32], mut dst: MatMut<'_>) {
     for j in 0..out.cols() {
         let c = control(out.col(j));
         u[j * CONTROL_DIM..(j + 1) * CONTROL_DIM].copy_from_slice(&c);
@@ -29,7 +29,7 @@ pub(crate) fn forward_batch(out: MatRef<'_>, u: &mut [f32], mut dst: MatMut<'_>)
 
 /// Batched backward: `d_out = du ⊙ (1 - u²) + 2 reg out / (2 batch)`, the
 /// regulariser's mean being over `batch` samples (the columns given may be part of them).
-pub(crate) fn backward_batch(
+pub fn backward_batch(
     out: MatRef<'_>,
     u: &[f32],
     du: MatRef<'_>,
@@ -109,7 +109,7 @@ mod tests {
             p[i] -= 2e-6;
             let num = (lp - loss(&p)) / 2e-6;
             assert!(
-                crate::mlp::tests::grad_close(f64::from(d[i]), num),
+                crate::gradcheck::grad_close(f64::from(d[i]), num),
                 "{i}: {} vs {num}",
                 d[i]
             );

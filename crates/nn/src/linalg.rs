@@ -82,7 +82,7 @@ impl<'a> MatRef<'a> {
         Self::new(data, rows, cols, rows)
     }
 
-    pub(crate) fn from_parts(data: &'a [f32], rows: usize, cols: usize, col_stride: usize) -> Self {
+    pub fn from_parts(data: &'a [f32], rows: usize, cols: usize, col_stride: usize) -> Self {
         debug_assert!(check_parts(data.len(), rows, cols, col_stride).is_ok());
         Self {
             data,
@@ -152,12 +152,7 @@ impl<'a> MatMut<'a> {
         Self::new(data, rows, cols, rows)
     }
 
-    pub(crate) fn from_parts(
-        data: &'a mut [f32],
-        rows: usize,
-        cols: usize,
-        col_stride: usize,
-    ) -> Self {
+    pub fn from_parts(data: &'a mut [f32], rows: usize, cols: usize, col_stride: usize) -> Self {
         debug_assert!(check_parts(data.len(), rows, cols, col_stride).is_ok());
         Self {
             data,

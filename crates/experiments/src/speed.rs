@@ -13,9 +13,9 @@ use nalgebra::DMatrix;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::gumbel::MOVEMENT_DIM;
-use crate::linalg::{self, MatMut, MatRef};
-use crate::{Action, Algorithm, Config, LearnError, Maddpg};
+use maddpg_learn::{Action, Algorithm, Config, LearnError, Maddpg};
+use maddpg_nn::gumbel::MOVEMENT_DIM;
+use maddpg_nn::linalg::{self, MatMut, MatRef};
 
 /// Which of a dense layer's three products.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

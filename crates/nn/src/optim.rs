@@ -125,7 +125,7 @@ impl Adam {
         Ok(())
     }
 
-    pub(crate) fn step_unchecked(&mut self, params: &mut [f32], grads: &[f32]) {
+    pub fn step_unchecked(&mut self, params: &mut [f32], grads: &[f32]) {
         debug_assert!(params.len() == self.m.len() && grads.len() == self.m.len());
         let (lr_t, b1, b2, eps) = self.next_step();
         let (ob1, ob2) = (1.0 - b1, 1.0 - b2);
@@ -144,7 +144,7 @@ impl Adam {
     /// One Adam step, then the Polyak update of `target` towards the new
     /// `params`, in a single pass: the same values as `step` followed by
     /// `soft_update`.
-    pub(crate) fn step_then_soft_update_unchecked(
+    pub fn step_then_soft_update_unchecked(
         &mut self,
         params: &mut [f32],
         grads: &[f32],
@@ -212,7 +212,7 @@ fn clip_to(g: &mut [f32], norm: f64, clip: f32) {
 /// Adds the gradient of another part of the batch to `acc`, if there is
 /// one, then clips the sum tensor by tensor (`ranges`), as `clip_by_norm`
 /// on each: the sum and the norm share one pass.
-pub(crate) fn sum_and_clip_tensors(
+pub fn sum_and_clip_tensors(
     acc: &mut [f32],
     other: Option<&[f32]>,
     ranges: impl Iterator<Item = std::ops::Range<usize>>,
@@ -251,7 +251,7 @@ pub fn soft_update(target: &mut [f32], source: &[f32], tau: f32) -> Result<(), L
     Ok(())
 }
 
-pub(crate) fn soft_update_unchecked(target: &mut [f32], source: &[f32], tau: f32) {
+pub fn soft_update_unchecked(target: &mut [f32], source: &[f32], tau: f32) {
     debug_assert_eq!(target.len(), source.len());
     let keep = 1.0 - tau;
     for (t, &s) in target.iter_mut().zip(source) {

@@ -12,7 +12,7 @@ use super::measure::{Measured, Metric};
 use super::reference::{self, ORIGINAL_CURVES_SOURCE};
 use super::{CrossCell, ExperimentId, ExperimentResult, Reproduction, SeedCurve, Side};
 use crate::eval::Estimate;
-use crate::run::agent_names;
+use maddpg_learn::run::agent_names;
 
 /// The section headings, in order (the end-to-end test checks them).
 pub const SECTIONS: [&str; 9] = [

@@ -73,12 +73,7 @@ pub fn fill_noise(noise: &mut [f32], rng: &mut impl Rng) {
 
 /// Batched sample with given noise: `probs[:, j] = softmax(logits[:, j] + noise[:, j])`,
 /// and writes the critic's view of the action (`probs` or `control(probs)`) into `dst`.
-pub(crate) fn sample_batch(
-    logits: MatRef<'_>,
-    noise: &[f32],
-    probs: &mut [f32],
-    mut dst: MatMut<'_>,
-) {
+pub fn sample_batch(logits: MatRef<'_>, noise: &[f32], probs: &mut [f32], mut dst: MatMut<'_>) {
     let n = logits.cols();
     debug_assert_eq!(logits.rows(), MOVEMENT_DIM);
     debug_assert!(noise.len() >= MOVEMENT_DIM * n && probs.len() >= MOVEMENT_DIM * n);
@@ -105,7 +100,7 @@ pub(crate) fn sample_batch(
 /// Batched backward from the critic's action gradient `d_act` (2 or 5 rows)
 /// to the logits, plus the regulariser `reg * mean(logits²)` with the mean
 /// over `batch` samples (the columns given may be part of them); writes `d_logits`.
-pub(crate) fn backward_batch(
+pub fn backward_batch(
     logits: MatRef<'_>,
     probs: &[f32],
     d_act: MatRef<'_>,

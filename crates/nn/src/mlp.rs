@@ -205,7 +205,7 @@ impl Mlp {
     }
 
     /// Layer `l`'s weight matrix (fan_out x fan_in).
-    pub(crate) fn weight(&self, l: usize) -> MatRef<'_> {
+    pub fn weight(&self, l: usize) -> MatRef<'_> {
         let layer = &self.layers[l];
         MatRef::from_parts(
             &self.params[layer.w_range()],
@@ -343,7 +343,7 @@ impl Mlp {
         Ok(())
     }
 
-    pub(crate) fn forward_unchecked(&self, input: MatRef<'_>, ws: &mut MlpWorkspace) {
+    pub fn forward_unchecked(&self, input: MatRef<'_>, ws: &mut MlpWorkspace) {
         debug_assert!(self.check_input(&input, ws).is_ok());
         let n = input.cols();
         ws.batch = n;
@@ -415,7 +415,7 @@ impl Mlp {
         Ok(())
     }
 
-    pub(crate) fn backward_unchecked(
+    pub fn backward_unchecked(
         &self,
         input: MatRef<'_>,
         ws: &mut MlpWorkspace,
@@ -510,7 +510,7 @@ impl MlpWorkspace {
 
     /// One workspace shared by networks whose layer outputs agree (inputs may
     /// differ): e.g. all actors, or all critics.
-    pub(crate) fn for_nets(nets: &[&Mlp], capacity: usize) -> Self {
+    pub fn for_nets(nets: &[&Mlp], capacity: usize) -> Self {
         let outs: Vec<usize> = nets[0].sizes[1..].to_vec();
         debug_assert!(nets.iter().all(|n| n.sizes[1..] == outs[..]));
         let scratch = nets
@@ -577,7 +577,7 @@ impl MlpWorkspace {
 
     /// Output of the last forward pass and the output-gradient buffer together,
     /// so a loss can read one while writing the other.
-    pub(crate) fn output_and_grad(&mut self) -> (MatRef<'_>, MatMut<'_>) {
+    pub fn output_and_grad(&mut self) -> (MatRef<'_>, MatMut<'_>) {
         let o = self.outs[self.outs.len() - 1];
         let last = self.acts.len() - 1;
         let n = self.batch;
@@ -591,38 +591,9 @@ impl MlpWorkspace {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::gradcheck::{forward_f64, grad_close};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
-
-    /// f64 reference forward pass of `net` on one sample, independent of the batched code.
-    pub(crate) fn forward_f64(sizes: &[usize], params: &[f64], x: &[f64]) -> Vec<f64> {
-        let mut h = x.to_vec();
-        let mut off = 0;
-        for l in 0..sizes.len() - 1 {
-            let (fi, fo) = (sizes[l], sizes[l + 1]);
-            let w = &params[off..off + fi * fo];
-            let b = &params[off + fi * fo..off + fi * fo + fo];
-            off += fi * fo + fo;
-            let mut out: Vec<f64> = b.to_vec();
-            for (o, v) in out.iter_mut().enumerate() {
-                for (i, hi) in h.iter().enumerate() {
-                    *v += w[i * fo + o] * hi;
-                }
-            }
-            if l + 2 < sizes.len() {
-                for v in &mut out {
-                    *v = v.max(0.0);
-                }
-            }
-            h = out;
-        }
-        h
-    }
-
-    /// Relative-or-absolute closeness used by every gradient check.
-    pub(crate) fn grad_close(analytic: f64, numeric: f64) -> bool {
-        (analytic - numeric).abs() <= 2e-3 * analytic.abs().max(numeric.abs()) + 2e-5
-    }
 
     fn check_mlp(sizes: &[usize], batch: usize, seed: u64) -> Result<(), String> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);

@@ -3,10 +3,10 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::curve::Block;
-use crate::run::{RunError, RunSummary, ensure_run_dir, execute};
-use crate::settings::TrainParams;
-use crate::train::TrainObserver;
+use maddpg_learn::curve::Block;
+use maddpg_learn::run::{RunError, RunSummary, ensure_run_dir, execute};
+use maddpg_learn::settings::TrainParams;
+use maddpg_learn::train::TrainObserver;
 
 /// One finished seed.
 #[derive(Clone, Debug)]
@@ -49,7 +49,10 @@ pub fn train_seeds(
         };
         let mut obs = observer(seed);
         let summary = execute(&p, &dir, None, obs.as_mut())?;
-        let blocks = crate::run::read_checkpoint(&dir)?.log.blocks().to_vec();
+        let blocks = maddpg_learn::run::read_checkpoint(&dir)?
+            .log
+            .blocks()
+            .to_vec();
         runs.push(SeedRun {
             seed,
             summary,

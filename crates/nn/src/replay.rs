@@ -239,7 +239,7 @@ impl ReplayBuffer {
     }
 
     /// Writes the next row in place; `fill` must write every value.
-    pub(crate) fn push_with(&mut self, fill: impl FnOnce(&TransitionLayout, &mut [f32])) {
+    pub fn push_with(&mut self, fill: impl FnOnce(&TransitionLayout, &mut [f32])) {
         let slot = self.next;
         let (c, r) = (slot / self.chunk_len, slot % self.chunk_len);
         if c == self.chunks.len() {
@@ -336,7 +336,7 @@ impl ReplayBuffer {
         Ok(())
     }
 
-    pub(crate) fn gather_unchecked(
+    pub fn gather_unchecked(
         &self,
         idx: &[usize],
         r: Range<usize>,
@@ -355,7 +355,7 @@ impl ReplayBuffer {
     /// Calls `f(j, row)` with the row of each slot `idx[j]` in order,
     /// prefetching rows a few slots ahead: the rows of a sample are spread
     /// over the whole buffer, so without this every row waits for memory.
-    pub(crate) fn for_rows_unchecked(&self, idx: &[usize], mut f: impl FnMut(usize, &[f32])) {
+    pub fn for_rows_unchecked(&self, idx: &[usize], mut f: impl FnMut(usize, &[f32])) {
         const AHEAD: usize = 6;
         for (j, &slot) in idx.iter().enumerate() {
             if let Some(&next) = idx.get(j + AHEAD) {
@@ -393,7 +393,7 @@ impl ReplayBuffer {
     }
 }
 
-pub(crate) fn validate_transition<'a>(
+pub fn validate_transition<'a>(
     layout: &TransitionLayout,
     obs: &[&[f32]],
     n_actions: usize,
@@ -449,7 +449,7 @@ pub(crate) fn validate_transition<'a>(
     Ok(())
 }
 
-pub(crate) fn write_row<'a>(
+pub fn write_row<'a>(
     layout: &TransitionLayout,
     row: &mut [f32],
     obs: &[&[f32]],
