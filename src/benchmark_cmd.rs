@@ -26,7 +26,7 @@ pub(crate) struct BenchmarkArgs {
     #[arg(long, value_delimiter = ',', default_values_t = [0u64, 1, 2])]
     pub(crate) seeds: Vec<u64>,
     /// Games, comma-separated.
-    #[arg(long, value_delimiter = ',', default_values_t = [GameName::Simple, GameName::RangerPoacherUav])]
+    #[arg(long, value_delimiter = ',', default_values_t = GameName::ALL)]
     pub(crate) games: Vec<GameName>,
     /// Folder for the runs.
     #[arg(long, default_value = "runs/benchmark")]
@@ -51,12 +51,9 @@ pub(crate) fn fmt_agents(v: &[f64]) -> String {
 /// The training parameters `benchmark` runs for `game`: the original's, or with `--quick`
 /// those of `reproduce --quick` (one definition of the tiny runs).
 pub(crate) fn benchmark_params(game: GameName, quick: bool) -> TrainParams {
-    let id = match game {
-        GameName::Simple => ExperimentId::Simple,
-        GameName::RangerPoacherUav => ExperimentId::Rpu,
-    };
     let plan = if quick { Plan::quick() } else { Plan::full() };
-    plan.experiment(id)
+    ExperimentId::of_game(game)
+        .and_then(|id| plan.experiment(id))
         .map_or_else(|| TrainParams::for_game(game), |e| e.params.clone())
 }
 

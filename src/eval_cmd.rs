@@ -4,8 +4,6 @@ use std::path::PathBuf;
 
 use maddpg_experiments::eval::{EvalSpec, PolicySource, evaluate};
 use maddpg_learn::policy_file::read_policy_file;
-use maddpg_learn::run;
-use maddpg_learn::settings::TrainParams;
 
 use anyhow::Result;
 use clap::Args;
@@ -55,25 +53,34 @@ pub(crate) struct EvalArgs {
     pub(crate) json: bool,
 }
 
+impl EvalArgs {
+    /// The policy agent `name`'s own flag gives, if any (the flags are named after
+    /// ranger_poacher_uav's agents).
+    fn named(&self, name: &str) -> Option<PolicySource> {
+        match name {
+            "poacher" => self.poacher.clone(),
+            "ranger" => self.ranger.clone().or_else(|| self.rangers.clone()),
+            "uav" => self.uav.clone().or_else(|| self.rangers.clone()),
+            _ => None,
+        }
+    }
+}
+
 pub(crate) fn eval(args: &EvalArgs) -> Result<()> {
     let scenario = match (args.scenario, &args.run) {
         (Some(g), _) => g,
         (None, Some(PolicySource::Run(p))) => read_policy_file(p)?.scenario,
-        (None, _) => GameName::RangerPoacherUav,
+        (None, _) => GameName::DEFAULT,
     };
     let fallback = args
         .run
         .clone()
         .unwrap_or(PolicySource::Builtin(BuiltinPolicy::Scripted));
-    let pick = |x: &Option<PolicySource>| x.clone().unwrap_or_else(|| fallback.clone());
-    let sources = match scenario {
-        GameName::Simple => vec![fallback.clone()],
-        GameName::RangerPoacherUav => vec![
-            pick(&args.poacher),
-            pick(&args.ranger.clone().or(args.rangers.clone())),
-            pick(&args.uav.clone().or(args.rangers.clone())),
-        ],
-    };
+    let sources: Vec<PolicySource> = scenario
+        .agent_names()
+        .iter()
+        .map(|name| args.named(name).unwrap_or_else(|| fallback.clone()))
+        .collect();
     let spec = EvalSpec {
         scenario,
         sources: sources.clone(),
@@ -81,7 +88,7 @@ pub(crate) fn eval(args: &EvalArgs) -> Result<()> {
         seed: args.seed,
         max_episode_len: args
             .max_episode_len
-            .unwrap_or(TrainParams::for_game(scenario).max_episode_len),
+            .unwrap_or(scenario.spec().defaults.max_episode_len),
         explore: args.explore,
         gif: args.gif.clone(),
         gif_episodes: args.gif_episodes,
@@ -91,7 +98,7 @@ pub(crate) fn eval(args: &EvalArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
-    let names = run::agent_names(scenario);
+    let names = scenario.agent_names();
     for (n, s) in names.iter().zip(&sources) {
         println!("{n:>8}: {s}");
     }
@@ -106,7 +113,7 @@ pub(crate) fn eval(args: &EvalArgs) -> Result<()> {
         },
         report.mean_steps
     );
-    if scenario == GameName::RangerPoacherUav {
+    if scenario.spec().ends_early {
         println!("  poacher caught   {}", report.caught);
         println!("  animal captured  {}", report.captured);
         println!("  time-out         {}", report.timeout);

@@ -3,6 +3,7 @@
 mod act_cmd;
 mod benchmark_cmd;
 mod eval_cmd;
+mod exit;
 mod graph_cmd;
 mod render_cmd;
 mod reproduce_cmd;
@@ -82,7 +83,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {}", error_chain(&e));
-            ExitCode::from(2)
+            ExitCode::from(exit::status_of(&e))
         }
     }
 }

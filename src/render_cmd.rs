@@ -2,8 +2,6 @@
 
 use std::path::PathBuf;
 
-use maddpg_learn::settings::TrainParams;
-
 use anyhow::{Context, Result};
 use clap::Args;
 use maddpg_world::play::record_gif;
@@ -29,17 +27,27 @@ pub(crate) struct Roster {
 }
 
 impl Roster {
+    /// The policy agent `name`'s own flag gives, if any (the flags are named after
+    /// ranger_poacher_uav's agents).
+    fn named(&self, name: &str) -> Option<BuiltinPolicy> {
+        match name {
+            "poacher" => self.poacher,
+            "ranger" => self.ranger,
+            "uav" => self.uav,
+            _ => None,
+        }
+    }
+
     fn policies(&self, game: GameName, seed: u64) -> Vec<Box<dyn Policy>> {
-        let roles = match game {
-            GameName::RangerPoacherUav => vec![self.poacher, self.ranger, self.uav],
-            GameName::Simple => vec![None],
-        };
-        roles
-            .into_iter()
+        game.agent_names()
+            .iter()
             .enumerate()
-            .map(|(i, p)| {
-                p.unwrap_or(self.policy)
-                    .build(game, AgentId(i), seed.wrapping_add(1 + i as u64))
+            .map(|(i, name)| {
+                self.named(name).unwrap_or(self.policy).build(
+                    game,
+                    AgentId(i),
+                    seed.wrapping_add(1 + i as u64),
+                )
             })
             .collect()
     }
@@ -48,7 +56,7 @@ impl Roster {
 #[derive(Args)]
 pub(crate) struct RenderArgs {
     /// Game to play: simple or ranger_poacher_uav.
-    #[arg(long, default_value = "ranger_poacher_uav")]
+    #[arg(long, default_value_t = GameName::DEFAULT)]
     pub(crate) scenario: GameName,
     #[command(flatten)]
     pub(crate) roster: Roster,
@@ -77,7 +85,7 @@ pub(crate) fn render(args: &RenderArgs) -> Result<()> {
     // The game's own time limit unless asked otherwise, as train and eval use.
     let limit = args
         .max_episode_len
-        .unwrap_or(TrainParams::for_game(args.scenario).max_episode_len);
+        .unwrap_or(args.scenario.spec().defaults.max_episode_len);
     let mut env = Env::new(args.scenario, args.seed, limit);
     let mut policies = args.roster.policies(args.scenario, args.seed);
     let camera = Camera {

@@ -1,13 +1,15 @@
 //! `maddpg train`: MADDPG in process, with its progress display (shared with `benchmark`).
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use maddpg_learn::curve::Block;
+use maddpg_learn::settings::TrainParams;
 use maddpg_learn::train::TrainObserver;
 use maddpg_learn::{Maddpg, run, settings};
+use maddpg_params::{ParamSpec, Params};
 use maddpg_world::EpisodeOutcome;
 
 use anyhow::Result;
@@ -19,48 +21,12 @@ pub(crate) struct TrainArgs {
     /// ROS 2 parameter file for the trainer node (`trainer: ros__parameters: ...`), e.g. params/trainer.yaml.
     #[arg(long)]
     pub(crate) config: Option<PathBuf>,
-    /// Game: simple or ranger_poacher_uav (default ranger_poacher_uav).
-    #[arg(long)]
-    pub(crate) scenario: Option<GameName>,
-    /// Episodes to train.
-    #[arg(long)]
-    pub(crate) episodes: Option<u64>,
-    /// Time limit of an episode in steps.
-    #[arg(long)]
-    pub(crate) max_episode_len: Option<u32>,
-    /// Episodes per learning-curve block and checkpoint.
-    #[arg(long)]
-    pub(crate) save_rate: Option<usize>,
-    /// Seed of resets and learner.
-    #[arg(long)]
-    pub(crate) seed: Option<u64>,
-    /// Adam learning rate.
-    #[arg(long)]
-    pub(crate) lr: Option<f32>,
-    /// Discount factor.
-    #[arg(long)]
-    pub(crate) gamma: Option<f32>,
-    /// Mini-batch size.
-    #[arg(long)]
-    pub(crate) batch_size: Option<usize>,
-    /// Soft target update rate.
-    #[arg(long)]
-    pub(crate) tau: Option<f32>,
-    /// Units in each of the two hidden layers.
+    /// The training parameters declared with a flag (`--episodes`, `--lr`, ...).
+    #[command(flatten)]
+    pub(crate) flags: ParamFlags,
+    /// Units in each of the two hidden layers (the original's flag; sets `hidden`).
     #[arg(long)]
     pub(crate) num_units: Option<usize>,
-    /// Agents (from id 0) in the adversary team.
-    #[arg(long)]
-    pub(crate) num_adversaries: Option<usize>,
-    /// maddpg or ddpg for the good team.
-    #[arg(long)]
-    pub(crate) good_policy: Option<String>,
-    /// maddpg or ddpg for the adversaries.
-    #[arg(long)]
-    pub(crate) adv_policy: Option<String>,
-    /// Reward to train on: original or shaped.
-    #[arg(long)]
-    pub(crate) reward: Option<String>,
     /// Any parameter by name, as name=value (repeatable); `maddpg train --list-params` lists them.
     #[arg(short = 'p', long = "param", value_name = "NAME=VALUE")]
     pub(crate) params: Vec<String>,
@@ -81,32 +47,69 @@ pub(crate) struct TrainArgs {
 impl TrainArgs {
     /// The named flags and `-p` pairs as parameter overrides.
     fn overrides(&self) -> Result<BTreeMap<String, serde_json::Value>> {
-        use serde_json::json;
-        let mut o = BTreeMap::new();
-        let mut put = |k: &str, v: Option<serde_json::Value>| {
-            if let Some(v) = v {
-                o.insert(k.to_string(), v);
-            }
-        };
-        put("scenario", self.scenario.map(|v| json!(v.as_str())));
-        put("episodes", self.episodes.map(|v| json!(v)));
-        put("max_episode_len", self.max_episode_len.map(|v| json!(v)));
-        put("save_rate", self.save_rate.map(|v| json!(v)));
-        put("seed", self.seed.map(|v| json!(v)));
-        put("lr", self.lr.map(|v| json!(v)));
-        put("gamma", self.gamma.map(|v| json!(v)));
-        put("batch_size", self.batch_size.map(|v| json!(v)));
-        put("tau", self.tau.map(|v| json!(v)));
-        put("hidden", self.num_units.map(|v| json!([v, v])));
-        put("num_adversaries", self.num_adversaries.map(|v| json!(v)));
-        put("good_policy", self.good_policy.as_ref().map(|v| json!(v)));
-        put("adv_policy", self.adv_policy.as_ref().map(|v| json!(v)));
-        put("reward", self.reward.as_ref().map(|v| json!(v)));
+        let mut o = self.flags.0.clone();
+        if let Some(n) = self.num_units {
+            o.insert("hidden".into(), serde_json::json!([n, n]));
+        }
         for p in &self.params {
             let (k, v) = settings::parse_override(p)?;
             o.insert(k, v);
         }
         Ok(o)
+    }
+}
+
+/// One `--flag VALUE` per training parameter its declaration marks `flag`
+/// (`TrainParams`), its help the parameter's description; the values as overrides.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct ParamFlags(BTreeMap<String, serde_json::Value>);
+
+fn flagged_params() -> impl Iterator<Item = ParamSpec> {
+    // Which parameters have flags, and what they say, do not depend on the game.
+    TrainParams::specs(GameName::DEFAULT)
+        .into_iter()
+        .filter(|s| s.flag)
+}
+
+impl clap::FromArgMatches for ParamFlags {
+    fn from_arg_matches(matches: &clap::ArgMatches) -> Result<Self, clap::Error> {
+        let mut flags = Self::default();
+        flags.update_from_arg_matches(matches)?;
+        Ok(flags)
+    }
+
+    fn update_from_arg_matches(&mut self, matches: &clap::ArgMatches) -> Result<(), clap::Error> {
+        for spec in flagged_params() {
+            if let Some(v) = matches.get_one::<String>(spec.name) {
+                self.0
+                    .insert(spec.name.to_string(), settings::parse_value(v));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl clap::Args for ParamFlags {
+    fn augment_args(mut cmd: clap::Command) -> clap::Command {
+        for spec in flagged_params() {
+            let mut help = spec.description.clone();
+            if let Some(choices) = &spec.choices
+                && !choices.iter().all(|c| help.contains(c))
+            {
+                help = format!("{help} [{}]", choices.join(", "));
+            }
+            cmd = cmd.arg(
+                clap::Arg::new(spec.name)
+                    .long(spec.flag_name())
+                    .value_name(spec.name.to_uppercase())
+                    .help(help),
+            );
+        }
+        cmd
+    }
+
+    fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
+        Self::augment_args(cmd)
     }
 }
 
@@ -138,7 +141,7 @@ impl Progress {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         bar.set_position(done);
-        let names = run::agent_names(game);
+        let names = game.agent_names();
         Self {
             bar,
             game,
@@ -182,16 +185,15 @@ impl TrainObserver for Progress {
     fn block(&mut self, block: &Block, _learner: &Maddpg) {
         let agents: Vec<String> = block.agents.iter().map(|a| format!("{a:.3}")).collect();
         // simple has no catch or capture: every episode ends by the time limit.
-        let outcomes = match self.game {
-            GameName::RangerPoacherUav => {
-                let EndingCounts {
-                    caught,
-                    captured,
-                    timed_out,
-                } = self.outcomes;
-                format!(", episodes caught {caught}, captured {captured}, time-out {timed_out}")
-            }
-            GameName::Simple => String::new(),
+        let outcomes = if self.game.spec().ends_early {
+            let EndingCounts {
+                caught,
+                captured,
+                timed_out,
+            } = self.outcomes;
+            format!(", episodes caught {caught}, captured {captured}, time-out {timed_out}")
+        } else {
+            String::new()
         };
         self.outcomes = EndingCounts::default();
         let label = if self.label.is_empty() {
@@ -223,49 +225,43 @@ pub(crate) fn train(args: &TrainArgs) -> Result<()> {
         print!("{}", run::params_yaml(&params)?);
         return Ok(());
     }
-    let (params, dir, resume) = match &args.resume {
-        Some(dir) => {
-            let ck = run::resume_checkpoint(dir)?;
-            let params = match &ck {
-                Some(ck) => ck.params.clone(),
-                None => {
-                    println!(
-                        "{} has no checkpoint yet (stopped before its first block): starting it again from its params.yaml",
-                        dir.display()
-                    );
-                    settings::resolve(
-                        Some(&dir.join("params.yaml")),
-                        run::TRAINER_NODE,
-                        &Default::default(),
-                    )?
-                }
-            };
-            let from_file = match &args.config {
-                Some(file) => settings::read_ros_params(file, run::TRAINER_NODE)?,
-                None => Default::default(),
-            };
-            let file_name = args.config.as_ref().map(|f| f.display().to_string());
-            let params = settings::layered(
-                params,
-                &[
-                    (file_name.as_deref().unwrap_or_default(), &from_file),
-                    ("command line", &overrides),
-                ],
-            )?;
-            (params, dir.clone(), ck)
-        }
-        None => {
-            let params = settings::resolve(args.config.as_deref(), run::TRAINER_NODE, &overrides)?;
-            let dir = match &args.out {
-                Some(d) => {
-                    run::ensure_run_dir(d)?;
-                    d.clone()
-                }
-                None => run::new_run_dir(Path::new("runs"), params.scenario.as_str())?,
-            };
-            (params, dir, None)
-        }
+    let folder = match &args.resume {
+        Some(dir) => run::RunFolder::Resume(dir.clone()),
+        None => run::RunFolder::New(args.out.clone()),
     };
+    let (params, run) = if folder.is_resume() {
+        // The run's own parameters first, then the file and the command line over them.
+        let run = folder.open(GameName::DEFAULT)?;
+        let params = match &run.checkpoint {
+            Some(ck) => ck.params.clone(),
+            None => {
+                println!("{} from its params.yaml", run.restart_note());
+                settings::resolve(
+                    Some(&run.dir.join("params.yaml")),
+                    run::TRAINER_NODE,
+                    &Default::default(),
+                )?
+            }
+        };
+        let from_file = match &args.config {
+            Some(file) => settings::read_ros_params(file, run::TRAINER_NODE)?,
+            None => Default::default(),
+        };
+        let file_name = args.config.as_ref().map(|f| f.display().to_string());
+        let params = settings::layered(
+            params,
+            &[
+                (file_name.as_deref().unwrap_or_default(), &from_file),
+                ("command line", &overrides),
+            ],
+        )?;
+        (params, run)
+    } else {
+        let params = settings::resolve(args.config.as_deref(), run::TRAINER_NODE, &overrides)?;
+        let run = folder.open(params.scenario)?;
+        (params, run)
+    };
+    let (dir, resume) = (run.dir, run.checkpoint);
     let done = resume.as_ref().map_or(0, |c| c.log.episodes_done());
     println!(
         "training {} for {} episodes (seed {}, reward {}) into {}",

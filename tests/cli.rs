@@ -1,14 +1,49 @@
 //! End-to-end tests of the `maddpg` program, run as a user runs it.
 
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Output};
 
 mod common;
 
-use common::{kill_moments, maddpg, scratch, text};
+use common::{kill_after, kill_moments, maddpg, scratch, text, train};
 
 fn path(p: &Path) -> &str {
     p.to_str().unwrap()
+}
+
+/// A quiet `maddpg train` of `simple` into `out` with `args`, which must succeed.
+fn train_simple(out: &Path, args: &[&str]) -> Output {
+    let mut all = vec!["--scenario", "simple", "--quiet"];
+    all.extend_from_slice(args);
+    train(out, &all)
+}
+
+/// A quiet `maddpg train --resume <run>` with `args`, which must succeed.
+fn resume(run: &Path, args: &[&str]) -> Output {
+    let mut all = vec!["train", "--resume", path(run), "--quiet"];
+    all.extend_from_slice(args);
+    let o = maddpg(&all);
+    assert!(o.status.success(), "{}", text(&o));
+    o
+}
+
+/// `maddpg render --out <gif>` with `args`, which must succeed.
+fn render(gif: &Path, args: &[&str]) -> Output {
+    let mut all = vec!["render", "--out", path(gif)];
+    all.extend_from_slice(args);
+    let o = maddpg(&all);
+    assert!(o.status.success(), "{}", text(&o));
+    o
+}
+
+/// Each `(args, want)` fails with exit status `code`, saying `want`, without a panic.
+fn assert_each_fails(code: i32, cases: &[(Vec<&str>, &str)]) {
+    for (args, want) in cases {
+        let o = maddpg(args);
+        assert_eq!(o.status.code(), Some(code), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains(want), "{args:?}: {}", text(&o));
+        assert!(!text(&o).contains("panicked"), "{args:?}: {}", text(&o));
+    }
 }
 
 /// Curve rows as (episode, agent rewards).
@@ -34,20 +69,19 @@ fn curve(dir: &Path) -> Vec<(u64, Vec<f64>)> {
 fn render_writes_a_gif_and_reports_each_episode() {
     let d = scratch("render");
     let gif = d.join("ep.gif");
-    let o = maddpg(&[
-        "render",
-        "--scenario",
-        "ranger_poacher_uav",
-        "--poacher",
-        "scripted",
-        "--episodes",
-        "2",
-        "--size",
-        "200",
-        "--out",
-        path(&gif),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    let o = render(
+        &gif,
+        &[
+            "--scenario",
+            "ranger_poacher_uav",
+            "--poacher",
+            "scripted",
+            "--episodes",
+            "2",
+            "--size",
+            "200",
+        ],
+    );
     let bytes = std::fs::read(&gif).unwrap();
     assert_eq!(&bytes[..6], b"GIF89a");
     assert_eq!(u16::from_le_bytes([bytes[6], bytes[7]]), 200);
@@ -66,7 +100,8 @@ fn bad_input_is_an_error_that_names_it_with_status_2() {
         "trainer:\n  ros__parameters:\n    scenario: tag\n",
     )
     .unwrap();
-    for (args, want) in [
+    let (none, no_gif) = (d.join("none"), d.join("no.gif"));
+    let cases = [
         (
             vec!["render", "--poacher", "greedy"],
             "unknown policy 'greedy'",
@@ -82,10 +117,6 @@ fn bad_input_is_an_error_that_names_it_with_status_2() {
         (vec!["train", "--config", path(&tag_file)], UNKNOWN_TAG),
         (vec!["eval", "--scenario", "tag"], UNKNOWN_TAG),
         (
-            vec!["render", "--out", "/nonexistent-dir/x.gif"],
-            "/nonexistent-dir/x.gif",
-        ),
-        (
             vec!["train", "-p", "nosuch=1"],
             "unknown parameter 'nosuch'",
         ),
@@ -98,10 +129,7 @@ fn bad_input_is_an_error_that_names_it_with_status_2() {
             vec!["train", "--config", "/nonexistent.yaml"],
             "/nonexistent.yaml",
         ),
-        (
-            vec!["eval", "--run", path(&d.join("none"))],
-            "not a built-in",
-        ),
+        (vec!["eval", "--run", path(&none)], "not a built-in"),
         (
             vec!["train", "--config", path(&bad_gamma)],
             &gamma_from_file,
@@ -115,22 +143,12 @@ fn bad_input_is_an_error_that_names_it_with_status_2() {
             "episodes must be at least 1",
         ),
         (
-            vec![
-                "render",
-                "--episodes",
-                "0",
-                "--out",
-                path(&d.join("no.gif")),
-            ],
+            vec!["render", "--episodes", "0", "--out", path(&no_gif)],
             "episodes must be at least 1",
         ),
-    ] {
-        let o = maddpg(&args);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
-        assert!(text(&o).contains(want), "{args:?}: {}", text(&o));
-        assert!(!text(&o).contains("panicked"), "{args:?}: {}", text(&o));
-    }
-    assert!(!d.join("no.gif").exists(), "a refused GIF leaves no file");
+    ];
+    assert_each_fails(2, &cases);
+    assert!(!no_gif.exists(), "a refused GIF leaves no file");
     let o = maddpg(&["train", "--config", path(&tag_file)]);
     assert!(
         text(&o).contains(&format!("{}: ", tag_file.display())),
@@ -144,23 +162,38 @@ fn bad_input_is_an_error_that_names_it_with_status_2() {
 const UNKNOWN_TAG: &str = "unknown game 'tag'; known games: simple, ranger_poacher_uav";
 
 #[test]
+fn a_file_that_cannot_be_written_is_a_failure_with_status_1() {
+    // Not input that can be refused before running: the disk fails the command.
+    let run = "/proc/maddpg-run";
+    assert_each_fails(
+        1,
+        &[
+            (
+                vec!["render", "--out", "/nonexistent-dir/x.gif"],
+                "/nonexistent-dir/x.gif",
+            ),
+            (
+                vec!["train", "--episodes", "1", "--out", run, "--quiet"],
+                "/proc/maddpg-run: cannot create run folder",
+            ),
+        ],
+    );
+}
+
+#[test]
 fn act_takes_the_agents_ros_name_its_old_spelling_and_its_id() {
     let d = scratch("act-names");
-    let o = maddpg(&[
-        "train",
-        "--scenario",
-        "simple",
-        "--episodes",
-        "40",
-        "--save-rate",
-        "20",
-        "--batch-size",
-        "32",
-        "--out",
-        path(&d),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    let o = train_simple(
+        &d,
+        &[
+            "--episodes",
+            "40",
+            "--save-rate",
+            "20",
+            "--batch-size",
+            "32",
+        ],
+    );
     // The reward kind is printed as its parameter is typed.
     assert!(text(&o).contains("reward original)"), "{}", text(&o));
     let act = |agent: &str| {
@@ -197,36 +230,17 @@ fn act_takes_the_agents_ros_name_its_old_spelling_and_its_id() {
 fn render_plays_the_games_own_episode_length_and_eval_json_names_agents() {
     let d = scratch("render-length");
     let gif = d.join("simple.gif");
-    let o = maddpg(&[
-        "render",
-        "--scenario",
-        "simple",
-        "--episodes",
-        "1",
-        "--size",
-        "64",
-        "--out",
-        path(&gif),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    let one_small = ["--scenario", "simple", "--episodes", "1", "--size", "64"];
+    let o = render(&gif, &one_small);
     assert!(
         text(&o).contains("time-out after 25 steps"),
         "simple's episodes are 25 steps: {}",
         text(&o)
     );
-    let o = maddpg(&[
-        "render",
-        "--scenario",
-        "simple",
-        "--episodes",
-        "1",
-        "--size",
-        "64",
-        "--max-episode-len",
-        "7",
-        "--out",
-        path(&gif),
-    ]);
+    let o = render(
+        &gif,
+        &[&one_small[..], &["--max-episode-len", "7"]].concat(),
+    );
     assert!(text(&o).contains("time-out after 7 steps"), "{}", text(&o));
     for (game, names) in [
         ("ranger_poacher_uav", &["poacher", "ranger", "uav"][..]),
@@ -250,19 +264,17 @@ fn render_plays_the_games_own_episode_length_and_eval_json_names_agents() {
 fn a_short_run_writes_its_folder_and_resumes_without_gap_or_duplicate() {
     let d = scratch("run");
     let run = d.join("run");
-    let common = [
-        "--scenario",
-        "simple",
-        "--save-rate",
-        "50",
-        "--batch-size",
-        "64",
-        "--quiet",
-    ];
-    let mut first = vec!["train", "--episodes", "150", "--out", path(&run)];
-    first.extend(common);
-    let o = maddpg(&first);
-    assert!(o.status.success(), "{}", text(&o));
+    train_simple(
+        &run,
+        &[
+            "--episodes",
+            "150",
+            "--save-rate",
+            "50",
+            "--batch-size",
+            "64",
+        ],
+    );
     for f in [
         "params.yaml",
         "curve.csv",
@@ -280,15 +292,7 @@ fn a_short_run_writes_its_folder_and_resumes_without_gap_or_duplicate() {
         vec![50, 100, 150]
     );
 
-    let o = maddpg(&[
-        "train",
-        "--resume",
-        path(&run),
-        "--episodes",
-        "250",
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    resume(&run, &["--episodes", "250"]);
     let after = curve(&run);
     assert_eq!(
         after.iter().map(|b| b.0).collect::<Vec<_>>(),
@@ -297,17 +301,11 @@ fn a_short_run_writes_its_folder_and_resumes_without_gap_or_duplicate() {
     assert_eq!(after[..3], before[..], "resuming keeps the earlier blocks");
 
     // The run's own parameter file trains the same way.
-    let o = maddpg(&[
-        "train",
-        "--config",
-        path(&run.join("params.yaml")),
-        "--episodes",
-        "50",
-        "--out",
-        path(&d.join("again")),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    let params = run.join("params.yaml");
+    train(
+        &d.join("again"),
+        &["--config", path(&params), "--episodes", "50", "--quiet"],
+    );
     assert_eq!(
         curve(&d.join("again"))[0],
         before[0],
@@ -338,19 +336,7 @@ fn a_short_run_writes_its_folder_and_resumes_without_gap_or_duplicate() {
 #[test]
 fn pickles_load_in_python_as_lists_of_floats() {
     let d = scratch("pickle");
-    let o = maddpg(&[
-        "train",
-        "--scenario",
-        "simple",
-        "--episodes",
-        "40",
-        "--save-rate",
-        "20",
-        "--out",
-        path(&d),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    train_simple(&d, &["--episodes", "40", "--save-rate", "20"]);
     let Ok(py) = Command::new("python3")
         .arg("-c")
         .arg(format!(
@@ -512,19 +498,7 @@ fn a_quick_benchmark_prints_this_machines_figures_and_they_agree() {
 fn smoke_training_on_simple_beats_random_play() {
     let d = scratch("smoke");
     let start = std::time::Instant::now();
-    let o = maddpg(&[
-        "train",
-        "--scenario",
-        "simple",
-        "--episodes",
-        "3000",
-        "--seed",
-        "1",
-        "--out",
-        path(&d),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    train_simple(&d, &["--episodes", "3000", "--seed", "1"]);
     let learned = curve(&d).last().unwrap().1[0];
     let o = maddpg(&[
         "eval",
@@ -598,12 +572,9 @@ fn a_training_run_killed_again_and_again_resumes_each_time_without_gap_or_duplic
         while blocks().is_empty() && start.elapsed() < Duration::from_secs(30) {
             std::thread::sleep(Duration::from_millis(5));
         }
-        std::thread::sleep(Duration::from_millis(delay_ms));
-        if child.try_wait().unwrap().is_some() {
+        if !kill_after(&mut child, delay_ms) {
             break;
         }
-        child.kill().unwrap();
-        child.wait().unwrap();
         kills += 1;
         // What the kill left is a loadable run: its checkpoint and a consistent curve.
         let rows = blocks();
@@ -629,19 +600,7 @@ fn a_training_run_killed_again_and_again_resumes_each_time_without_gap_or_duplic
 fn a_run_stopped_before_its_first_checkpoint_resumes_from_the_start() {
     let d = scratch("resume-early");
     let run = d.join("run");
-    let o = maddpg(&[
-        "train",
-        "--scenario",
-        "simple",
-        "--episodes",
-        "20",
-        "--save-rate",
-        "10",
-        "--quiet",
-        "--out",
-        path(&run),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    train_simple(&run, &["--episodes", "20", "--save-rate", "10"]);
     // What a kill before the first block leaves: the folder and its params.yaml.
     for f in std::fs::read_dir(&run).unwrap() {
         let f = f.unwrap().path();
@@ -649,9 +608,7 @@ fn a_run_stopped_before_its_first_checkpoint_resumes_from_the_start() {
             std::fs::remove_file(f).unwrap();
         }
     }
-    let o = maddpg(&["train", "--resume", path(&run), "--quiet"]);
-    let said = text(&o);
-    assert!(o.status.success(), "{said}");
+    let said = text(&resume(&run, &[]));
     assert!(said.contains("has no checkpoint yet"), "{said}");
     assert_eq!(curve_rows(&run), vec![10, 20]);
 }
@@ -659,26 +616,20 @@ fn a_run_stopped_before_its_first_checkpoint_resumes_from_the_start() {
 #[test]
 fn a_folder_mixing_two_games_runs_is_refused_on_resume() {
     let d = scratch("resume-mixed");
-    let train = |game: &str, out: &Path| {
-        let o = maddpg(&[
-            "train",
-            "--scenario",
-            game,
-            "--episodes",
-            "10",
-            "--save-rate",
-            "10",
-            "--max-episode-len",
-            "5",
-            "--quiet",
-            "--out",
-            path(out),
-        ]);
-        assert!(o.status.success(), "{}", text(&o));
-    };
+    let short = [
+        "--episodes",
+        "10",
+        "--save-rate",
+        "10",
+        "--max-episode-len",
+        "5",
+    ];
     let (simple, rpu) = (d.join("simple"), d.join("rpu"));
-    train("simple", &simple);
-    train("ranger_poacher_uav", &rpu);
+    train_simple(&simple, &short);
+    train(
+        &rpu,
+        &[&["--scenario", "ranger_poacher_uav", "--quiet"], &short[..]].concat(),
+    );
     std::fs::copy(simple.join("checkpoint.json"), rpu.join("checkpoint.json")).unwrap();
     let o = maddpg(&["train", "--resume", path(&rpu), "--quiet"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
@@ -730,7 +681,7 @@ fn a_full_disk_is_an_error_that_keeps_the_last_checkpoint() {
     let out = text(&o);
     let kept = std::fs::read(run.join("checkpoint.json"));
     let _ = Command::new("umount").arg(path(&mnt)).status();
-    assert_eq!(o.status.code(), Some(2), "{out}");
+    assert_eq!(o.status.code(), Some(1), "a failure while running: {out}");
     assert!(
         out.contains("No space left on device") && out.contains("the disk is full"),
         "{out}"
@@ -743,15 +694,7 @@ fn a_full_disk_is_an_error_that_keeps_the_last_checkpoint() {
         kept.expect("a checkpoint"),
     )
     .unwrap();
-    let o = maddpg(&[
-        "train",
-        "--resume",
-        path(&elsewhere),
-        "--episodes",
-        "40",
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    resume(&elsewhere, &["--episodes", "40"]);
     assert_eq!(
         curve(&elsewhere).iter().map(|b| b.0).collect::<Vec<_>>(),
         vec![20, 40]

@@ -4,12 +4,13 @@
 
 mod common;
 
-use std::path::Path;
+use std::ffi::OsStr;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use common::{Reaped, interrupt, kill_moments, number_after, scratch, text};
+use common::{Reaped, interrupt, kill_after, kill_moments, number_after, scratch, text, train};
 
 /// One graph at a time: each is several processes on a 2-core machine.
 static GRAPH: Mutex<()> = Mutex::new(());
@@ -29,7 +30,7 @@ fn maddpg_in(domain: u16, args: &[&str]) -> Output {
 }
 
 /// A node logging to `log`, killed if the test fails before it stops it.
-fn spawn_node(domain: u16, args: &[&str], log: &Path) -> Reaped {
+fn spawn_node<S: AsRef<OsStr>>(domain: u16, args: &[S], log: &Path) -> Reaped {
     let file = std::fs::File::create(log).unwrap();
     Reaped(
         dds_env(&mut Command::new(env!("CARGO_BIN_EXE_maddpg")), domain)
@@ -95,6 +96,13 @@ fn curve_blocks(run: &Path) -> usize {
         .unwrap_or(0)
 }
 
+/// A finished in-process run of 4 short episodes, `dir/trained`, whose weights nodes play.
+fn trained(dir: &Path) -> PathBuf {
+    let run = dir.join("trained");
+    train(&run, &["--episodes", "4", "--max-episode-len", "5"]);
+    run
+}
+
 fn path(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -137,10 +145,6 @@ fn simulator_steps(log: &str) -> Vec<(String, u64)> {
     steps
 }
 
-fn as_refs(v: &[String]) -> Vec<&str> {
-    v.iter().map(String::as_str).collect()
-}
-
 /// The latest weights version each policy node reported when it stopped.
 fn final_versions(log: &str) -> Vec<(String, Option<u64>)> {
     log.lines()
@@ -162,35 +166,61 @@ fn final_versions(log: &str) -> Vec<(String, Option<u64>)> {
         .collect()
 }
 
-const SMALL: &[&str] = &[
-    "--set",
+/// The settings of a small, quick launch: 10-step episodes, blocks of 10, 16-unit networks.
+const SMALL: [&str; 5] = [
     "max_episode_len:=10",
-    "--set",
     "batch_size:=16",
-    "--set",
     "update_every:=10",
-    "--set",
     "save_rate:=10",
-    "--set",
     "hidden:=[16, 16]",
 ];
 
-/// A trainer node's command line for a small, quick run of `episodes` into `run_dir`
-/// (`run_dir:=...`): 10-step episodes, blocks of 20, 16-unit networks.
-fn small_trainer(episodes: u32, run_dir: &str) -> Vec<String> {
-    let mut a: Vec<String> = ["trainer", "--ros-args"].map(String::from).into();
-    for p in [
-        "max_episode_len:=10".to_string(),
-        format!("episodes:={episodes}"),
-        "batch_size:=16".into(),
-        "update_every:=10".into(),
-        "save_rate:=20".into(),
-        "hidden:=[16, 16]".into(),
-        run_dir.to_string(),
-    ] {
-        a.extend(["-p".to_string(), p]);
+/// `maddpg launch` with `args`, which must succeed; everything it printed.
+fn launch(domain: u16, args: &[&str]) -> String {
+    let mut all = vec!["launch"];
+    all.extend_from_slice(args);
+    let o = maddpg_in(domain, &all);
+    let log = text(&o);
+    assert!(o.status.success(), "{log}");
+    log
+}
+
+/// [`launch`] with `args` and the [`SMALL`] settings.
+fn launch_small(domain: u16, args: &[&str]) -> String {
+    let mut all = args.to_vec();
+    for p in SMALL {
+        all.extend(["--set", p]);
+    }
+    launch(domain, &all)
+}
+
+/// The command line of a `kind` node (`trainer`, `simulator`) with `-p` for each of
+/// `params`.
+fn node_args(kind: &str, params: &[&str]) -> Vec<String> {
+    let mut a = vec![kind.to_string(), "--ros-args".to_string()];
+    for p in params {
+        a.extend(["-p".to_string(), p.to_string()]);
     }
     a
+}
+
+/// A trainer node's command line for a small, quick run of `episodes` into the folder
+/// `run` in blocks of `save_rate`: 10-step episodes, 16-unit networks; then the `extra`
+/// parameters.
+fn small_trainer(episodes: u32, save_rate: u32, run: &Path, extra: &[&str]) -> Vec<String> {
+    let episodes = format!("episodes:={episodes}");
+    let save_rate = format!("save_rate:={save_rate}");
+    let run_dir = format!("run_dir:={}", path(run));
+    let small = [
+        "max_episode_len:=10",
+        &episodes,
+        "batch_size:=16",
+        "update_every:=10",
+        &save_rate,
+        "hidden:=[16, 16]",
+        &run_dir,
+    ];
+    node_args("trainer", &[&small[..], extra].concat())
 }
 
 #[test]
@@ -198,11 +228,7 @@ fn a_short_lockstep_training_run_writes_its_folder_and_weights_reach_every_polic
     let _g = lock();
     let dir = scratch("graph-train");
     let run = dir.join("run");
-    let mut args = vec!["launch", "--episodes", "40", "--out", path(&run)];
-    args.extend_from_slice(SMALL);
-    let o = maddpg_in(61, &args);
-    let log = text(&o);
-    assert!(o.status.success(), "{log}");
+    let log = launch_small(61, &["--episodes", "40", "--out", path(&run)]);
     for f in [
         "params.yaml",
         "curve.csv",
@@ -238,19 +264,10 @@ fn two_simulator_streams_feed_one_trainer_and_both_are_learned_from() {
     let _g = lock();
     let dir = scratch("graph-streams");
     let run = dir.join("run");
-    let mut args = vec![
-        "launch",
-        "--streams",
-        "2",
-        "--episodes",
-        "30",
-        "--out",
-        path(&run),
-    ];
-    args.extend_from_slice(SMALL);
-    let o = maddpg_in(62, &args);
-    let log = text(&o);
-    assert!(o.status.success(), "{log}");
+    let log = launch_small(
+        62,
+        &["--streams", "2", "--episodes", "30", "--out", path(&run)],
+    );
     // Every step each simulator took reached the trainer (an episode may end before its
     // 10 steps when the poacher is caught).
     let counts = stream_counts(&log);
@@ -277,27 +294,16 @@ fn two_simulator_streams_feed_one_trainer_and_both_are_learned_from() {
 fn a_deployment_plays_episodes_with_weights_from_a_finished_run() {
     let _g = lock();
     let dir = scratch("graph-deploy");
-    let run = dir.join("trained");
-    let o = common::maddpg(&[
-        "train",
-        "--episodes",
-        "4",
-        "--out",
-        path(&run),
-        "--max-episode-len",
-        "5",
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    let run = trained(&dir);
     let params = dir.join("deploy.yaml");
     std::fs::write(
         &params,
         "/**/simulator:\n  ros__parameters:\n    scenario: ranger_poacher_uav\n    mode: realtime\n    rate: 100.0\n    command_timeout: 0.5\n    max_episode_len: 20\n    episodes: 3\n/**/policy:\n  ros__parameters:\n    scenario: ranger_poacher_uav\n    explore: false\n",
     )
     .unwrap();
-    let o = maddpg_in(
+    let log = launch(
         63,
         &[
-            "launch",
             "deploy",
             "--params-file",
             path(&params),
@@ -305,8 +311,6 @@ fn a_deployment_plays_episodes_with_weights_from_a_finished_run() {
             path(&run),
         ],
     );
-    let log = text(&o);
-    assert!(o.status.success(), "{log}");
     assert!(log.contains(" 3 episodes in "), "{log}");
     let sim = log
         .lines()
@@ -337,37 +341,17 @@ fn a_policy_node_killed_mid_run_rejoins_and_gets_the_latest_weights() {
     let domain = 64;
     let dir = scratch("graph-restart");
     let run = dir.join("run");
-    let common_p = ["-p", "max_episode_len:=10"];
-    let mut trainer_args = vec!["trainer", "--ros-args"];
-    trainer_args.extend_from_slice(&common_p);
-    let run_p = format!("run_dir:={}", path(&run));
-    trainer_args.extend_from_slice(&[
-        "-p",
-        "episodes:=1500",
-        "-p",
-        "batch_size:=16",
-        "-p",
-        "update_every:=10",
-        "-p",
-        "save_rate:=50",
-        "-p",
-        "hidden:=[16, 16]",
-        "-p",
-        &run_p,
-        "-p",
-        "progress:=true",
-    ]);
+    let trainer_args = small_trainer(1500, 50, &run, &["progress:=true"]);
     let mut trainer = spawn_node(domain, &trainer_args, &dir.join("trainer.log"));
-    let mut sim_args = vec!["simulator", "--ros-args"];
-    sim_args.extend_from_slice(&common_p);
-    sim_args.extend_from_slice(&[
-        "-p",
-        "episodes:=1500",
-        "-p",
-        "wait_for_trainer:=true",
-        "-p",
-        "command_timeout:=0.2",
-    ]);
+    let sim_args = node_args(
+        "simulator",
+        &[
+            "max_episode_len:=10",
+            "episodes:=1500",
+            "wait_for_trainer:=true",
+            "command_timeout:=0.2",
+        ],
+    );
     let mut sim = spawn_node(domain, &sim_args, &dir.join("simulator.log"));
     let policy = |agent: &str, log: &str| {
         let ns = format!("__ns:=/{agent}");
@@ -417,17 +401,7 @@ fn a_realtime_simulator_keeps_running_through_a_dead_policy_and_picks_it_up_agai
     let _g = lock();
     let domain = 65;
     let dir = scratch("graph-realtime-death");
-    let run = dir.join("trained");
-    let o = common::maddpg(&[
-        "train",
-        "--episodes",
-        "4",
-        "--max-episode-len",
-        "5",
-        "--out",
-        path(&run),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    let run = trained(&dir);
     let weights = format!("weights_file:={}", path(&run));
     let policy = |agent: &str, log: &str| {
         let ns = format!("__ns:=/{agent}");
@@ -443,24 +417,17 @@ fn a_realtime_simulator_keeps_running_through_a_dead_policy_and_picks_it_up_agai
     // Real time at 50 steps/s, until stopped: every stage below waits for the line that
     // says it happened, so a loaded machine only makes the test slower.
     let sim_log = dir.join("simulator.log");
-    let mut sim = spawn_node(
-        domain,
+    let sim_args = node_args(
+        "simulator",
         &[
-            "simulator",
-            "--ros-args",
-            "-p",
             "mode:=realtime",
-            "-p",
             "rate:=50.0",
-            "-p",
             "command_timeout:=0.2",
-            "-p",
             "max_episode_len:=50",
-            "-p",
             "episodes:=0",
         ],
-        &sim_log,
     );
+    let mut sim = spawn_node(domain, &sim_args, &sim_log);
     let slog = || std::fs::read_to_string(&sim_log).unwrap_or_default();
     // The simulator warns of an agent that falls silent, so the ranger must have been
     // heard before it is killed.
@@ -500,35 +467,21 @@ fn a_trainer_killed_again_and_again_resumes_from_its_checkpoint_and_the_curve_ha
     let domain = 66;
     let dir = scratch("graph-trainer-resume");
     let run = dir.join("run");
-    let run_p = format!("run_dir:={}", path(&run));
-    let trainer_args = |resume: bool| {
-        let mut a = small_trainer(400, &run_p);
-        if resume {
-            a.extend(["-p".into(), "resume:=true".into()]);
-        }
-        a
-    };
-    let first = trainer_args(false);
-    let mut trainer = spawn_node(domain, &as_refs(&first), &dir.join("trainer0.log"));
+    let first = small_trainer(400, 20, &run, &[]);
+    let mut trainer = spawn_node(domain, &first, &dir.join("trainer0.log"));
     // The simulator plays until stopped; the trainer decides when the run is over. In
     // real time at 400 steps/s the run's 400 episodes take 10 s however fast the machine
     // is (load only slows it), so the three kills below come well inside it.
-    let mut sim = spawn_node(
-        domain,
+    let sim_args = node_args(
+        "simulator",
         &[
-            "simulator",
-            "--ros-args",
-            "-p",
             "max_episode_len:=10",
-            "-p",
             "wait_for_trainer:=true",
-            "-p",
             "mode:=realtime",
-            "-p",
             "rate:=400.0",
         ],
-        &dir.join("simulator.log"),
     );
+    let mut sim = spawn_node(domain, &sim_args, &dir.join("simulator.log"));
     let mut policies = spawn_policies(domain, &dir);
     let blocks = || curve_blocks(&run);
     // Each trainer is killed at a random moment once it has written a block more than
@@ -542,17 +495,14 @@ fn a_trainer_killed_again_and_again_resumes_from_its_checkpoint_and_the_curve_ha
             assert!(start.elapsed() < Duration::from_secs(60), "no progress");
             std::thread::sleep(Duration::from_millis(10));
         }
-        std::thread::sleep(Duration::from_millis(delay_ms));
-        if trainer.try_wait().unwrap().is_some() {
+        if !kill_after(&mut trainer, delay_ms) {
             break;
         }
-        trainer.kill().unwrap();
-        trainer.wait().unwrap();
         kills += 1;
         at_kills.push(blocks());
-        let again = trainer_args(true);
+        let again = small_trainer(400, 20, &run, &["resume:=true"]);
         let log = dir.join(format!("trainer{kills}.log"));
-        trainer = spawn_node(domain, &as_refs(&again), &log);
+        trainer = spawn_node(domain, &again, &log);
     }
     let status = wait_for_exit(&mut trainer, "the last trainer did not finish");
     interrupt(&mut sim);
@@ -591,25 +541,15 @@ fn a_simulator_killed_mid_run_is_replaced_and_the_trainer_takes_the_new_one() {
     let domain = 67;
     let dir = scratch("graph-simulator-restart");
     let run = dir.join("run");
-    let run_p = format!("run_dir:={}", path(&run));
-    let mut args = small_trainer(300, &run_p);
-    args.extend(["-p".into(), "stream_handover:=0.5".into()]);
-    let mut trainer = spawn_node(domain, &as_refs(&args), &dir.join("trainer.log"));
-    let sim_args = [
+    let args = small_trainer(300, 20, &run, &["stream_handover:=0.5"]);
+    let mut trainer = spawn_node(domain, &args, &dir.join("trainer.log"));
+    let sim_args = node_args(
         "simulator",
-        "--ros-args",
-        "-p",
-        "max_episode_len:=10",
-        "-p",
-        "wait_for_trainer:=true",
-    ];
+        &["max_episode_len:=10", "wait_for_trainer:=true"],
+    );
     // The first simulator plays 100 of the 300 episodes and can never finish the run
     // alone, so it is killed mid-run however late this test gets to it.
-    let first: Vec<&str> = sim_args
-        .iter()
-        .copied()
-        .chain(["-p", "episodes:=100"])
-        .collect();
+    let first = [&sim_args[..], &["-p".into(), "episodes:=100".into()]].concat();
     let mut sim = spawn_node(domain, &first, &dir.join("simulator1.log"));
     let mut policies = spawn_policies(domain, &dir);
     let blocks = || curve_blocks(&run);

@@ -16,7 +16,7 @@ use std::sync::Mutex;
 use std::sync::mpsc::{Receiver, channel};
 use std::time::Duration;
 
-use common::{Watched, interrupt, maddpg, number_after, number_before, scratch, text};
+use common::{Watched, interrupt, number_after, number_before, scratch, text, train};
 use maddpg_msgs::{AgentObservation, StepMeta};
 use maddpg_world::{AgentId, Env, GameName};
 use serde_json::{Value, json};
@@ -191,20 +191,19 @@ fn start_short_training(domain: u16, params: &Path, dir: &Path) -> Watched {
 /// A small trained run folder to deploy (trained in process: a second or two).
 fn small_run(dir: &Path) -> PathBuf {
     let run = dir.join("weights");
-    let o = maddpg(&[
-        "train",
-        "--episodes",
-        "20",
-        "--max-episode-len",
-        "10",
-        "--batch-size",
-        "16",
-        "--save-rate",
-        "10",
-        "--out",
-        path(&run),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    train(
+        &run,
+        &[
+            "--episodes",
+            "20",
+            "--max-episode-len",
+            "10",
+            "--batch-size",
+            "16",
+            "--save-rate",
+            "10",
+        ],
+    );
     run
 }
 

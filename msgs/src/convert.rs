@@ -16,14 +16,6 @@ use crate::std_msgs::Header;
 /// The frame of every position and velocity of this package's messages.
 pub const WORLD_FRAME: &str = "world";
 
-/// Each agent's name in id order, as the world crate names its bodies (and the policy file its tensors).
-pub fn agent_names(game: GameName) -> &'static [&'static str] {
-    match game {
-        GameName::Simple => &["agent 0"],
-        GameName::RangerPoacherUav => &["poacher", "ranger", "uav"],
-    }
-}
-
 /// Where an observation sits: the stamp and counters an [`AgentObservation`] carries
 /// besides what the agent perceives.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -141,15 +133,17 @@ fn vector(v: Vec2) -> Vector3 {
 }
 
 impl AgentObservation {
-    /// The message of `obs` at `meta` (frame `world`, z = 0, names from [`agent_names`]).
+    /// The message of `obs` at `meta` (frame `world`, z = 0, names from `GameSpec::original_names`).
     pub fn from_observation(obs: &Observation, meta: &StepMeta) -> Self {
-        let (game, agent, pos, vel) = match obs {
-            Observation::Simple(o) => (GameName::Simple, 0, o.pos, o.vel),
-            Observation::RangerPoacherUav(o) => {
-                (GameName::RangerPoacherUav, o.observer.0, o.pos, o.vel)
-            }
+        // Each game's observation maps onto the message's fields as AgentObservation.msg
+        // documents it, here and in `to_observation`.
+        let game = obs.game();
+        let (agent, pos, vel) = match obs {
+            Observation::Simple(o) => (0, o.pos, o.vel),
+            Observation::RangerPoacherUav(o) => (o.observer.0, o.pos, o.vel),
         };
-        let names = agent_names(game);
+        // Messages carry the original's names (`agent 0`), as the world names its bodies.
+        let names = game.spec().original_names;
         let mut msg = AgentObservation {
             header: Header {
                 stamp: meta.stamp,
@@ -523,6 +517,13 @@ mod tests {
     use maddpg_world::games::ranger_poacher_uav as rpu;
     use maddpg_world::{Control, Env};
 
+    /// A copy of `ok` with `edit` made to it.
+    fn edited<T: Clone>(ok: &T, edit: impl FnOnce(&mut T)) -> T {
+        let mut t = ok.clone();
+        edit(&mut t);
+        t
+    }
+
     fn meta(step: u32) -> StepMeta {
         StepMeta {
             stamp: Time::from_nanos(step as i64 * 100_000_000),
@@ -540,7 +541,7 @@ mod tests {
                 .iter()
                 .map(|b| b.name.as_str())
                 .collect();
-            assert_eq!(agent_names(game), bodies.as_slice(), "{game}");
+            assert_eq!(game.spec().original_names, bodies.as_slice(), "{game}");
         }
     }
 
@@ -629,9 +630,7 @@ mod tests {
     fn malformed_observations_are_errors() {
         let ok = rpu_msg();
         let check = |f: &dyn Fn(&mut AgentObservation), want: &str| {
-            let mut m = ok.clone();
-            f(&mut m);
-            let e = m.to_observation().unwrap_err().to_string();
+            let e = edited(&ok, f).to_observation().unwrap_err().to_string();
             assert!(e.contains(want), "expected '{want}' in: {e}");
         };
         check(&|m| m.scenario = "tag".into(), "unknown game 'tag'");
@@ -743,37 +742,27 @@ mod tests {
             ok.validate(&[4]),
             Err(TransitionError::ObsDims { .. })
         ));
-        let mut t = ok.clone();
-        t.actions.pop();
-        assert!(
-            t.validate(&dims)
-                .unwrap_err()
-                .to_string()
-                .contains("actions has 5 values; 6")
+        let refused = |edit: &dyn Fn(&mut Transition), want: &str| {
+            let e = edited(&ok, edit).validate(&dims).unwrap_err().to_string();
+            assert!(e.contains(want), "expected '{want}' in: {e}");
+        };
+        refused(
+            &|t| {
+                t.actions.pop();
+            },
+            "actions has 5 values; 6",
         );
-        let mut t = ok.clone();
-        t.rewards[2] = f32::NAN;
-        assert!(
-            t.validate(&dims)
-                .unwrap_err()
-                .to_string()
-                .contains("rewards[2] is NaN")
-        );
-        let mut t = ok.clone();
-        t.next_obs[40] = -3e7;
+        refused(&|t| t.rewards[2] = f32::NAN, "rewards[2] is NaN");
+        refused(&|t| t.actions[3] = 1.5, "actions[3] is 1.5");
         assert!(matches!(
-            t.validate(&dims),
+            edited(&ok, |t| t.next_obs[40] = -3e7).validate(&dims),
             Err(TransitionError::OutOfRange {
                 field: "next_obs",
                 index: 40,
                 ..
             })
         ));
-        let mut t = ok.clone();
-        t.actions[3] = 1.5;
-        let e = t.validate(&dims).unwrap_err().to_string();
-        assert!(e.contains("actions[3] is 1.5"), "{e}");
-        let mut t = ok.clone();
+        let mut t = ok;
         t.actions = vec![1.0, -1.0, 1.0, -1.0, 0.0, 1.0];
         t.rewards[0] = -5.0;
         t.validate(&dims).unwrap();
@@ -793,18 +782,21 @@ mod tests {
             ..PolicyWeights::default()
         };
         ok.validate().unwrap();
-        let mut w = ok.clone();
-        w.params.pop();
-        assert!(matches!(w.validate(), Err(WeightsError::ParamCount { .. })));
-        let mut w = ok.clone();
-        w.params[7] = f32::INFINITY;
+        let refused = |edit: &dyn Fn(&mut PolicyWeights)| edited(&ok, edit).validate().unwrap_err();
         assert!(matches!(
-            w.validate(),
-            Err(WeightsError::NonFinite { index: 7, .. })
+            refused(&|w| {
+                w.params.pop();
+            }),
+            WeightsError::ParamCount { .. }
         ));
-        let mut w = ok.clone();
-        w.actor_head = "softmax".into();
-        assert!(matches!(w.validate(), Err(WeightsError::Head(_))));
+        assert!(matches!(
+            refused(&|w| w.params[7] = f32::INFINITY),
+            WeightsError::NonFinite { index: 7, .. }
+        ));
+        assert!(matches!(
+            refused(&|w| w.actor_head = "softmax".into()),
+            WeightsError::Head(_)
+        ));
         let mut w = ok;
         w.layer_sizes = vec![34];
         assert!(matches!(w.validate(), Err(WeightsError::LayerSizes(_))));

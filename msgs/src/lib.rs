@@ -24,7 +24,7 @@ pub mod ros2msg;
 mod standard;
 pub mod state;
 
-pub use convert::{ObservationError, StepMeta, TransitionError, WeightsError, agent_names};
+pub use convert::{ObservationError, StepMeta, TransitionError, WeightsError};
 pub use msg::*;
 pub use ros2msg::ros2msg_schema;
 pub use standard::{

@@ -38,9 +38,37 @@ pub enum NodeError {
     /// Something the node needs did not appear in time.
     #[error("{0}")]
     Timeout(String),
-    /// The node's work failed (a file, the learner...).
+    /// The training parameters cannot make a run (a value, or values together).
+    #[error(transparent)]
+    Training(#[from] maddpg_learn::settings::ParamError),
+    /// The run folder could not be written, or its checkpoint does not fit.
+    #[error(transparent)]
+    RunFolder(#[from] maddpg_learn::run::RunError),
+    /// The learner refused what it was given.
+    #[error(transparent)]
+    Learner(#[from] maddpg_learn::LearnError),
+    /// The parameter table does not make the node's typed parameters.
+    #[error(transparent)]
+    Params(#[from] crate::ParamsError),
+    /// The node's work failed otherwise (a thread, the poller...).
     #[error("{0}")]
     Run(String),
+}
+
+impl NodeError {
+    /// Whether this is a failure while running (DDS, the disk, a node that never came),
+    /// rather than input that cannot be used: what decides a command's exit status.
+    pub fn is_runtime_failure(&self) -> bool {
+        match self {
+            NodeError::Dds(_) | NodeError::Timeout(_) | NodeError::Run(_) => true,
+            NodeError::RunFolder(e) => e.is_write_failure(),
+            NodeError::Startup(_)
+            | NodeError::Param { .. }
+            | NodeError::Training(_)
+            | NodeError::Learner(_)
+            | NodeError::Params(_) => false,
+        }
+    }
 }
 
 impl NodeError {

@@ -9,11 +9,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use maddpg_learn::settings::{TrainParams, resolve_values};
-use maddpg_msgs::agent_names;
+use maddpg_params::Params;
 use maddpg_world::GameName;
 use serde_json::Value;
 
-use crate::simulator::agent_namespace;
 use crate::{NodeKind, RosEnv};
 
 /// The presets in `params/`: name, file, what it is.
@@ -233,8 +232,7 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
         };
         // In deployment the simulators end the run; in training the trainer does.
         out.push(node("simulator", &ns, sim, !training, label));
-        for name in agent_names(game) {
-            let agent = agent_namespace(name);
+        for agent in game.agent_names() {
             let pns = if ns == "/" {
                 format!("/{agent}")
             } else {

@@ -17,6 +17,7 @@ pub mod names;
 pub mod params;
 pub mod policy;
 pub mod record;
+pub mod reference;
 pub mod ros_args;
 pub mod simulator;
 pub mod trainer;
@@ -138,7 +139,7 @@ impl NodeKind {
             NodeKind::Simulator => NodeStartup::new(args, env, name, "/", simulator::params()),
             NodeKind::Policy => NodeStartup::new(args, env, name, "/", policy::params()),
             NodeKind::Trainer => {
-                let game = maddpg_world::GameName::RangerPoacherUav;
+                let game = maddpg_world::GameName::DEFAULT;
                 let first = NodeStartup::new(args.clone(), env, name, "/", trainer::params(game))?;
                 match first
                     .params

@@ -13,6 +13,7 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::Path;
 
+use maddpg_params::{ParamKind, ParamRange, ParamSpec, Params};
 use serde_json::Value;
 
 use crate::names::NodeIdentity;
@@ -431,6 +432,33 @@ impl ParamDecl {
         }
     }
 
+    /// The declaration of one parameter of a [`maddpg_params::params!`] table: its
+    /// default, description, range or choices and read-only flag, as declared there.
+    pub fn from_spec(spec: &ParamSpec) -> Result<Self, DeclareError> {
+        let default =
+            ParameterValue::from_json_as(&spec.default, ros_type(spec.kind)).map_err(|reason| {
+                DeclareError {
+                    name: spec.name.into(),
+                    reason: format!("default {}: {reason}", spec.default),
+                }
+            })?;
+        let mut decl = Self::new(spec.name, tidy_f32(default))
+            .description(spec.description.clone())
+            .read_only(spec.read_only);
+        decl = match spec.range {
+            Some(ParamRange::Integer { from, to }) => decl.integer_range(from, to, 1),
+            Some(ParamRange::Double { from, to }) => decl.double_range(from, to, 0.0),
+            None => decl,
+        };
+        if let Some(choices) = &spec.choices {
+            decl = match spec.noun {
+                Some(noun) => decl.one_of_named(noun, choices),
+                None => decl.one_of(choices),
+            };
+        }
+        Ok(decl)
+    }
+
     /// With this description.
     pub fn description(mut self, text: impl Into<String>) -> Self {
         self.description = text.into();
@@ -609,6 +637,13 @@ pub enum ParamsError {
         /// The value and what is allowed.
         message: String,
     },
+    /// The table's values do not make the node's typed parameters (a bug: the table was
+    /// declared from the same specs).
+    #[error("parameters do not match their declaration: {reason}")]
+    Typed {
+        /// What serde found.
+        reason: String,
+    },
 }
 
 /// The answer to `rcl_interfaces/srv/ListParameters`.
@@ -698,6 +733,23 @@ impl ParamTable {
         let value = decl.default.clone();
         self.entries.insert(decl.name.clone(), (decl, value));
         Ok(())
+    }
+
+    /// Declares every parameter of a [`maddpg_params::params!`] table.
+    pub fn declare_specs(&mut self, specs: &[ParamSpec]) -> Result<(), DeclareError> {
+        for spec in specs {
+            self.declare(ParamDecl::from_spec(spec)?)?;
+        }
+        Ok(())
+    }
+
+    /// The table's values of `P`'s parameters as the typed struct the node reads.
+    pub fn read<P: Params>(&self) -> Result<P, ParamsError> {
+        let values: BTreeMap<String, Value> = P::names()
+            .into_iter()
+            .filter_map(|n| self.get(n).map(|v| (n.to_string(), v.to_json())))
+            .collect();
+        P::from_values(&values).map_err(|reason| ParamsError::Typed { reason })
     }
 
     /// Declares `decl` and returns the table (for chaining).
@@ -1060,6 +1112,19 @@ impl Default for ParamTable {
 }
 
 /// A double that is exactly an `f32`, respelled by its shortest `f32` decimal.
+/// The ROS 2 type of a declared kind.
+fn ros_type(kind: ParamKind) -> ParameterType {
+    match kind {
+        ParamKind::Bool => ParameterType::Bool,
+        ParamKind::Integer => ParameterType::Integer,
+        ParamKind::Double => ParameterType::Double,
+        ParamKind::String => ParameterType::String,
+        ParamKind::IntegerArray => ParameterType::IntegerArray,
+        ParamKind::DoubleArray => ParameterType::DoubleArray,
+        ParamKind::StringArray => ParameterType::StringArray,
+    }
+}
+
 fn tidy_f32(value: ParameterValue) -> ParameterValue {
     let tidy = |d: f64| {
         let f = d as f32;

@@ -10,41 +10,52 @@ use maddpg_learn::Policy;
 use maddpg_learn::policy_file::read_policy_file;
 use maddpg_msgs::geometry_msgs::{Twist, TwistStamped, Vector3};
 use maddpg_msgs::std_msgs::Header;
-use maddpg_msgs::{AgentObservation, PolicyWeights, agent_names};
+use maddpg_msgs::{AgentObservation, PolicyWeights};
+use maddpg_params::Params;
 use maddpg_world::{Control, GameName, Vec2};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use ros2_client::{Publisher, Subscription};
 
 use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
-use crate::simulator::{agent_namespace, scenario_decl};
-use crate::{NodeStartup, ParamDecl, ParamTable, ParameterValue};
+use crate::{NodeStartup, ParamTable};
+
+maddpg_params::params! {
+    /// The policy node's parameters.
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct PolicyParams {
+        /// The game
+        #[param(read_only)]
+        scenario: GameName = GameName::DEFAULT,
+        /// The agent this node drives (poacher, ranger, uav; agent_0 in simple); empty: the last part of the namespace
+        #[param(read_only)]
+        agent: String = String::new(),
+        /// Sample exploratory actions (training); false: the deterministic action (deployment)
+        explore: bool = true,
+        /// A finished run's policy.safetensors (or its folder); empty: weights from /<agent>/policy_weights
+        #[param(read_only)]
+        weights_file: String = String::new(),
+        /// Seed of the exploration noise (each agent adds its id)
+        #[param(range(0, i64::MAX), read_only)]
+        seed: u64 = 0,
+        /// Exploration noise of a tanh actor head
+        #[param(range(0.0, 10.0))]
+        tanh_noise_std: f64 = 0.1,
+    }
+}
 
 /// The policy node's parameters.
 pub fn params() -> ParamTable {
-    let decls = [
-        scenario_decl(),
-        ParamDecl::new("agent", ParameterValue::String(String::new()))
-            .read_only(true)
-            .description("The agent this node drives (poacher, ranger, uav; agent_0 in simple); empty: the last part of the namespace"),
-        ParamDecl::new("explore", ParameterValue::Bool(true))
-            .description("Sample exploratory actions (training); false: the deterministic action (deployment)"),
-        ParamDecl::new("weights_file", ParameterValue::String(String::new()))
-            .read_only(true)
-            .description("A finished run's policy.safetensors (or its folder); empty: weights from /<agent>/policy_weights"),
-        ParamDecl::new("seed", ParameterValue::Integer(0))
-            .integer_range(0, i64::MAX, 1)
-            .read_only(true)
-            .description("Seed of the exploration noise (each agent adds its id)"),
-        ParamDecl::new("tanh_noise_std", ParameterValue::Double(0.1))
-            .double_range(0.0, 10.0, 0.0)
-            .description("Exploration noise of a tanh actor head"),
-    ];
     let mut t = ParamTable::new();
-    for d in decls {
-        t.declare(d).expect("policy parameters are well-formed");
-    }
+    // A fixed declaration with distinct names: always declarable.
+    t.declare_specs(&PolicyParams::specs(()))
+        .expect("policy parameters are well-formed");
     t
+}
+
+/// The policy node's parameters as the table holds them.
+fn typed(t: &ParamTable) -> Result<PolicyParams, NodeError> {
+    Ok(t.read()?)
 }
 
 fn bad(name: &str, message: String) -> NodeError {
@@ -55,24 +66,23 @@ fn bad(name: &str, message: String) -> NodeError {
 }
 
 /// Which agent of `game` the node drives.
-fn agent_of(t: &ParamTable, namespace: &str, game: GameName) -> Result<(usize, String), NodeError> {
-    let given = t.get_string("agent").unwrap_or_default();
+fn agent_of(given: &str, namespace: &str, game: GameName) -> Result<(usize, String), NodeError> {
     let wanted = if given.is_empty() {
         namespace.rsplit('/').next().unwrap_or_default().to_string()
     } else {
         given.to_string()
     };
-    let names = agent_names(game);
-    names
-        .iter()
-        .position(|n| agent_namespace(n) == wanted || *n == wanted)
-        .map(|i| (i, names[i].to_string()))
+    // The graph's name (the namespace, `agent_0`) or the messages' (`agent 0`).
+    let spec = game.spec();
+    (0..spec.n_agents())
+        .position(|i| spec.agent_names[i] == wanted || spec.original_names[i] == wanted)
+        .map(|i| (i, spec.original_names[i].to_string()))
         .ok_or_else(|| {
             bad(
                 "agent",
                 format!(
                     "'{wanted}' is not an agent of {game}; agents: {} (set -p agent:=... or -r __ns:=/<agent>)",
-                    names.iter().map(|n| agent_namespace(n)).collect::<Vec<_>>().join(", ")
+                    spec.agent_names.join(", ")
                 ),
             )
         })
@@ -167,18 +177,14 @@ struct Setup {
 
 /// Reads the game, the agent and the weights file of a node in `namespace`: every
 /// refusal a policy node makes at start, before any DDS.
-fn setup(t: &ParamTable, namespace: &str) -> Result<Setup, NodeError> {
-    let game: GameName = t
-        .get_string("scenario")
-        .unwrap_or_default()
-        .parse()
-        .map_err(|e| bad("scenario", format!("{e}")))?;
-    let (agent, name) = agent_of(t, namespace, game)?;
+fn setup(p: &PolicyParams, namespace: &str) -> Result<Setup, NodeError> {
+    let game = p.scenario;
+    let (agent, name) = agent_of(&p.agent, namespace, game)?;
     let command_speed = game.build().world().command_speed(agent);
     let obs_dim = game.obs_dims()[agent];
-    let noise = t.get_double("tanh_noise_std").unwrap_or(0.1) as f32;
+    let noise = p.tanh_noise_std as f32;
     let mut policy: Option<Policy> = None;
-    let file = t.get_string("weights_file").unwrap_or_default().to_string();
+    let file = p.weights_file.clone();
     if !file.is_empty() {
         // A run folder or its policy file: read_policy_file resolves which.
         let set =
@@ -209,12 +215,12 @@ fn setup(t: &ParamTable, namespace: &str) -> Result<Setup, NodeError> {
 /// Everything the node would refuse at start, without opening DDS (the launcher checks
 /// every node this way before it starts any).
 pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
-    setup(&startup.params, &startup.identity.namespace).map(|_| ())
+    setup(&typed(&startup.params)?, &startup.identity.namespace).map(|_| ())
 }
 
 /// Runs the policy node until `stop` is set.
 pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
-    let t = node.params();
+    let p = typed(&node.params())?;
     let Setup {
         game,
         agent,
@@ -224,8 +230,8 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
         noise,
         mut policy,
         file,
-    } = setup(&t, &node.startup().identity.namespace)?;
-    let ns = agent_namespace(&name);
+    } = setup(&p, &node.startup().identity.namespace)?;
+    let ns = game.agent_names()[agent].to_string();
     // In namespace `.../<agent>` the agent's topics are the namespace's; started elsewhere
     // with -p agent:=..., they are `<agent>/...` under the node's namespace.
     let in_own_namespace =
@@ -245,9 +251,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
     let mut waiter = Waiter::new()?;
     waiter.register(&mut observations, 0)?;
     waiter.register(&mut weights, 1)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(
-        (t.get_integer("seed").unwrap_or(0) as u64).wrapping_add(agent as u64),
-    );
+    let mut rng = ChaCha8Rng::seed_from_u64(p.seed.wrapping_add(agent as u64));
     let mut stats = PolicyStats::default();
     let mut input = vec![0.0f32; obs_dim];
     let mut version = None;
@@ -261,7 +265,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
             file.clone()
         }
     ));
-    let mut explore = t.get_bool("explore").unwrap_or(true);
+    let mut explore = p.explore;
     let mut params_seen = node.params_generation();
     while !stop.load(Ordering::Relaxed) {
         while let Ok(Some((w, _))) = weights.take() {
@@ -294,7 +298,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
         // A set of `explore` (from rclpy, say) applies from the next observation on.
         if node.params_generation() != params_seen {
             params_seen = node.params_generation();
-            explore = node.params().get_bool("explore").unwrap_or(true);
+            explore = typed(&node.params())?.explore;
         }
         let mut answered = false;
         while let Ok(Some((obs, _))) = observations.take() {

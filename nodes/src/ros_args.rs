@@ -351,21 +351,14 @@ impl RosArgs {
         default_namespace: &str,
     ) -> Result<NodeIdentity, NameError> {
         validate_node_name(default_name)?;
-        let applies = |r: &&Remap| r.node.as_deref().is_none_or(|n| n == default_name);
         let name = self
-            .remaps
-            .iter()
-            .filter(applies)
-            .find_map(|r| match &r.kind {
+            .first_rule(default_name, |k| match k {
                 RemapKind::NodeName(n) => Some(n.as_str()),
                 _ => None,
             })
             .unwrap_or(default_name);
         let namespace = self
-            .remaps
-            .iter()
-            .filter(applies)
-            .find_map(|r| match &r.kind {
+            .first_rule(default_name, |k| match k {
                 RemapKind::Namespace(n) => Some(n.as_str()),
                 _ => None,
             })
@@ -378,16 +371,26 @@ impl RosArgs {
     /// or targeted at the node's final name), whose sides are expanded the same way.
     pub fn resolve_topic_name(&self, name: &str, node: &NodeIdentity) -> String {
         let expanded = node.expand_topic_name(name);
+        self.first_rule(&node.name, |k| match k {
+            RemapKind::Name { from, to } if node.expand_topic_name(from) == expanded => {
+                Some(node.expand_topic_name(to))
+            }
+            _ => None,
+        })
+        .unwrap_or(expanded)
+    }
+
+    /// What `pick` finds in the first remap rule (rcl: the leftmost) that has it and is
+    /// untargeted or targeted at a node named `node_name`.
+    fn first_rule<'a, T>(
+        &'a self,
+        node_name: &str,
+        pick: impl Fn(&'a RemapKind) -> Option<T>,
+    ) -> Option<T> {
         self.remaps
             .iter()
-            .filter(|r| r.node.as_deref().is_none_or(|n| n == node.name))
-            .find_map(|r| match &r.kind {
-                RemapKind::Name { from, to } if node.expand_topic_name(from) == expanded => {
-                    Some(node.expand_topic_name(to))
-                }
-                _ => None,
-            })
-            .unwrap_or(expanded)
+            .filter(|r| r.node.as_deref().is_none_or(|n| n == node_name))
+            .find_map(|r| pick(&r.kind))
     }
 
     /// The `-p` assignments that apply to a node named `node_name`: untargeted ones

@@ -17,14 +17,15 @@ use maddpg_msgs::std_msgs::{ColorRGBA, Header};
 use maddpg_msgs::visualization_msgs::{Marker, MarkerArray};
 use maddpg_msgs::{
     AgentObservation, Episode, NodeState, RosMessage, SimulatorStatus, StepMeta, TrainingStatus,
-    Transition, TransitionBatch, agent_names,
+    Transition, TransitionBatch,
 };
+use maddpg_params::Params;
 use maddpg_world::{AgentId, Control, EndingCounts, Env, EpisodeOutcome, GameName, Vec2};
 use ros2_client::{Publisher, Subscription};
 
 use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
 use crate::record::{RecordError, RecordQos, RecordedTopic, Recorder};
-use crate::{NodeStartup, ParamDecl, ParamTable, ParameterValue};
+use crate::{NodeStartup, ParamTable};
 
 /// How long lock-step waits for an agent's command before sending its observation again.
 const RESEND_AFTER: Duration = Duration::from_millis(50);
@@ -32,109 +33,82 @@ const RESEND_AFTER: Duration = Duration::from_millis(50);
 /// The simulated time of one step, ns (the world's `dt` = 0.1 s).
 const STEP_NANOS: i64 = 100_000_000;
 
-/// The namespace of agent `name` on the graph: its name with spaces as underscores
-/// (`agent 0` of `simple` is `/agent_0`).
-pub fn agent_namespace(name: &str) -> String {
-    name.replace(' ', "_")
-}
-
-/// The `scenario` parameter every node of the graph declares.
-pub fn scenario_decl() -> ParamDecl {
-    ParamDecl::new(
-        "scenario",
-        ParameterValue::String("ranger_poacher_uav".into()),
-    )
-    .one_of_named("game", &GameName::ALL.map(GameName::as_str))
-    .read_only(true)
-    .description("The game")
+maddpg_params::params! {
+    /// The simulator node's parameters.
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct SimulatorParams {
+        /// The game
+        #[param(read_only)]
+        scenario: GameName = GameName::DEFAULT,
+        /// Seed of the episode stream (the trainer's seed plays the in-process run's episodes)
+        #[param(range(0, i64::MAX), read_only)]
+        seed: u64 = 0,
+        /// Which episode stream of the seed: stream s plays seed + s * 2^32, so simulators never repeat each other
+        #[param(range(0, 65535), read_only)]
+        stream_index: u64 = 0,
+        /// Name of this stream in transitions and episodes; empty: the node's full name
+        #[param(read_only)]
+        stream_id: String = String::new(),
+        /// Time limit in steps; 0: the game's (25 simple, 50 ranger_poacher_uav)
+        #[param(range(0, 1_000_000), read_only)]
+        max_episode_len: u32 = 0,
+        /// Stop after this many episodes; 0: run until stopped
+        #[param(range(0, i64::MAX))]
+        episodes: u64 = 0,
+        /// Reward in transitions: the game's, or the potential-shaped one
+        #[param(read_only)]
+        reward: RewardChoice = RewardChoice::Original,
+        /// Discount of the shaping potentials (the learner's gamma)
+        #[param(range(0.0, 1.0), read_only)]
+        gamma: f64 = 0.95,
+        /// lockstep: step when every agent answered; realtime: step at `rate` with the latest commands
+        #[param(choices("lockstep", "realtime"))]
+        mode: String = "lockstep".into(),
+        /// Steps per second in realtime mode (10 = the world's own time)
+        #[param(range(0.1, 10000.0))]
+        rate: f64 = 10.0,
+        /// Seconds to wait for a command (lockstep) or to keep using one (realtime); then zero
+        #[param(range(0.001, 3600.0))]
+        command_timeout: f64 = 1.0,
+        /// Seconds to wait at start for every policy (and the trainer) to appear and answer
+        #[param(range(0.1, 3600.0))]
+        startup_timeout: f64 = 60.0,
+        /// Do not start before a trainer subscribes to /maddpg/transitions
+        wait_for_trainer: bool = false,
+        /// Publish odometry and markers every this many steps; 0: never
+        #[param(range(0, 1_000_000))]
+        visualization_every: u64 = 1,
+        /// Steps per /maddpg/transitions message (a batch also ends with its episode)
+        #[param(range(1, 50))]
+        transitions_per_message: usize = 25,
+        /// rosbag2 folder (MCAP) to record into: observations, commands, odometry, markers, clock, transitions, episodes; empty: none
+        #[param(read_only)]
+        record: String = String::new(),
+        /// Hold the game before its next step until set false (by `ros2 param set`, rclpy...): a tool that must see a run from its first step starts the graph paused, joins it, then lets it go
+        paused: bool = false,
+        /// Log a line per finished episode: how it ended, its returns and the outcomes so far (`maddpg launch deploy` sets it)
+        progress: bool = false,
+        /// Seconds between /maddpg/simulator_status messages (counts of steps and of commands not taken as sent)
+        #[param(range(0.05, 3600.0))]
+        status_period: f64 = 1.0,
+        /// Most /clock messages per wall-clock second (every step when stepping slower); 0: every step
+        #[param(range(0.0, 1.0e6))]
+        clock_rate_limit: f64 = 200.0,
+    }
 }
 
 /// The simulator's parameters.
 pub fn params() -> ParamTable {
-    let decls = [
-        scenario_decl(),
-        ParamDecl::new("seed", ParameterValue::Integer(0))
-            .integer_range(0, i64::MAX, 1)
-            .read_only(true)
-            .description("Seed of the episode stream (the trainer's seed plays the in-process run's episodes)"),
-        ParamDecl::new("stream_index", ParameterValue::Integer(0))
-            .integer_range(0, 65535, 1)
-            .read_only(true)
-            .description("Which episode stream of the seed: stream s plays seed + s * 2^32, so simulators never repeat each other"),
-        ParamDecl::new("stream_id", ParameterValue::String(String::new()))
-            .read_only(true)
-            .description("Name of this stream in transitions and episodes; empty: the node's full name"),
-        ParamDecl::new("max_episode_len", ParameterValue::Integer(0))
-            .integer_range(0, 1_000_000, 1)
-            .read_only(true)
-            .description("Time limit in steps; 0: the game's (25 simple, 50 ranger_poacher_uav)"),
-        ParamDecl::new("episodes", ParameterValue::Integer(0))
-            .integer_range(0, i64::MAX, 1)
-            .description("Stop after this many episodes; 0: run until stopped"),
-        ParamDecl::new("reward", ParameterValue::String("original".into()))
-            .one_of(&["original", "shaped"])
-            .read_only(true)
-            .description("Reward in transitions: the game's, or the potential-shaped one"),
-        ParamDecl::new("gamma", ParameterValue::Double(0.95))
-            .double_range(0.0, 1.0, 0.0)
-            .read_only(true)
-            .description("Discount of the shaping potentials (the learner's gamma)"),
-        ParamDecl::new("mode", ParameterValue::String("lockstep".into()))
-            .one_of(&["lockstep", "realtime"])
-            .description("lockstep: step when every agent answered; realtime: step at `rate` with the latest commands"),
-        ParamDecl::new("rate", ParameterValue::Double(10.0))
-            .double_range(0.1, 10000.0, 0.0)
-            .description("Steps per second in realtime mode (10 = the world's own time)"),
-        ParamDecl::new("command_timeout", ParameterValue::Double(1.0))
-            .double_range(0.001, 3600.0, 0.0)
-            .description("Seconds to wait for a command (lockstep) or to keep using one (realtime); then zero"),
-        ParamDecl::new("startup_timeout", ParameterValue::Double(60.0))
-            .double_range(0.1, 3600.0, 0.0)
-            .description("Seconds to wait at start for every policy (and the trainer) to appear and answer"),
-        ParamDecl::new("wait_for_trainer", ParameterValue::Bool(false))
-            .description("Do not start before a trainer subscribes to /maddpg/transitions"),
-        ParamDecl::new("visualization_every", ParameterValue::Integer(1))
-            .integer_range(0, 1_000_000, 1)
-            .description("Publish odometry and markers every this many steps; 0: never"),
-        ParamDecl::new("transitions_per_message", ParameterValue::Integer(25))
-            .integer_range(1, 50, 1)
-            .description("Steps per /maddpg/transitions message (a batch also ends with its episode)"),
-        ParamDecl::new("record", ParameterValue::String(String::new()))
-            .read_only(true)
-            .description("rosbag2 folder (MCAP) to record into: observations, commands, odometry, markers, clock, transitions, episodes; empty: none"),
-        ParamDecl::new("paused", ParameterValue::Bool(false))
-            .description("Hold the game before its next step until set false (by `ros2 param set`, rclpy...): a tool that must see a run from its first step starts the graph paused, joins it, then lets it go"),
-        ParamDecl::new("progress", ParameterValue::Bool(false))
-            .description("Log a line per finished episode: how it ended, its returns and the outcomes so far (`maddpg launch deploy` sets it)"),
-        ParamDecl::new("status_period", ParameterValue::Double(1.0))
-            .double_range(0.05, 3600.0, 0.0)
-            .description("Seconds between /maddpg/simulator_status messages (counts of steps and of commands not taken as sent)"),
-        ParamDecl::new("clock_rate_limit", ParameterValue::Double(200.0))
-            .double_range(0.0, 1.0e6, 0.0)
-            .description("Most /clock messages per wall-clock second (every step when stepping slower); 0: every step"),
-    ];
     let mut t = ParamTable::new();
-    for d in decls {
-        // The declarations above are fixed and distinct.
-        t.declare(d).expect("simulator parameters are well-formed");
-    }
+    // A fixed declaration with distinct names: always declarable.
+    t.declare_specs(&SimulatorParams::specs(()))
+        .expect("simulator parameters are well-formed");
     t
 }
 
-fn int(t: &ParamTable, name: &str) -> i64 {
-    t.get_integer(name).unwrap_or_default()
-}
-
-fn float(t: &ParamTable, name: &str) -> f64 {
-    t.get_double(name).unwrap_or_default()
-}
-
-fn string(t: &ParamTable, name: &str) -> String {
-    t.get_string(name).unwrap_or_default().to_string()
-}
-
-fn secs(t: &ParamTable, name: &str) -> Duration {
-    Duration::from_secs_f64(float(t, name))
+/// The simulator's parameters as the table holds them.
+fn typed(t: &ParamTable) -> Result<SimulatorParams, NodeError> {
+    Ok(t.read()?)
 }
 
 fn stamp_of(step: u64) -> Time {
@@ -142,25 +116,18 @@ fn stamp_of(step: u64) -> Time {
 }
 
 /// The game's episode stream this simulator plays.
-fn build_env(t: &ParamTable) -> Result<Env, NodeError> {
+fn build_env(p: &SimulatorParams) -> Result<Env, NodeError> {
     let bad = |name: &str, message: String| NodeError::Param {
         name: name.into(),
         message,
     };
-    let game: GameName = string(t, "scenario")
-        .parse()
-        .map_err(|e| bad("scenario", format!("{e}")))?;
-    let mut settings = TrainParams::for_game(game);
-    let stream = int(t, "stream_index") as u64;
-    settings.seed = (int(t, "seed") as u64).wrapping_add(stream << 32);
-    if int(t, "max_episode_len") > 0 {
-        settings.max_episode_len = int(t, "max_episode_len") as u32;
+    let mut settings = TrainParams::for_game(p.scenario);
+    settings.seed = p.seed.wrapping_add(p.stream_index << 32);
+    if p.max_episode_len > 0 {
+        settings.max_episode_len = p.max_episode_len;
     }
-    settings.gamma = float(t, "gamma") as f32;
-    settings.reward = match string(t, "reward").as_str() {
-        "shaped" => RewardChoice::Shaped,
-        _ => RewardChoice::Original,
-    };
+    settings.gamma = p.gamma as f32;
+    settings.reward = p.reward;
     settings
         .validate()
         .map_err(|e| bad("reward", e.to_string()))?;
@@ -171,11 +138,10 @@ fn build_env(t: &ParamTable) -> Result<Env, NodeError> {
 /// settings, and the bag folder (the launcher checks every node this way before it
 /// starts any).
 pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
-    let t = &startup.params;
-    build_env(t)?;
-    let record = string(t, "record");
-    if !record.is_empty() {
-        Recorder::check_folder(Path::new(&record)).map_err(|e| NodeError::Param {
+    let p = typed(&startup.params)?;
+    build_env(&p)?;
+    if !p.record.is_empty() {
+        Recorder::check_folder(Path::new(&p.record)).map_err(|e| NodeError::Param {
             name: "record".into(),
             message: e.to_string(),
         })?;
@@ -185,6 +151,8 @@ pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
 
 struct AgentLink {
     name: String,
+    /// Its ROS name: the namespace of its topics and its frame.
+    namespace: String,
     /// Resolved names of its observation, cmd_vel and odom topics.
     topics: [String; 3],
     observation: Publisher<AgentObservation>,
@@ -230,20 +198,20 @@ struct Live {
     progress: bool,
 }
 
-impl From<&ParamTable> for Live {
-    fn from(t: &ParamTable) -> Self {
+impl From<&SimulatorParams> for Live {
+    fn from(p: &SimulatorParams) -> Self {
         Self {
-            episodes: int(t, "episodes") as u64,
-            realtime: string(t, "mode") == "realtime",
-            command_timeout: secs(t, "command_timeout"),
+            episodes: p.episodes,
+            realtime: p.mode == "realtime",
+            command_timeout: Duration::from_secs_f64(p.command_timeout),
             // The declared range keeps the rate at 0.1 or more.
-            period: Duration::from_secs_f64(1.0 / float(t, "rate")),
-            transitions_per_message: int(t, "transitions_per_message") as usize,
-            visualization_every: int(t, "visualization_every") as u64,
-            clock_rate_limit: float(t, "clock_rate_limit"),
-            status_period: secs(t, "status_period"),
-            paused: t.get_bool("paused") == Some(true),
-            progress: t.get_bool("progress") == Some(true),
+            period: Duration::from_secs_f64(1.0 / p.rate),
+            transitions_per_message: p.transitions_per_message,
+            visualization_every: p.visualization_every,
+            clock_rate_limit: p.clock_rate_limit,
+            status_period: Duration::from_secs_f64(p.status_period),
+            paused: p.paused,
+            progress: p.progress,
         }
     }
 }
@@ -374,18 +342,19 @@ pub struct SimulatorStats {
 
 /// Runs the simulator until `episodes` are done or `stop` is set.
 pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError> {
-    let t = node.params();
-    let mut env = build_env(&t)?;
+    let p = typed(&node.params())?;
+    let env = build_env(&p)?;
     let game = env.game().name();
-    let names = agent_names(game);
-    let stream_id = match string(&t, "stream_id") {
+    let spec = game.spec();
+    let stream_id = match &p.stream_id {
         s if s.is_empty() => node.fqn(),
-        s => s,
+        s => s.clone(),
     };
-    let mut agents = Vec::with_capacity(names.len());
+    let mut agents = Vec::with_capacity(spec.agent_names.len());
     let mut waiter = Waiter::new()?;
-    for (i, name) in names.iter().enumerate() {
-        let ns = agent_namespace(name);
+    // Topics and frames by the agent's ROS name (`agent_0`); messages carry the
+    // original's (`agent 0`).
+    for (i, (ns, name)) in spec.agent_names.iter().zip(spec.original_names).enumerate() {
         let obs_topic = format!("{ns}/observation");
         let observation = node.publisher(&obs_topic, qos::reliable(10))?;
         let mut cmd_vel = node.subscription(&format!("{ns}/cmd_vel"), qos::best_effort(10))?;
@@ -393,6 +362,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         let odom = node.publisher(&format!("{ns}/odom"), qos::reliable(10))?;
         agents.push(AgentLink {
             name: name.to_string(),
+            namespace: ns.to_string(),
             topics: [
                 node.resolve(&obs_topic),
                 node.resolve(&format!("{ns}/cmd_vel")),
@@ -419,13 +389,13 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     let own_status: Publisher<SimulatorStatus> =
         node.publisher("/maddpg/simulator_status", qos::reliable(10))?;
 
-    let mut tape = Tape::open(&node, &string(&t, "record"), &agents)?;
-    let startup_timeout = secs(&t, "startup_timeout");
+    let mut tape = Tape::open(&node, &p.record, &agents)?;
+    let startup_timeout = Duration::from_secs_f64(p.startup_timeout);
     let connected = wait_for_graph(
         &node,
         &agents,
         &transitions,
-        t.get_bool("wait_for_trainer") == Some(true),
+        p.wait_for_trainer,
         startup_timeout,
         stop,
     )?;
@@ -436,33 +406,25 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         "{} stream '{stream_id}': {} agents connected, {} mode",
         game,
         agents.len(),
-        string(&t, "mode")
+        p.mode
     ));
 
-    let n = agents.len();
-    let dims = game.obs_dims();
-    let mut obs64 = vec![0.0f64; dims.iter().copied().max().unwrap_or(0)];
-    let mut obs: Vec<f32> = Vec::with_capacity(dims.iter().sum());
-    let mut next_obs: Vec<f32> = Vec::with_capacity(obs.capacity());
-    let mut controls = vec![Control::ZERO; n];
+    let mut controls = vec![Control::ZERO; agents.len()];
+    let mut game_stream = GameStream::new(env, stream_id.clone());
     let mut stats = SimulatorStats::default();
-    let mut sim_step: u64 = 0;
     let start = Instant::now();
     let mut first = true;
     let mut last_clock: Option<Instant> = None;
     let mut warned = SimulatorStats::default();
-    let mut batch = TransitionBatch::default();
-    encode_all(&env, &mut obs64, &mut obs);
-    let mut live = Live::from(&node.params());
+    let mut live = Live::from(&p);
     let mut params_seen = node.params_generation();
     let mut next_due: Option<Instant> = None;
     let mut last_status = Instant::now();
-    let mut endings = EndingCounts::default();
     while !stop.load(Ordering::Relaxed) {
         // A parameter set from outside (rclpy, say) takes effect from the next step on.
         if node.params_generation() != params_seen {
             params_seen = node.params_generation();
-            live = Live::from(&node.params());
+            live = Live::from(&typed(&node.params())?);
         }
         let max_episodes = live.episodes;
         if max_episodes > 0 && stats.episodes >= max_episodes {
@@ -484,17 +446,12 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             std::thread::sleep(Duration::from_millis(10));
             continue;
         }
-        let stamp = stamp_of(sim_step);
-        let meta = StepMeta {
-            stamp,
-            episode: env.episode(),
-            step: env.step_in_episode(),
-            stream_id: stream_id.clone(),
-        };
+        let meta = game_stream.meta();
+        let env = game_stream.env();
         let (realtime, timeout) = (live.realtime, live.command_timeout);
         if realtime {
             let period = live.period;
-            publish_observations(&env, &agents, &meta, &mut tape)?;
+            publish_observations(env, &agents, &meta, &mut tape)?;
             // From the previous step's time, so a new rate applies at once; a simulator
             // far behind (stopped in a debugger, say) starts afresh instead of racing.
             let now = Instant::now();
@@ -538,7 +495,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         } else {
             let patience = if first { startup_timeout } else { timeout };
             lockstep_commands(
-                &env,
+                env,
                 &mut agents,
                 &mut waiter,
                 &meta,
@@ -561,41 +518,16 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         }
         first = false;
         warn_about_commands(&node, &stats, &mut warned);
-        let result = env.step(&controls);
-        let rewards: Vec<f32> = result.train_rewards.iter().map(|&r| r as f32).collect();
-        let original: Vec<f32> = result.rewards.iter().map(|&r| r as f32).collect();
-        let (done, episode_over, outcome) = (result.done, result.episode_over, result.outcome);
-        sim_step += 1;
+        let stepped = game_stream.step(&controls, live.transitions_per_message);
         stats.steps += 1;
-        encode_all(&env, &mut obs64, &mut next_obs);
-        let transition = Transition {
-            stream_id: stream_id.clone(),
-            episode: meta.episode,
-            step: env.step_in_episode(),
-            obs_dims: dims.iter().map(|&d| d as u32).collect(),
-            obs: obs.clone(),
-            next_obs: next_obs.clone(),
-            actions: controls
-                .iter()
-                .flat_map(|c| [c.0.x as f32, c.0.y as f32])
-                .collect(),
-            rewards,
-            original_rewards: original,
-            done,
-            episode_over,
-        };
-        batch.transitions.push(transition);
-        if episode_over || batch.transitions.len() >= live.transitions_per_message {
+        if let Some(batch) = stepped.batch {
             tape.put(|t| t.transitions, &batch);
-            publish(
-                &transitions,
-                std::mem::take(&mut batch),
-                "/maddpg/transitions",
-            )?;
+            publish(&transitions, batch, "/maddpg/transitions")?;
         }
+        let (env, sim_step) = (game_stream.env(), game_stream.sim_step());
         let every = live.visualization_every;
         if every > 0 && sim_step.is_multiple_of(every) {
-            publish_visualization(&env, &agents, &markers, stamp_of(sim_step), &mut tape)?;
+            publish_visualization(env, &agents, &markers, stamp_of(sim_step), &mut tape)?;
         }
         // Every ros2-client node's spinner subscribes to /clock, so a tick per lock-step
         // step costs each node a message: past a few hundred steps per second, tools get a
@@ -617,23 +549,17 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             let report = status_message(&stream_id, NodeState::Running, &stats, &agents);
             publish(&own_status, report, "/maddpg/simulator_status")?;
         }
-        if let Some(o) = outcome {
-            endings.count(&o.ending);
+        if let Some((episode, line)) = stepped.episode {
             if live.progress {
-                node.log(&progress_line(&o, &endings));
+                node.log(&line);
             }
-            let episode = Episode::from_outcome(&stream_id, &o);
             tape.put(|t| t.episodes, &episode);
             publish(&episodes_pub, episode, "/maddpg/episodes")?;
             stats.episodes += 1;
-            env.reset();
-            encode_all(&env, &mut obs64, &mut obs);
-        } else {
-            std::mem::swap(&mut obs, &mut next_obs);
         }
     }
     stats.seconds = start.elapsed().as_secs_f64();
-    if !batch.transitions.is_empty() {
+    if let Some(batch) = game_stream.flush() {
         tape.put(|t| t.transitions, &batch);
         publish(&transitions, batch, "/maddpg/transitions")?;
     }
@@ -645,7 +571,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     // ros2-client does not expose RustDDS's wait for acknowledgements, and a trainer busy
     // with an update round may be behind: when training, stay until the trainer says it
     // has finished (or is gone), so no transition is lost with this participant.
-    if t.get_bool("wait_for_trainer") == Some(true) && !stop.load(Ordering::Relaxed) {
+    if p.wait_for_trainer && !stop.load(Ordering::Relaxed) {
         let deadline = Instant::now() + startup_timeout;
         'linger: while Instant::now() < deadline && !stop.load(Ordering::Relaxed) {
             while let Ok(Some((s, _))) = status.take() {
@@ -672,6 +598,131 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         stats.clamped_commands
     ));
     Ok(stats)
+}
+
+/// The simulator's game side, without DDS: the episode stream, each agent's observation
+/// before and after a step, the transitions batched for the trainer, and how the
+/// episodes ended. `run` moves its messages; unit tests drive it with chosen controls.
+pub struct GameStream {
+    env: Env,
+    stream_id: String,
+    obs64: Vec<f64>,
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+    batch: TransitionBatch,
+    sim_step: u64,
+    endings: EndingCounts,
+    /// An episode ended with the last step; the next starts at the next `meta` or `step`
+    /// (so the ended one's last state is still there to be shown).
+    ended: bool,
+}
+
+/// What one step of a [`GameStream`] gave.
+pub struct Stepped {
+    /// A batch for `/maddpg/transitions`: its episode ended, or it reached its size.
+    pub batch: Option<TransitionBatch>,
+    /// The episode this step ended, with its progress line.
+    pub episode: Option<(Episode, String)>,
+}
+
+impl GameStream {
+    /// The stream of `env`'s episodes, its transitions named `stream_id`.
+    pub fn new(env: Env, stream_id: String) -> Self {
+        let dims = env.game().obs_dims();
+        let mut stream = Self {
+            obs64: vec![0.0; dims.iter().copied().max().unwrap_or(0)],
+            obs: Vec::with_capacity(dims.iter().sum()),
+            next_obs: Vec::with_capacity(dims.iter().sum()),
+            env,
+            stream_id,
+            batch: TransitionBatch::default(),
+            sim_step: 0,
+            endings: EndingCounts::default(),
+            ended: false,
+        };
+        encode_all(&stream.env, &mut stream.obs64, &mut stream.obs);
+        stream
+    }
+
+    /// The game as it stands: after the last step (an ended episode's last state, until
+    /// the next `meta` or `step`).
+    pub fn env(&self) -> &Env {
+        &self.env
+    }
+
+    fn start_next_episode_if_ended(&mut self) {
+        if std::mem::take(&mut self.ended) {
+            self.env.reset();
+            encode_all(&self.env, &mut self.obs64, &mut self.obs);
+        }
+    }
+
+    /// Steps taken since the start (the simulated clock's tick).
+    pub fn sim_step(&self) -> u64 {
+        self.sim_step
+    }
+
+    /// Where the next step's observations sit: their stamp, episode and step (a new
+    /// episode begins here when the last one ended).
+    pub fn meta(&mut self) -> StepMeta {
+        self.start_next_episode_if_ended();
+        StepMeta {
+            stamp: stamp_of(self.sim_step),
+            episode: self.env.episode(),
+            step: self.env.step_in_episode(),
+            stream_id: self.stream_id.clone(),
+        }
+    }
+
+    /// Steps the game with every agent's control; batches the transition (a batch is full
+    /// at `per_message` or at its episode's end) and starts the next episode when one ends.
+    pub fn step(&mut self, controls: &[Control], per_message: usize) -> Stepped {
+        self.start_next_episode_if_ended();
+        let episode = self.env.episode();
+        let result = self.env.step(controls);
+        let rewards = result.train_rewards.iter().map(|&r| r as f32).collect();
+        let original_rewards = result.rewards.iter().map(|&r| r as f32).collect();
+        let (done, episode_over, outcome) = (result.done, result.episode_over, result.outcome);
+        self.sim_step += 1;
+        encode_all(&self.env, &mut self.obs64, &mut self.next_obs);
+        self.batch.transitions.push(Transition {
+            stream_id: self.stream_id.clone(),
+            episode,
+            step: self.env.step_in_episode(),
+            obs_dims: self
+                .env
+                .game()
+                .obs_dims()
+                .iter()
+                .map(|&d| d as u32)
+                .collect(),
+            obs: self.obs.clone(),
+            next_obs: self.next_obs.clone(),
+            actions: controls
+                .iter()
+                .flat_map(|c| [c.0.x as f32, c.0.y as f32])
+                .collect(),
+            rewards,
+            original_rewards,
+            done,
+            episode_over,
+        });
+        let batch = (episode_over || self.batch.transitions.len() >= per_message)
+            .then(|| std::mem::take(&mut self.batch));
+        let episode = outcome.map(|o| {
+            self.endings.count(&o.ending);
+            let line = progress_line(&o, &self.endings);
+            (Episode::from_outcome(&self.stream_id, &o), line)
+        });
+        self.ended = episode.is_some();
+        std::mem::swap(&mut self.obs, &mut self.next_obs);
+        Stepped { batch, episode }
+    }
+
+    /// The transitions not yet sent, if any (at the end of a run).
+    pub fn flush(&mut self) -> Option<TransitionBatch> {
+        (!self.batch.transitions.is_empty()).then(|| std::mem::take(&mut self.batch))
+    }
 }
 
 /// The status report of a simulator: its counts so far and its silent agents.
@@ -775,22 +826,24 @@ fn publish_observations(
 /// Warns on /rosout when a count of bad commands reaches a power of two (1, 2, 4, ...):
 /// a publisher gone wrong is told about without flooding the log.
 fn warn_about_commands(node: &RosNode, stats: &SimulatorStats, warned: &mut SimulatorStats) {
-    if stats.refused_commands > warned.refused_commands {
-        warned.refused_commands = stats.refused_commands;
-        if stats.refused_commands.is_power_of_two() {
-            node.warn(&format!(
-                "dropped a cmd_vel with a NaN or infinite velocity ({} so far)",
-                stats.refused_commands
-            ));
-        }
-    }
-    if stats.clamped_commands > warned.clamped_commands {
-        warned.clamped_commands = stats.clamped_commands;
-        if stats.clamped_commands.is_power_of_two() {
-            node.warn(&format!(
-                "a cmd_vel was faster than the agent can be driven; applied as a full control ({} so far)",
-                stats.clamped_commands
-            ));
+    let counts = [
+        (
+            stats.refused_commands,
+            &mut warned.refused_commands,
+            "dropped a cmd_vel with a NaN or infinite velocity",
+        ),
+        (
+            stats.clamped_commands,
+            &mut warned.clamped_commands,
+            "a cmd_vel was faster than the agent can be driven; applied as a full control",
+        ),
+    ];
+    for (count, seen, what) in counts {
+        if count > *seen {
+            *seen = count;
+            if count.is_power_of_two() {
+                node.warn(&format!("{what} ({count} so far)"));
+            }
         }
     }
 }
@@ -926,7 +979,7 @@ fn publish_visualization(
         let body = &world.bodies[i];
         let mut odom = Odometry {
             header: header(),
-            child_frame_id: format!("{}/base_link", agent_namespace(&a.name)),
+            child_frame_id: format!("{}/base_link", a.namespace),
             ..Default::default()
         };
         odom.pose.pose.position = maddpg_msgs::geometry_msgs::Point::planar(body.pos.x, body.pos.y);
@@ -973,6 +1026,68 @@ fn publish_visualization(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn simple_stream() -> GameStream {
+        let p = SimulatorParams {
+            scenario: GameName::Simple,
+            ..SimulatorParams::defaults(())
+        };
+        GameStream::new(build_env(&p).unwrap(), "s".into())
+    }
+
+    #[test]
+    fn a_game_stream_batches_each_episode_and_chains_its_observations() {
+        let mut g = simple_stream();
+        let mut batches = Vec::new();
+        let mut episodes = Vec::new();
+        for _ in 0..50 {
+            let meta = g.meta();
+            assert_eq!(meta.stamp, stamp_of(g.sim_step()));
+            let stepped = g.step(&[Control::ZERO], 10);
+            batches.extend(stepped.batch);
+            episodes.extend(stepped.episode);
+        }
+        // 25-step episodes in batches of at most 10, never across an episode's end.
+        let sizes: Vec<usize> = batches.iter().map(|b| b.transitions.len()).collect();
+        assert_eq!(sizes, [10, 10, 5, 10, 10, 5]);
+        assert_eq!(episodes.len(), 2);
+        assert!(episodes[1].1.contains("so far"), "{}", episodes[1].1);
+        let all: Vec<&Transition> = batches.iter().flat_map(|b| &b.transitions).collect();
+        for (k, t) in all.iter().enumerate() {
+            assert_eq!(t.episode, k as u64 / 25);
+            assert_eq!(t.step, k as u32 % 25 + 1);
+            assert_eq!(t.episode_over, t.step == 25);
+        }
+        for w in all.windows(2) {
+            if !w[0].episode_over {
+                assert_eq!(
+                    w[0].next_obs, w[1].obs,
+                    "a step starts where the last ended"
+                );
+            } else {
+                assert_ne!(w[0].next_obs, w[1].obs, "a new episode starts afresh");
+            }
+        }
+        assert!(g.flush().is_none(), "every step was sent");
+    }
+
+    #[test]
+    fn an_ended_episode_shows_its_last_state_until_the_next_begins() {
+        let mut g = simple_stream();
+        for _ in 0..25 {
+            g.meta();
+            g.step(&[Control::ZERO], 25);
+        }
+        assert_eq!(
+            g.env().step_in_episode(),
+            25,
+            "the ended episode, for odometry"
+        );
+        let meta = g.meta();
+        assert_eq!((meta.episode, meta.step), (1, 0));
+        g.step(&[Control::ZERO], 25);
+        assert_eq!(g.flush().map(|b| b.transitions.len()), Some(1));
+    }
 
     #[test]
     fn progress_lines_count_every_ending() {

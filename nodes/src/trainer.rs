@@ -8,70 +8,61 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use maddpg_learn::run::{
-    ensure_run_dir, new_run_dir, resume_checkpoint, write_final, write_params, write_progress,
-};
+use maddpg_learn::run::{RunFolder, resume_checkpoint, write_final, write_params, write_progress};
 use maddpg_learn::settings::TrainParams;
 use maddpg_learn::train::Learning;
 use maddpg_learn::{Action, CriticAction};
-use maddpg_msgs::{NodeState, PolicyWeights, TrainingStatus, TransitionBatch, agent_names};
+use maddpg_msgs::{NodeState, PolicyWeights, TrainingStatus, Transition, TransitionBatch};
+use maddpg_params::Params;
 use maddpg_world::GameName;
 use ros2_client::{Publisher, Subscription};
 use serde_json::Value;
 
 use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
 use crate::intake::{Admitted, StreamGate};
-use crate::simulator::agent_namespace;
-use crate::{NodeStartup, ParamDecl, ParamTable, ParameterValue};
+use crate::{NodeStartup, ParamTable};
 
 /// The most agents a game of the graph has (`ranger_poacher_uav`: 3).
 const MAX_AGENTS: usize = 8;
 
+maddpg_params::params! {
+    /// The trainer node's own parameters, beside every training parameter.
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct TrainerParams {
+        /// Run folder to write; empty: a new runs/<scenario>-NNN
+        #[param(read_only)]
+        run_dir: String = String::new(),
+        /// Seconds between training status messages
+        #[param(range(0.01, 3600.0))]
+        status_period: f64 = 1.0,
+        /// Publish the actors' weights after every this many update rounds
+        #[param(range(1, 1_000_000))]
+        weights_every: u64 = 1,
+        /// Print a progress line per curve block to stderr
+        progress: bool = false,
+        /// Seconds a stream's publisher must have sent nothing before another publisher of the same stream_id is taken (a restarted simulator); until then the other's transitions are refused. Keep it above the time between two of a stream's batches (a paused or slow real-time simulator)
+        #[param(range(0.1, 3600.0))]
+        stream_handover: f64 = 5.0,
+        /// Continue the run in run_dir from its checkpoint.json (after a crash, say); its curve goes on where the checkpoint ends
+        #[param(read_only)]
+        resume: bool = false,
+    }
+}
+
 /// The trainer's parameters for `game`: every training parameter of `maddpg train` (its
-/// defaults are the game's) and the node's own.
+/// defaults are the game's) and the node's own ([`TrainerParams`]).
 pub fn params(game: GameName) -> ParamTable {
     let mut t = ParamTable::new();
-    let defaults = serde_json::to_value(TrainParams::for_game(game)).unwrap_or(Value::Null);
-    // TrainParams is a flat table of numbers, strings and number lists: always declarable.
-    t.declare_json_defaults(&defaults)
-        .expect("training parameters are declarable");
-    // Read once, when the run starts: a set while it runs could not take effect, so it is
-    // refused rather than silently ignored.
-    for name in TrainParams::names() {
-        let what = TrainParams::description(&name).unwrap_or("Training parameter");
-        t.describe_as(&name, what)
-            .and_then(|()| t.fix_at_start(&name))
-            .expect("every training parameter is declared");
-    }
-    t.constrain(
-        "scenario",
-        crate::Constraint::OneOf(GameName::ALL.map(|g| g.as_str().to_string()).to_vec()),
-    )
-    .and_then(|()| t.name_choices("scenario", "game"))
-    .expect("scenario is a declared string parameter");
-    let own = [
-        ParamDecl::new("run_dir", ParameterValue::String(String::new()))
-            .read_only(true)
-            .description("Run folder to write; empty: a new runs/<scenario>-NNN"),
-        ParamDecl::new("status_period", ParameterValue::Double(1.0))
-            .double_range(0.01, 3600.0, 0.0)
-            .description("Seconds between training status messages"),
-        ParamDecl::new("weights_every", ParameterValue::Integer(1))
-            .integer_range(1, 1_000_000, 1)
-            .description("Publish the actors' weights after every this many update rounds"),
-        ParamDecl::new("progress", ParameterValue::Bool(false))
-            .description("Print a progress line per curve block to stderr"),
-        ParamDecl::new("stream_handover", ParameterValue::Double(5.0))
-            .double_range(0.1, 3600.0, 0.0)
-            .description("Seconds a stream's publisher must have sent nothing before another publisher of the same stream_id is taken (a restarted simulator); until then the other's transitions are refused. Keep it above the time between two of a stream's batches (a paused or slow real-time simulator)"),
-        ParamDecl::new("resume", ParameterValue::Bool(false))
-            .read_only(true)
-            .description("Continue the run in run_dir from its checkpoint.json (after a crash, say); its curve goes on where the checkpoint ends"),
-    ];
-    for d in own {
-        t.declare(d).expect("trainer parameters are well-formed");
-    }
+    // Both tables are fixed declarations with distinct names: always declarable.
+    t.declare_specs(&TrainParams::specs(game))
+        .and_then(|()| t.declare_specs(&TrainerParams::specs(())))
+        .expect("trainer parameters are well-formed");
     t
+}
+
+/// The node's own parameters as the table holds them.
+fn own_params(t: &ParamTable) -> Result<TrainerParams, NodeError> {
+    Ok(t.read()?)
 }
 
 /// The training parameters the table holds, checked as `maddpg train` checks them.
@@ -84,8 +75,7 @@ pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
             name: "scenario".into(),
             message: format!("{e}"),
         })?;
-    let names = TrainParams::names();
-    let Value::Object(map) = t.to_json_of(&names) else {
+    let Value::Object(map) = t.to_json_of(&TrainParams::names()) else {
         return Err(NodeError::Run("parameters are not a table".into()));
     };
     // One layer per place the values came from (defaults, each file, the command line),
@@ -105,7 +95,7 @@ pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
     let layers: Vec<(&str, &BTreeMap<String, Value>)> =
         order.iter().map(|o| (*o, &layers[o])).collect();
     let p = maddpg_learn::settings::layered(TrainParams::for_game(game), &layers)
-        .map_err(|e| NodeError::Run(e.to_string()))?;
+        .map_err(NodeError::from)?;
     if p.critic_action != CriticAction::Control {
         return Err(NodeError::Param {
             name: "critic_action".into(),
@@ -143,18 +133,18 @@ pub struct TrainerSummary {
     pub seconds: f64,
 }
 
-/// The run folder to continue, when `resume` is set: `run_dir`, which must be given.
-fn resume_dir(t: &ParamTable) -> Result<Option<PathBuf>, NodeError> {
-    if t.get_bool("resume") != Some(true) {
-        return Ok(None);
-    }
-    match t.get_string("run_dir").unwrap_or_default() {
-        "" => Err(NodeError::Param {
+/// Where the run goes: `run_dir` (empty: a new `runs/<scenario>-NNN`), continued from
+/// its checkpoint when `resume` is set, which needs `run_dir`.
+fn run_folder(own: &TrainerParams) -> Result<RunFolder, NodeError> {
+    match (own.resume, own.run_dir.as_str()) {
+        (true, "") => Err(NodeError::Param {
             name: "resume".into(),
             message: "resume needs run_dir: the run folder whose checkpoint.json to continue"
                 .into(),
         }),
-        d => Ok(Some(PathBuf::from(d))),
+        (true, d) => Ok(RunFolder::Resume(PathBuf::from(d))),
+        (false, "") => Ok(RunFolder::New(None)),
+        (false, d) => Ok(RunFolder::New(Some(PathBuf::from(d)))),
     }
 }
 
@@ -163,8 +153,8 @@ fn resume_dir(t: &ParamTable) -> Result<Option<PathBuf>, NodeError> {
 /// before it starts any).
 pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
     let params = train_params(&startup.params)?;
-    if let Some(dir) = resume_dir(&startup.params)?
-        && let Some(ck) = resume_checkpoint(&dir).map_err(|e| NodeError::Run(e.to_string()))?
+    if let RunFolder::Resume(dir) = run_folder(&own_params(&startup.params)?)?
+        && let Some(ck) = resume_checkpoint(&dir)?
     {
         resume_learning(&dir, ck, &params)?;
     }
@@ -175,243 +165,88 @@ pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
 pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeError> {
     let t = node.params();
     let params = train_params(&t)?;
-    let run_dir = t.get_string("run_dir").unwrap_or_default().to_string();
-    let run_err = |e: &dyn std::fmt::Display| NodeError::Run(e.to_string());
-    let (dir, mut learning) = if let Some(dir) = resume_dir(&t)? {
-        match resume_checkpoint(&dir).map_err(|e| run_err(&e))? {
-            Some(ck) => (dir.clone(), resumed(&node, &dir, ck, &params)?),
-            None => {
-                node.log(&format!(
-                    "{} has no checkpoint yet (stopped before its first block): starting it again",
-                    dir.display()
-                ));
-                let learning = Learning::new(params.clone()).map_err(|e| run_err(&e))?;
-                (dir, learning)
+    let own = own_params(&t)?;
+    let run = run_folder(&own)?.open(params.scenario)?;
+    let dir = run.dir.clone();
+    let learning = match run.checkpoint {
+        Some(ck) => resumed(&node, &dir, ck, &params)?,
+        None => {
+            if own.resume {
+                node.log(&run.restart_note());
             }
+            Learning::new(params.clone())?
         }
-    } else {
-        let dir = if run_dir.is_empty() {
-            new_run_dir(std::path::Path::new("runs"), params.scenario.as_str())
-        } else {
-            let d = PathBuf::from(&run_dir);
-            ensure_run_dir(&d).map(|()| d)
-        }
-        .map_err(|e| run_err(&e))?;
-        let learning = Learning::new(params.clone()).map_err(|e| run_err(&e))?;
-        (dir, learning)
     };
-    write_params(&dir, &params).map_err(|e| run_err(&e))?;
-    let names = agent_names(params.scenario);
-    let dims = params.scenario.obs_dims();
-    let n = names.len();
-    if n > MAX_AGENTS {
-        return Err(NodeError::Run(format!(
-            "{} has {n} agents; the trainer node handles at most {MAX_AGENTS}",
-            params.scenario
-        )));
-    }
+    write_params(&dir, &params)?;
+    let names = params.scenario.agent_names();
+    let mut core = TrainerCore::new(params, dir, learning, &own)?;
 
     let mut transitions: Subscription<TransitionBatch> =
         node.subscription("/maddpg/transitions", qos::keep_all())?;
     let status_pub: Publisher<TrainingStatus> =
         node.publisher("/maddpg/training_status", qos::reliable(10))?;
-    let mut weight_pubs: Vec<(Publisher<PolicyWeights>, String)> = Vec::with_capacity(n);
+    let mut weight_pubs: Vec<(Publisher<PolicyWeights>, String)> = Vec::with_capacity(names.len());
     for name in names {
-        let topic = format!("/{}/policy_weights", agent_namespace(name));
+        let topic = format!("/{name}/policy_weights");
         weight_pubs.push((node.publisher(&topic, qos::latched())?, topic));
     }
     let mut waiter = Waiter::new()?;
     waiter.register(&mut transitions, 0)?;
-
-    let mut version = 0u64;
-    let publish_weights = |learning: &Learning, version: u64| -> Result<(), NodeError> {
-        for (i, (p, topic)) in weight_pubs.iter().enumerate() {
-            let policy = learning
-                .learner()
-                .policy(i)
-                .map_err(|e| NodeError::Run(e.to_string()))?;
-            let msg = crate::weights::weights_message(
-                i,
-                names[i],
-                version,
-                learning.train_step(),
-                policy,
-            );
+    let publish_weights = |core: &TrainerCore<_>, version: u64| -> Result<(), NodeError> {
+        for (msg, (p, topic)) in core.weights(version)?.into_iter().zip(&weight_pubs) {
             publish(p, msg, topic)?;
         }
         Ok(())
     };
-    publish_weights(&learning, version)?;
+    publish_weights(&core, 0)?;
     node.log(&format!(
         "training {} for {} episodes into {}; initial weights published",
-        params.scenario,
-        params.episodes,
-        dir.display()
+        core.params.scenario,
+        core.params.episodes,
+        core.dir.display()
     ));
 
-    let weights_every = t.get_integer("weights_every").unwrap_or(1).max(1) as u64;
-    let status_period = Duration::from_secs_f64(t.get_double("status_period").unwrap_or(1.0));
-    let progress = t.get_bool("progress") == Some(true);
-    let mut streams: BTreeMap<String, Stream> = BTreeMap::new();
-    let mut gate = StreamGate::new(Duration::from_secs_f64(
-        t.get_double("stream_handover").unwrap_or(5.0),
-    ));
-    let mut updates = 0u64;
-    // Refused transitions, by kind: each warned about at its own 1st, 2nd, 4th, ... so
-    // that one kind's flood does not hide the other's first cases.
-    let (mut malformed, mut off_stream) = (0u64, 0u64);
-    let mut last_loss: Option<(Vec<f32>, Vec<f32>)> = None;
+    let status_period = Duration::from_secs_f64(own.status_period);
     let mut last_status = Instant::now();
-    let mut started: Option<Instant> = None;
-    let mut actions: Vec<Action> = Vec::with_capacity(n);
-    let mut state = NodeState::Waiting;
-    while !stop.load(Ordering::Relaxed) && learning.episodes_done() < params.episodes {
+    while !stop.load(Ordering::Relaxed) && !core.done() {
         let mut took = false;
-        while learning.episodes_done() < params.episodes {
+        while !core.done() {
             let Ok(Some((batch, info))) = transitions.take() else {
                 break;
             };
-            let writer = info.publisher_gid();
-            let heard = Instant::now();
+            let (writer, heard) = (info.publisher_gid(), Instant::now());
             took = true;
-            started.get_or_insert_with(Instant::now);
             for tr in &batch.transitions {
-                if learning.episodes_done() >= params.episodes {
+                if core.done() {
                     break;
                 }
-                if let Err(e) = tr.validate(dims) {
-                    let what = format!("refused a transition from '{}': {e}", tr.stream_id);
-                    node.warn_refusal(&mut malformed, &what);
-                    continue;
+                let taken = core.take(tr, &writer, heard)?;
+                if let Some(w) = &taken.warning {
+                    node.warn(w);
                 }
-                let admitted = match gate.admit(&tr.stream_id, &writer, tr.episode, tr.step, heard)
-                {
-                    Ok(a) => a,
-                    Err(e) => {
-                        let what =
-                            format!("refused a transition of stream '{}': {e}", tr.stream_id);
-                        node.warn_refusal(&mut off_stream, &what);
-                        continue;
-                    }
-                };
-                if admitted == Admitted::HandedOver {
-                    node.warn(&format!(
-                        "stream '{}' has a new publisher (a restarted simulator?): its open episode is dropped and the stream starts afresh",
-                        tr.stream_id
-                    ));
+                if let Some(version) = taken.weights {
+                    publish_weights(&core, version)?;
                 }
-                let stream = streams
-                    .entry(tr.stream_id.clone())
-                    .or_insert_with(|| Stream {
-                        transitions: 0,
-                        original: vec![0.0; n],
-                        shaped: vec![0.0; n],
-                    });
-                if admitted == Admitted::HandedOver {
-                    stream.original.fill(0.0);
-                    stream.shaped.fill(0.0);
-                }
-                actions.clear();
-                actions.extend(
-                    tr.actions
-                        .chunks_exact(2)
-                        .map(|u| Action::from_control([u[0], u[1]])),
-                );
-                // On the stack: the games have at most MAX_AGENTS agents.
-                let mut obs_rows: [&[f32]; MAX_AGENTS] = [&[]; MAX_AGENTS];
-                let mut next_rows: [&[f32]; MAX_AGENTS] = [&[]; MAX_AGENTS];
-                for i in 0..n {
-                    // validate() checked every slice.
-                    obs_rows[i] = tr.agent_slice(&tr.obs, i).unwrap_or(&[]);
-                    next_rows[i] = tr.agent_slice(&tr.next_obs, i).unwrap_or(&[]);
-                }
-                let stats = learning
-                    .record_step(
-                        &obs_rows[..n],
-                        &actions,
-                        &tr.rewards,
-                        &next_rows[..n],
-                        tr.done,
-                        &mut (),
-                    )
-                    .map_err(|e| NodeError::Run(e.to_string()))?;
-                stream.transitions += 1;
-                for i in 0..n {
-                    stream.original[i] += f64::from(tr.original_rewards[i]);
-                    stream.shaped[i] += f64::from(tr.rewards[i]);
-                }
-                if let Some(s) = stats {
-                    updates += 1;
-                    state = NodeState::Training;
-                    last_loss = Some((
-                        s.agents.iter().map(|a| a.q_loss).collect(),
-                        s.agents.iter().map(|a| a.p_loss).collect(),
-                    ));
-                    if updates.is_multiple_of(weights_every) {
-                        version += 1;
-                        publish_weights(&learning, version)?;
-                    }
-                } else if state == NodeState::Waiting {
-                    state = NodeState::WarmingUp;
-                }
-                if tr.episode_over {
-                    learning.add_rewards(&stream.original, &stream.shaped);
-                    stream.original.fill(0.0);
-                    stream.shaped.fill(0.0);
-                    if learning.end_episode(None, &mut ()) {
-                        write_progress(&dir, &params, &learning)
-                            .map_err(|e| NodeError::Run(e.to_string()))?;
-                        if progress && let Some(b) = learning.log().blocks().last() {
-                            crate::dds::log_line(&format!(
-                                "episodes {:>6}  steps {:>8}  mean reward {:>9.3}  agents {:?}  {:.1} s",
-                                b.episode,
-                                learning.train_step(),
-                                b.total,
-                                b.agents
-                                    .iter()
-                                    .map(|r| (r * 1000.0).round() / 1000.0)
-                                    .collect::<Vec<_>>(),
-                                started.map_or(0.0, |s| s.elapsed().as_secs_f64())
-                            ));
-                        }
-                    }
+                if let Some(line) = &taken.block_line {
+                    crate::dds::log_line(line);
                 }
             }
         }
         if last_status.elapsed() >= status_period {
             last_status = Instant::now();
-            let rejected = malformed + off_stream;
-            let status = status_message(&learning, updates, rejected, &last_loss, state);
-            publish(&status_pub, status, "/maddpg/training_status")?;
+            publish(&status_pub, core.status(None), "/maddpg/training_status")?;
         }
         if !took {
             waiter.wait(Duration::from_millis(50).min(status_period));
         }
     }
-    write_final(&dir, &params, &learning).map_err(|e| NodeError::Run(e.to_string()))?;
-    let finished = learning.episodes_done() >= params.episodes;
-    let rejected = malformed + off_stream;
-    let status = status_message(
-        &learning,
-        updates,
-        rejected,
-        &last_loss,
-        NodeState::last(finished),
-    );
-    publish(&status_pub, status, "/maddpg/training_status")?;
-    publish_weights(&learning, version + 1)?;
-    let summary = TrainerSummary {
-        dir,
-        episodes: learning.episodes_done(),
-        train_step: learning.train_step(),
-        updates,
-        rejected,
-        streams: streams
-            .into_iter()
-            .map(|(id, s)| (id, s.transitions))
-            .collect(),
-        seconds: started.map_or(0.0, |s| s.elapsed().as_secs_f64()),
-    };
+    let (summary, last_status, last_version) = core.finish()?;
+    publish(&status_pub, last_status, "/maddpg/training_status")?;
+    let finished = last_version.1;
+    // The final weights under their own version, after the last round's.
+    for (msg, (p, topic)) in last_version.0.into_iter().zip(&weight_pubs) {
+        publish(p, msg, topic)?;
+    }
     node.log(&format!(
         "{} after {} episodes, {} steps, {} updates in {:.1} s; transitions per stream {:?}; {} refused; run folder {}",
         NodeState::last(finished),
@@ -425,6 +260,268 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeE
     ));
     std::thread::sleep(crate::dds::FINAL_LINGER);
     Ok(summary)
+}
+
+/// What taking one transition asks of the node.
+#[derive(Debug, Default, PartialEq)]
+pub struct Taken {
+    /// A warning for /rosout: a refusal at its kind's 1st, 2nd, 4th, ... case, or a
+    /// stream handed over to a new publisher.
+    pub warning: Option<String>,
+    /// New weights are due, under this version.
+    pub weights: Option<u64>,
+    /// A curve block ended (its files are written): the progress line, if asked for.
+    pub block_line: Option<String>,
+}
+
+/// The trainer's work on what it receives, without DDS: each transition's admission
+/// (`intake`), the learning, each stream's open-episode rewards, the counts and the
+/// state, and the run folder's files. `run` only moves its messages; unit tests drive it
+/// with transitions they make. `W` names a transition's publisher.
+pub struct TrainerCore<W> {
+    params: TrainParams,
+    dir: PathBuf,
+    learning: Learning,
+    gate: StreamGate<W>,
+    streams: BTreeMap<String, Stream>,
+    agents: usize,
+    weights_every: u64,
+    progress: bool,
+    version: u64,
+    updates: u64,
+    // Refused transitions, by kind: each warned about at its own 1st, 2nd, 4th, ... so
+    // that one kind's flood does not hide the other's first cases.
+    malformed: u64,
+    off_stream: u64,
+    last_loss: Option<(Vec<f32>, Vec<f32>)>,
+    state: NodeState,
+    started: Option<Instant>,
+    actions: Vec<Action>,
+}
+
+/// Counts one more refusal of a kind and gives its warning at the kind's 1st, 2nd, 4th,
+/// ... case, so that a flood stays a few lines.
+fn refusal(count: &mut u64, what: String) -> Option<String> {
+    *count += 1;
+    count
+        .is_power_of_two()
+        .then(|| format!("{what} ({count} such so far)"))
+}
+
+impl<W: PartialEq + Clone> TrainerCore<W> {
+    /// A trainer of `params` writing into `dir`, continuing `learning`.
+    pub fn new(
+        params: TrainParams,
+        dir: PathBuf,
+        learning: Learning,
+        own: &TrainerParams,
+    ) -> Result<Self, NodeError> {
+        let agents = params.scenario.obs_dims().len();
+        if agents > MAX_AGENTS {
+            return Err(NodeError::Run(format!(
+                "{} has {agents} agents; the trainer node handles at most {MAX_AGENTS}",
+                params.scenario
+            )));
+        }
+        Ok(Self {
+            params,
+            dir,
+            learning,
+            gate: StreamGate::new(Duration::from_secs_f64(own.stream_handover)),
+            streams: BTreeMap::new(),
+            agents,
+            weights_every: own.weights_every.max(1),
+            progress: own.progress,
+            version: 0,
+            updates: 0,
+            malformed: 0,
+            off_stream: 0,
+            last_loss: None,
+            state: NodeState::Waiting,
+            started: None,
+            actions: Vec::with_capacity(agents),
+        })
+    }
+
+    /// Whether every episode of the run has been learned from.
+    pub fn done(&self) -> bool {
+        self.learning.episodes_done() >= self.params.episodes
+    }
+
+    /// Takes one transition sent by `writer`, heard at `heard`: refused (a warning, maybe),
+    /// or learned from (weights due after every `weights_every` rounds, files at a block).
+    pub fn take(
+        &mut self,
+        tr: &Transition,
+        writer: &W,
+        heard: Instant,
+    ) -> Result<Taken, NodeError> {
+        let mut taken = Taken::default();
+        self.started.get_or_insert(heard);
+        let n = self.agents;
+        if let Err(e) = tr.validate(self.params.scenario.obs_dims()) {
+            let what = format!("refused a transition from '{}': {e}", tr.stream_id);
+            taken.warning = refusal(&mut self.malformed, what);
+            return Ok(taken);
+        }
+        let admitted = match self
+            .gate
+            .admit(&tr.stream_id, writer, tr.episode, tr.step, heard)
+        {
+            Ok(a) => a,
+            Err(e) => {
+                let what = format!("refused a transition of stream '{}': {e}", tr.stream_id);
+                taken.warning = refusal(&mut self.off_stream, what);
+                return Ok(taken);
+            }
+        };
+        let stream = self
+            .streams
+            .entry(tr.stream_id.clone())
+            .or_insert_with(|| Stream {
+                transitions: 0,
+                original: vec![0.0; n],
+                shaped: vec![0.0; n],
+            });
+        if admitted == Admitted::HandedOver {
+            taken.warning = Some(format!(
+                "stream '{}' has a new publisher (a restarted simulator?): its open episode is dropped and the stream starts afresh",
+                tr.stream_id
+            ));
+            stream.original.fill(0.0);
+            stream.shaped.fill(0.0);
+        }
+        self.actions.clear();
+        self.actions.extend(
+            tr.actions
+                .chunks_exact(2)
+                .map(|u| Action::from_control([u[0], u[1]])),
+        );
+        // On the stack: the games have at most MAX_AGENTS agents.
+        let mut obs_rows: [&[f32]; MAX_AGENTS] = [&[]; MAX_AGENTS];
+        let mut next_rows: [&[f32]; MAX_AGENTS] = [&[]; MAX_AGENTS];
+        for i in 0..n {
+            // validate() checked every slice.
+            obs_rows[i] = tr.agent_slice(&tr.obs, i).unwrap_or(&[]);
+            next_rows[i] = tr.agent_slice(&tr.next_obs, i).unwrap_or(&[]);
+        }
+        let stats = self.learning.record_step(
+            &obs_rows[..n],
+            &self.actions,
+            &tr.rewards,
+            &next_rows[..n],
+            tr.done,
+            &mut (),
+        )?;
+        stream.transitions += 1;
+        for i in 0..n {
+            stream.original[i] += f64::from(tr.original_rewards[i]);
+            stream.shaped[i] += f64::from(tr.rewards[i]);
+        }
+        if let Some(s) = stats {
+            self.updates += 1;
+            self.state = NodeState::Training;
+            self.last_loss = Some((
+                s.agents.iter().map(|a| a.q_loss).collect(),
+                s.agents.iter().map(|a| a.p_loss).collect(),
+            ));
+            if self.updates.is_multiple_of(self.weights_every) {
+                self.version += 1;
+                taken.weights = Some(self.version);
+            }
+        } else if self.state == NodeState::Waiting {
+            self.state = NodeState::WarmingUp;
+        }
+        if tr.episode_over {
+            self.learning.add_rewards(&stream.original, &stream.shaped);
+            stream.original.fill(0.0);
+            stream.shaped.fill(0.0);
+            if self.learning.end_episode(None, &mut ()) {
+                write_progress(&self.dir, &self.params, &self.learning)?;
+                taken.block_line = self.block_line();
+            }
+        }
+        Ok(taken)
+    }
+
+    fn block_line(&self) -> Option<String> {
+        let b = self
+            .learning
+            .log()
+            .blocks()
+            .last()
+            .filter(|_| self.progress)?;
+        Some(format!(
+            "episodes {:>6}  steps {:>8}  mean reward {:>9.3}  agents {:?}  {:.1} s",
+            b.episode,
+            self.learning.train_step(),
+            b.total,
+            b.agents
+                .iter()
+                .map(|r| (r * 1000.0).round() / 1000.0)
+                .collect::<Vec<_>>(),
+            self.started.map_or(0.0, |s| s.elapsed().as_secs_f64())
+        ))
+    }
+
+    /// Transitions refused so far.
+    pub fn rejected(&self) -> u64 {
+        self.malformed + self.off_stream
+    }
+
+    /// The status message now, in `state` (default: the trainer's own).
+    pub fn status(&self, state: Option<NodeState>) -> TrainingStatus {
+        status_message(
+            &self.learning,
+            self.updates,
+            self.rejected(),
+            &self.last_loss,
+            state.unwrap_or(self.state),
+        )
+    }
+
+    /// Every actor's weights as messages of `version`.
+    pub fn weights(&self, version: u64) -> Result<Vec<PolicyWeights>, NodeError> {
+        let names = self.params.scenario.agent_names();
+        (0..self.agents)
+            .map(|i| {
+                let policy = self.learning.learner().policy(i)?;
+                Ok(crate::weights::weights_message(
+                    i,
+                    names[i],
+                    version,
+                    self.learning.train_step(),
+                    policy,
+                ))
+            })
+            .collect()
+    }
+
+    /// Ends the run: the final files, the summary, the last status, and the final
+    /// weights (the next version) with whether every episode was learned from.
+    #[allow(clippy::type_complexity)]
+    pub fn finish(
+        self,
+    ) -> Result<(TrainerSummary, TrainingStatus, (Vec<PolicyWeights>, bool)), NodeError> {
+        write_final(&self.dir, &self.params, &self.learning)?;
+        let finished = self.done();
+        let status = self.status(Some(NodeState::last(finished)));
+        let weights = self.weights(self.version + 1)?;
+        let summary = TrainerSummary {
+            episodes: self.learning.episodes_done(),
+            train_step: self.learning.train_step(),
+            updates: self.updates,
+            rejected: self.rejected(),
+            seconds: self.started.map_or(0.0, |s| s.elapsed().as_secs_f64()),
+            streams: self
+                .streams
+                .into_iter()
+                .map(|(id, s)| (id, s.transitions))
+                .collect(),
+            dir: self.dir,
+        };
+        Ok((summary, status, (weights, finished)))
+    }
 }
 
 /// The learning a checkpoint continues, after checking it is of this trainer's game.
@@ -453,7 +550,7 @@ fn resume_learning(
         ck.shaped_log,
         ck.train_step,
     )
-    .map_err(|e| NodeError::Run(e.to_string()))
+    .map_err(NodeError::from)
 }
 
 fn resumed(
@@ -500,7 +597,123 @@ fn status_message(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ParameterValue;
     use crate::names::NodeIdentity;
+
+    /// Step `step` (1-based, of 25) of episode `episode` of stream `s` in `simple`.
+    fn simple_step(episode: u64, step: u32) -> Transition {
+        let x = step as f32 / 25.0;
+        Transition {
+            stream_id: "s".into(),
+            episode,
+            step,
+            obs_dims: vec![4],
+            obs: vec![0.0, 0.0, x, -x],
+            next_obs: vec![0.1, 0.0, x + 0.01, -x],
+            actions: vec![0.5, -0.5],
+            rewards: vec![-x],
+            original_rewards: vec![-x],
+            done: false,
+            episode_over: step == 25,
+        }
+    }
+
+    fn core_for(episodes: u64, dir: &std::path::Path) -> TrainerCore<u32> {
+        let params = TrainParams {
+            episodes,
+            save_rate: 5,
+            batch_size: 4,
+            hidden: vec![8, 8],
+            ..TrainParams::for_game(GameName::Simple)
+        };
+        let own = TrainerParams {
+            progress: true,
+            ..TrainerParams::defaults(())
+        };
+        let learning = Learning::new(params.clone()).unwrap();
+        TrainerCore::new(params, dir.to_path_buf(), learning, &own).unwrap()
+    }
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("trainer-core-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn the_core_learns_every_step_publishes_weights_after_rounds_and_writes_blocks() {
+        let dir = scratch("learns");
+        let mut core = core_for(10, &dir);
+        let now = Instant::now();
+        let (mut versions, mut blocks) = (Vec::new(), 0);
+        'run: for episode in 0..20 {
+            for step in 1..=25 {
+                if core.done() {
+                    break 'run;
+                }
+                let taken = core.take(&simple_step(episode, step), &1, now).unwrap();
+                assert_eq!(taken.warning, None);
+                versions.extend(taken.weights);
+                blocks += usize::from(taken.block_line.is_some());
+            }
+        }
+        // Warm-up is batch_size * max_episode_len = 100 steps, a round every 100 after.
+        assert_eq!(versions, [1, 2]);
+        assert_eq!(blocks, 2, "a progress line per 5-episode block");
+        assert_eq!(core.status(None).state, NodeState::Training.to_string());
+        assert!(dir.join("curve.csv").is_file() && dir.join("checkpoint.json").is_file());
+        let (summary, status, (weights, finished)) = core.finish().unwrap();
+        assert!(finished);
+        assert_eq!(
+            (summary.episodes, summary.train_step, summary.updates),
+            (10, 250, 2)
+        );
+        assert_eq!(summary.streams.get("s"), Some(&250));
+        assert_eq!(status.state, NodeState::last(true).to_string());
+        assert_eq!(weights.len(), 1);
+        assert_eq!(
+            weights[0].version, 3,
+            "the final weights come after the last round's"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_core_refuses_repeats_and_malformed_steps_and_warns_at_powers_of_two() {
+        let dir = scratch("refuses");
+        let mut core = core_for(10, &dir);
+        let now = Instant::now();
+        assert_eq!(
+            core.take(&simple_step(0, 1), &1, now).unwrap(),
+            Taken::default()
+        );
+        let mut warnings = Vec::new();
+        for _ in 0..4 {
+            warnings.push(core.take(&simple_step(0, 1), &1, now).unwrap().warning);
+        }
+        let said: Vec<bool> = warnings.iter().map(Option::is_some).collect();
+        assert_eq!(
+            said,
+            [true, true, false, true],
+            "at the 1st, 2nd and 4th repeat"
+        );
+        assert!(warnings[3].as_deref().unwrap().ends_with("(4 such so far)"));
+        let mut bad = simple_step(0, 2);
+        bad.obs[0] = f32::NAN;
+        let w = core.take(&bad, &1, now).unwrap().warning.unwrap();
+        assert!(w.starts_with("refused a transition from 's'"), "{w}");
+        assert!(w.ends_with("(1 such so far)"), "its own count: {w}");
+        // Another publisher of the live stream is refused too (its kind's 5th case: no
+        // line), and nothing was learned from any of them.
+        assert_eq!(
+            core.take(&simple_step(0, 2), &2, now).unwrap(),
+            Taken::default()
+        );
+        assert_eq!(core.rejected(), 6);
+        assert_eq!(core.status(None).train_step, 1);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn training_parameters_are_described_and_refused_while_running() {
@@ -520,11 +733,22 @@ mod tests {
         let id = NodeIdentity::new("trainer", "/").unwrap();
         let file = b"trainer:\n  ros__parameters:\n    gamma: 2.0\n";
         let mut t = params(GameName::RangerPoacherUav);
+        // A value outside its declared range is refused as the file loads, as rcl does.
+        let e = t
+            .load_file_bytes(file, "hand.yaml", &id)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("hand.yaml: parameter 'gamma' = 2 is out of range"),
+            "{e}"
+        );
+        // Values each in range but not together: the layer that made it so is named.
+        let file = b"trainer:\n  ros__parameters:\n    gamma: 0.9\n    buffer_capacity: 1000\n";
         t.load_file_bytes(file, "hand.yaml", &id).unwrap();
         let e = train_params(&t).unwrap_err().to_string();
-        assert!(e.contains("hand.yaml: invalid configuration: gamma"), "{e}");
+        assert!(e.starts_with("hand.yaml: ") && e.contains("warm-up"), "{e}");
         // The command line mends it; then breaks another value and is named.
-        t.apply_json("gamma", &Value::from(0.9), "command line")
+        t.apply_json("buffer_capacity", &Value::from(1_000_000), "command line")
             .unwrap();
         assert!((train_params(&t).unwrap().gamma - 0.9).abs() < 1e-6);
         t.apply_json("batch_size", &Value::from(1_000_000), "command line")

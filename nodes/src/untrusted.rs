@@ -26,7 +26,7 @@ pub fn message(bytes: &[u8]) {
     }
     if let Some(b) = decode::<TransitionBatch>(bytes) {
         for t in &b.transitions {
-            for game in [GameName::RangerPoacherUav, GameName::Simple] {
+            for game in GameName::ALL {
                 let _ = t.validate(game.obs_dims());
             }
         }
@@ -90,11 +90,7 @@ pub fn node_parameter_file(bytes: &[u8]) {
     let kinds = [
         ("simulator", "/", crate::simulator::params()),
         ("policy", "/uav", crate::policy::params()),
-        (
-            "trainer",
-            "/",
-            crate::trainer::params(GameName::RangerPoacherUav),
-        ),
+        ("trainer", "/", crate::trainer::params(GameName::DEFAULT)),
     ];
     for (name, namespace, mut table) in kinds {
         let Ok(identity) = NodeIdentity::new(name, namespace) else {

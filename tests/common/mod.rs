@@ -1,6 +1,6 @@
 //! What the end-to-end tests share: running the real program and scratch folders.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output};
 use std::time::{Duration, Instant};
 
@@ -10,6 +10,28 @@ pub fn maddpg(args: &[&str]) -> Output {
         .args(args)
         .output()
         .expect("the maddpg binary runs")
+}
+
+/// Runs `maddpg train --out <out>` with `args`, which must succeed; its output.
+#[allow(dead_code)] // not every test file trains
+pub fn train(out: &Path, args: &[&str]) -> Output {
+    let mut all = vec!["train", "--out", out.to_str().expect("a UTF-8 path")];
+    all.extend_from_slice(args);
+    let o = maddpg(&all);
+    assert!(o.status.success(), "{}", text(&o));
+    o
+}
+
+/// Kills `child` after `delay_ms` ms unless it has exited by then; whether it killed it.
+#[allow(dead_code)] // only the kill tests use it
+pub fn kill_after(child: &mut Child, delay_ms: u64) -> bool {
+    std::thread::sleep(Duration::from_millis(delay_ms));
+    if child.try_wait().unwrap().is_some() {
+        return false;
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    true
 }
 
 /// Standard output then standard error, for assertions and failure messages.

@@ -70,6 +70,26 @@ class Report:
         sys.exit(0 if all(ok for _, ok, _ in self.results) else 1)
 
 
+def check(node_name, namespace=lambda args: None):
+    """Makes `fn(args, rep, node)` a CHECK run as `fn(args)`: with its Report and an rclpy
+    node `node_name` (in the namespace `namespace(args)` gives), the report printed and the
+    exit status set once the node is gone."""
+
+    def wrap(fn):
+        def run(args):
+            rep = Report(fn.__name__)
+            rclpy.init()
+            node = Node(node_name, namespace=namespace(args))
+            fn(args, rep, node)
+            node.destroy_node()
+            rclpy.shutdown()
+            rep.finish()
+
+        return run
+
+    return wrap
+
+
 def ready():
     print("ready", flush=True)
 
@@ -159,13 +179,11 @@ class Params:
 # watch: a training run seen from rclpy, every topic checked against the others
 
 
-def watch(args):
+@check("interop_watch")
+def watch(args, rep, node):
     expect_nodes = [tuple(n.rsplit("/", 1)) for n in args["nodes"]]
     expect_nodes = [(a or "/", b) for a, b in expect_nodes]
     episodes_wanted = args["episodes"]
-    rep = Report("watch")
-    rclpy.init()
-    node = Node("interop_watch")
     got = {k: [] for k in ["clock", "markers", "rosout", "transitions", "episodes", "status"]}
     per = {a: {"obs": [], "cmd": [], "odom": [], "weights": []} for a in AGENTS}
     node.create_subscription(Clock, "/clock", lambda m: got["clock"].append(ns(m.clock)), qos(100, reliable=False))
@@ -371,19 +389,14 @@ def watch(args):
         and {s.state for s in st} <= {"waiting", "warming_up", "training", "finished"},
         [(s.state, s.episodes) for s in st][-3:],
     )
-    node.destroy_node()
-    rclpy.shutdown()
-    rep.finish()
 
 
 # ---------------------------------------------------------------------------------------
 # params: list, get and set the parameters of every node; a set takes effect
 
 
-def params(args):
-    rep = Report("params")
-    rclpy.init()
-    node = Node("interop_params")
+@check("interop_params")
+def params(args, rep, node):
     obs = []
     node.create_subscription(AgentObservation, "/poacher/observation", lambda m: obs.append(time.time()), qos(100))
     # Made before the Rust nodes are discovered (see world()).
@@ -427,20 +440,15 @@ def params(args):
     rep.add("/poacher/policy: explore read", pol.get(["explore"]) == [True], pol.get(["explore"]))
     res = pol.set("explore", False)
     rep.add("/poacher/policy: explore set to false", res and res[0] and pol.get(["explore"]) == [False], res)
-    node.destroy_node()
-    rclpy.shutdown()
-    rep.finish()
 
 
 # ---------------------------------------------------------------------------------------
 # policy: an rclpy node drives one agent of the Rust simulator
 
 
-def policy(args):
+@check("policy", namespace=lambda args: f"/{args['agent']}")
+def policy(args, rep, node):
     agent, vx, vy = args["agent"], args["velocity"][0], args["velocity"][1]
-    rep = Report("policy")
-    rclpy.init()
-    node = Node("policy", namespace=f"/{agent}")
     pub = node.create_publisher(TwistStamped, f"/{agent}/cmd_vel", qos(10))
     answered = []
     odom = []
@@ -474,25 +482,20 @@ def policy(args):
         late and within >= 0.8 * len(late),
         f"{within} of {len(late)} late steps within 1%; median error {errors[len(errors) // 2] if errors else None}",
     )
-    node.destroy_node()
-    rclpy.shutdown()
-    rep.finish()
 
 
 # ---------------------------------------------------------------------------------------
 # world: rclpy publishes observations, the Rust policy answers each for the same stamp
 
 
-def world(args):
+@check("interop_world")
+def world(args, rep, node):
     root = Path(__file__).resolve().parents[2]
     sys.path[:0] = [str(root / "examples"), str(root / "msgs" / "tests")]
     from cdr_check import from_plain  # fills a message from serde's JSON of the Rust struct
     from policy_numpy import control, load  # the README's numpy example
 
     agent = args["agent"]
-    rep = Report("world")
-    rclpy.init()
-    node = Node("interop_world")
     obs_msg = from_plain(AgentObservation, args["observation"])
     pub = node.create_publisher(AgentObservation, f"/{agent}/observation", qos(10))
     cmds = {}
@@ -529,19 +532,14 @@ def world(args):
         expect = [float(x) * args["command_speed"] for x in u]
         err = max(abs(dv[0][0] - expect[0]), abs(dv[0][1] - expect[1]))
         rep.add("the command is numpy's action of the run's weights times the command speed", err < 1e-5, f"{dv[0]} vs {expect}: {err:.2e}")
-    node.destroy_node()
-    rclpy.shutdown()
-    rep.finish()
 
 
 # ---------------------------------------------------------------------------------------
 # hostile: a foreign publisher sends bad commands and replays transitions during training
 
 
-def hostile(args):
-    rep = Report("hostile")
-    rclpy.init()
-    node = Node("intruder")
+@check("intruder")
+def hostile(args, rep, node):
     nan_pub = node.create_publisher(TwistStamped, "/uav/cmd_vel", qos(10))
     fast_pub = node.create_publisher(TwistStamped, "/ranger/cmd_vel", qos(10))
     replay = node.create_publisher(TransitionBatch, "/maddpg/transitions", qos(100))
@@ -641,9 +639,6 @@ def hostile(args):
     if last is not None:
         fields = ["steps", "episodes", "missed_commands", "stale_commands", "refused_commands", "clamped_commands"]
         Path(args["status_out"]).write_text(json.dumps({f: getattr(last, f) for f in fields}))
-    node.destroy_node()
-    rclpy.shutdown()
-    rep.finish()
 
 
 def main():

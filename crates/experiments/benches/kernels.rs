@@ -12,7 +12,8 @@
 
 use std::time::Duration;
 
-use criterion::{BenchmarkId, Criterion, criterion_group};
+use criterion::measurement::WallTime;
+use criterion::{BenchmarkGroup, BenchmarkId, Criterion, criterion_group};
 use maddpg_experiments::speed;
 use maddpg_experiments::speed::{mmut, mref, rand_mat};
 use maddpg_learn::Config;
@@ -23,6 +24,47 @@ use rand_chacha::ChaCha8Rng;
 
 const B: usize = 1024;
 
+/// The shapes `(outputs, inputs)` a product is benched at: the heads' few outputs (5 and
+/// 1) of a 64-unit layer, then a 64-unit layer of each of `inputs`.
+fn shapes(inputs: &[usize]) -> Vec<(usize, usize)> {
+    [(5, 64), (1, 64)]
+        .into_iter()
+        .chain(inputs.iter().map(|&k| (64, k)))
+        .collect()
+}
+
+/// The ways of computing one product.
+#[derive(Clone, Copy)]
+enum Kernel {
+    /// Ours for 8 outputs or fewer.
+    FewOutputs,
+    /// Ours for 16 inputs or fewer.
+    FewInputs,
+    /// nalgebra's `gemm` on dense matrices.
+    Gemm,
+}
+
+/// Benches the `product` of shape `(m outputs, k inputs)` as `run` computes it with each
+/// kernel that takes the shape (`<product>/<kernel>`, parameter `mxk`).
+fn bench_product(
+    g: &mut BenchmarkGroup<'_, WallTime>,
+    product: &str,
+    (m, k): (usize, usize),
+    mut run: impl FnMut(Kernel),
+) {
+    let id = format!("{m}x{k}");
+    for (kernel, name, takes) in [
+        (Kernel::FewOutputs, "ours_few_outputs", m <= 8),
+        (Kernel::FewInputs, "ours_few_inputs", k <= 16),
+        (Kernel::Gemm, "nalgebra_gemm", true),
+    ] {
+        if takes {
+            let id = BenchmarkId::new(format!("{product}/{name}"), &id);
+            g.bench_function(id, |b| b.iter(|| run(kernel)));
+        }
+    }
+}
+
 fn small(c: &mut Criterion) {
     let mut r = ChaCha8Rng::seed_from_u64(0);
     let mut g = c.benchmark_group("small");
@@ -31,116 +73,55 @@ fn small(c: &mut Criterion) {
         .warm_up_time(Duration::from_millis(300));
 
     // Forward out = W x + b: (m outputs, k inputs).
-    for (m, k) in [
-        (5, 64),
-        (1, 64),
-        (64, 4),
-        (64, 6),
-        (64, 8),
-        (64, 12),
-        (64, 16),
-    ] {
+    for (m, k) in shapes(&[4, 6, 8, 12, 16]) {
         let w = rand_mat(&mut r, m, k);
         let x = rand_mat(&mut r, k, B);
         let bias = vec![0.1f32; m];
         let mut out = DMatrix::<f32>::zeros(m, B);
         let mut scratch = vec![0.0f32; m * k];
-        let id = format!("{m}x{k}");
-        if m <= 8 {
-            g.bench_function(BenchmarkId::new("forward/ours_few_outputs", &id), |b| {
-                b.iter(|| {
-                    linalg::affine_few_outputs(
-                        mref(&w),
-                        &bias,
-                        mref(&x),
-                        mmut(&mut out),
-                        &mut scratch,
-                    )
-                })
-            });
-        }
-        if k <= 16 {
-            g.bench_function(BenchmarkId::new("forward/ours_few_inputs", &id), |b| {
-                b.iter(|| linalg::affine_few_inputs(mref(&w), &bias, mref(&x), mmut(&mut out)))
-            });
-        }
-        g.bench_function(BenchmarkId::new("forward/nalgebra_gemm", &id), |b| {
-            b.iter(|| out.gemm(1.0, &w, &x, 0.0))
+        bench_product(&mut g, "forward", (m, k), |kernel| match kernel {
+            Kernel::FewOutputs => {
+                linalg::affine_few_outputs(mref(&w), &bias, mref(&x), mmut(&mut out), &mut scratch)
+            }
+            Kernel::FewInputs => {
+                linalg::affine_few_inputs(mref(&w), &bias, mref(&x), mmut(&mut out))
+            }
+            Kernel::Gemm => out.gemm(1.0, &w, &x, 0.0),
         });
     }
 
     // Weight gradient dW = dz xᵀ: dz is m x B, x is k x B.
-    for (m, k) in [
-        (5, 64),
-        (1, 64),
-        (64, 4),
-        (64, 6),
-        (64, 8),
-        (64, 12),
-        (64, 16),
-    ] {
+    for (m, k) in shapes(&[4, 6, 8, 12, 16]) {
         let dz = rand_mat(&mut r, m, B);
         let x = rand_mat(&mut r, k, B);
         let xt = x.transpose();
         let mut dw = DMatrix::<f32>::zeros(m, k);
         let mut scratch = vec![0.0f32; m * k];
-        let id = format!("{m}x{k}");
-        if m <= 8 {
-            g.bench_function(
-                BenchmarkId::new("grad_weights/ours_few_outputs", &id),
-                |b| {
-                    b.iter(|| {
-                        linalg::grad_weights_few_outputs(
-                            mref(&dz),
-                            mref(&x),
-                            mmut(&mut dw),
-                            &mut scratch,
-                        )
-                    })
-                },
-            );
-        }
-        if k <= 16 {
-            g.bench_function(BenchmarkId::new("grad_weights/ours_few_inputs", &id), |b| {
-                b.iter(|| linalg::grad_weights_few_inputs(mref(&dz), mref(&x), mmut(&mut dw)))
-            });
-        }
-        // nalgebra given the transpose already materialised: its best case.
-        g.bench_function(BenchmarkId::new("grad_weights/nalgebra_gemm", &id), |b| {
-            b.iter(|| dw.gemm(1.0, &dz, &xt, 0.0))
+        bench_product(&mut g, "grad_weights", (m, k), |kernel| match kernel {
+            Kernel::FewOutputs => {
+                linalg::grad_weights_few_outputs(mref(&dz), mref(&x), mmut(&mut dw), &mut scratch)
+            }
+            Kernel::FewInputs => {
+                linalg::grad_weights_few_inputs(mref(&dz), mref(&x), mmut(&mut dw))
+            }
+            // nalgebra given the transpose already materialised: its best case.
+            Kernel::Gemm => dw.gemm(1.0, &dz, &xt, 0.0),
         });
     }
 
     // Input gradient dx = Wᵀ dz: W is m x k (dx has k rows).
-    for (m, k) in [
-        (5, 64),
-        (1, 64),
-        (64, 2),
-        (64, 5),
-        (64, 8),
-        (64, 12),
-        (64, 16),
-    ] {
+    for (m, k) in shapes(&[2, 5, 8, 12, 16]) {
         let w = rand_mat(&mut r, m, k);
         let wt = w.transpose();
         let dz = rand_mat(&mut r, m, B);
         let mut dx = DMatrix::<f32>::zeros(k, B);
         let mut scratch = vec![0.0f32; m * k];
-        let id = format!("{m}x{k}");
-        if m <= 8 {
-            g.bench_function(BenchmarkId::new("grad_input/ours_few_outputs", &id), |b| {
-                b.iter(|| {
-                    linalg::grad_input_few_outputs(mref(&w), mref(&dz), mmut(&mut dx), &mut scratch)
-                })
-            });
-        }
-        if k <= 16 {
-            g.bench_function(BenchmarkId::new("grad_input/ours_few_inputs", &id), |b| {
-                b.iter(|| linalg::grad_input_few_inputs(mref(&w), mref(&dz), mmut(&mut dx)))
-            });
-        }
-        g.bench_function(BenchmarkId::new("grad_input/nalgebra_gemm", &id), |b| {
-            b.iter(|| dx.gemm(1.0, &wt, &dz, 0.0))
+        bench_product(&mut g, "grad_input", (m, k), |kernel| match kernel {
+            Kernel::FewOutputs => {
+                linalg::grad_input_few_outputs(mref(&w), mref(&dz), mmut(&mut dx), &mut scratch)
+            }
+            Kernel::FewInputs => linalg::grad_input_few_inputs(mref(&w), mref(&dz), mmut(&mut dx)),
+            Kernel::Gemm => dx.gemm(1.0, &wt, &dz, 0.0),
         });
     }
     g.finish();

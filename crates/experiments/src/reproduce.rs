@@ -91,6 +91,13 @@ impl ExperimentId {
         }
     }
 
+    /// The experiment that trains `game` on its original reward, if there is one.
+    pub fn of_game(game: GameName) -> Option<ExperimentId> {
+        Self::ALL
+            .into_iter()
+            .find(|id| id.game() == game && id.reward() == RewardChoice::Original)
+    }
+
     /// The reward trained on.
     pub fn reward(self) -> RewardChoice {
         match self {
@@ -616,24 +623,17 @@ fn train_experiment(
     })
 }
 
-/// CSV column stems of each agent of `game`.
-pub fn agent_keys(game: GameName) -> &'static [&'static str] {
-    match game {
-        GameName::Simple => &["agent0"],
-        GameName::RangerPoacherUav => &["poacher", "ranger", "uav"],
-    }
-}
-
-/// The header of an experiment's curve CSV.
+/// The header of an experiment's curve CSV (agents by [`maddpg_world::GameSpec::csv_key`]).
 pub fn curve_csv_header(game: GameName) -> Vec<String> {
-    let keys = agent_keys(game);
+    let spec = game.spec();
+    let keys: Vec<String> = (0..spec.n_agents()).map(|i| spec.csv_key(i)).collect();
     let mut cols = vec!["episode".to_string()];
-    for k in keys {
+    for k in &keys {
         for s in ["mean", "min", "max"] {
             cols.push(format!("{k}_{s}"));
         }
     }
-    for k in keys {
+    for k in &keys {
         cols.push(format!("original_{k}"));
     }
     cols
@@ -642,7 +642,7 @@ pub fn curve_csv_header(game: GameName) -> Vec<String> {
 /// The curve over seeds and the reference curve, one row per episode count of either
 /// (empty cells where one has no block).
 pub fn curve_csv(game: GameName, curve: &SeedCurve, reference: &[RefBlock]) -> String {
-    let n = agent_keys(game).len();
+    let n = game.spec().n_agents();
     let mut episodes: Vec<u64> = curve
         .iter()
         .map(|(e, _)| *e)
@@ -692,28 +692,39 @@ fn darker(c: [u8; 3]) -> [u8; 3] {
 }
 
 fn curve_series(r: &ExperimentResult, n_seeds: usize) -> Vec<Series> {
-    let game = r.experiment.params.scenario;
-    let names = maddpg_learn::run::agent_names(game);
-    let shared = game == GameName::RangerPoacherUav && same_curve(&r.curve, 1, 2);
-    let ref_shared = game == GameName::RangerPoacherUav
-        && r.reference
+    let spec = r.experiment.params.scenario.spec();
+    let names = spec.agent_names;
+    // One agent: its lines need no names.
+    let single = names.len() == 1;
+    // Agent `i` gets agent `k`'s reward and the curves show it: one line for both.
+    let shares = |i: usize, same: &dyn Fn(usize, usize) -> bool| {
+        spec.same_reward_as[i].filter(|&k| same(k, i))
+    };
+    let ours_same = |k: usize, i: usize| same_curve(&r.curve, k, i);
+    let ref_same = |k: usize, i: usize| {
+        r.reference
             .iter()
-            .all(|b| b.agents.get(1) == b.agents.get(2));
+            .all(|b| b.agents.get(k) == b.agents.get(i))
+    };
     let mut series = Vec::new();
     for (i, name) in names.iter().enumerate() {
-        let color = match game {
-            GameName::Simple => AGENT_COLORS[1],
-            GameName::RangerPoacherUav => AGENT_COLORS[i.min(AGENT_COLORS.len() - 1)],
+        let color = if single {
+            AGENT_COLORS[1]
+        } else {
+            AGENT_COLORS[i.min(AGENT_COLORS.len() - 1)]
         };
-        let label = match (game, i) {
-            (GameName::Simple, _) => format!("this port: mean of {n_seeds} seeds, band min-max"),
-            (_, 2) if shared => format!("{name}, dashed: same as ranger (shared reward)"),
-            _ => format!("{name}: mean of {n_seeds} seeds, band min-max"),
+        // One curve for two agents (the UAV's is the ranger's): the second is drawn dashed
+        // and without its band on top of the first, so both stay visible.
+        let on_top = shares(i, &ours_same);
+        let label = if single {
+            format!("this port: mean of {n_seeds} seeds, band min-max")
+        } else if let Some(k) = on_top {
+            format!("{name}, dashed: same as {} (shared reward)", names[k])
+        } else {
+            format!("{name}: mean of {n_seeds} seeds, band min-max")
         };
         let points = r.curve.iter().map(|(e, v)| [*e as f64, v[i][0]]).collect();
-        // One curve for two agents: the UAV is drawn dashed and without its band on top of
-        // the ranger, so both stay visible.
-        let on_top = i == 2 && shared;
+        let on_top = on_top.is_some();
         let band = if on_top {
             Vec::new()
         } else {
@@ -731,17 +742,25 @@ fn curve_series(r: &ExperimentResult, n_seeds: usize) -> Vec<Series> {
         });
     }
     for (i, name) in names.iter().enumerate() {
-        if i == 2 && ref_shared {
+        if shares(i, &ref_same).is_some() {
             continue;
         }
-        let label = match (game, i) {
-            (GameName::Simple, _) => "original code (one run)".to_string(),
-            (_, 1) if ref_shared => "original code: ranger = uav".to_string(),
-            _ => format!("original code: {name}"),
+        // The agents whose reference curve this one is.
+        let same: Vec<&str> = (0..names.len())
+            .filter(|&j| shares(j, &ref_same) == Some(i))
+            .map(|j| names[j])
+            .collect();
+        let label = if single {
+            "original code (one run)".to_string()
+        } else if same.is_empty() {
+            format!("original code: {name}")
+        } else {
+            format!("original code: {name} = {}", same.join(" = "))
         };
-        let color = match game {
-            GameName::Simple => [0, 0, 0],
-            GameName::RangerPoacherUav => darker(AGENT_COLORS[i.min(AGENT_COLORS.len() - 1)]),
+        let color = if single {
+            [0, 0, 0]
+        } else {
+            darker(AGENT_COLORS[i.min(AGENT_COLORS.len() - 1)])
         };
         series.push(Series {
             label,
@@ -957,8 +976,9 @@ fn write_summary_csv(results: &[ExperimentResult], path: &Path) -> Result<(), Re
         let Some((episode, finals)) = r.curve.last() else {
             continue;
         };
-        for (a, key) in agent_keys(game).iter().enumerate() {
-            let f = finals[a];
+        let spec = game.spec();
+        for (a, f) in finals.iter().enumerate().take(spec.n_agents()) {
+            let key = spec.csv_key(a);
             let orig = original
                 .and_then(|b| b.agents.get(a))
                 .map_or(String::new(), |v| v.to_string());
@@ -1012,6 +1032,54 @@ fn write_times_csv(r: &Reproduction, path: &Path) -> Result<(), ReproduceError> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn agents_that_share_a_reward_share_a_line() {
+        let result = |id: ExperimentId, curve: SeedCurve, agents: Vec<f64>| ExperimentResult {
+            experiment: Experiment {
+                id,
+                params: TrainParams::for_game(id.game()),
+            },
+            runs: Vec::new(),
+            wall_seconds: 1.0,
+            curve,
+            trained_curve: None,
+            reference: vec![RefBlock {
+                episode: 500,
+                agents,
+                seconds: 1.0,
+            }],
+        };
+        let labels = |r: &ExperimentResult| -> Vec<String> {
+            curve_series(r, 3).into_iter().map(|s| s.label).collect()
+        };
+        let same = vec![(500, vec![[1.0, 0.0, 2.0], [2.0, 1.0, 3.0], [2.0, 1.0, 3.0]])];
+        let rpu = result(ExperimentId::Rpu, same, vec![1.0, 2.0, 2.0]);
+        assert_eq!(
+            labels(&rpu),
+            [
+                "poacher: mean of 3 seeds, band min-max",
+                "ranger: mean of 3 seeds, band min-max",
+                "uav, dashed: same as ranger (shared reward)",
+                "original code: poacher",
+                "original code: ranger = uav",
+            ]
+        );
+        let uav = &curve_series(&rpu, 3)[2];
+        assert!(uav.dashed && uav.band.is_empty());
+        let simple = result(
+            ExperimentId::Simple,
+            vec![(500, vec![[1.0, 0.5, 1.5]])],
+            vec![-6.0],
+        );
+        assert_eq!(
+            labels(&simple),
+            [
+                "this port: mean of 3 seeds, band min-max",
+                "original code (one run)"
+            ]
+        );
+    }
 
     #[test]
     fn plans_are_valid_and_quick_is_small() {

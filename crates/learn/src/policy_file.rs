@@ -26,13 +26,11 @@ use crate::files::write_atomic;
 use crate::maddpg::{ActorHead, CriticAction, Maddpg, Policy};
 use maddpg_nn::mlp::Mlp;
 
-/// The agents' names in the file, in id order: the original code's, which files written
-/// before `agent_0` became the name users type also carry, so every file stays readable.
+/// The agents' names in the file, in id order: the original code's
+/// ([`maddpg_world::GameSpec::original_names`]), which files written before `agent_0`
+/// became the name users type also carry, so every file stays readable.
 fn file_agent_names(scenario: GameName) -> &'static [&'static str] {
-    match scenario {
-        GameName::Simple => &["agent 0"],
-        GameName::RangerPoacherUav => &["poacher", "ranger", "uav"],
-    }
+    scenario.spec().original_names
 }
 
 /// `format` metadata value.
@@ -48,6 +46,17 @@ pub struct PolicyFileError {
     pub path: String,
     /// What is wrong and what was expected.
     pub message: String,
+    /// The system's error, when writing the file failed. (A file that cannot be read is
+    /// input that cannot be used; the system's words are in `message`.)
+    #[source]
+    pub source: Option<std::io::Error>,
+}
+
+impl PolicyFileError {
+    /// Whether writing the file failed (the disk), rather than what was asked of it.
+    pub fn is_write_failure(&self) -> bool {
+        self.source.is_some()
+    }
 }
 
 /// The policies of a policy file, with the game they were trained on.
@@ -66,6 +75,7 @@ impl PolicySet {
         let err = |message: String| PolicyFileError {
             path: format!("policy of '{}'", self.scenario),
             message,
+            source: None,
         };
         let i = self
             .scenario
@@ -99,6 +109,7 @@ pub fn write_policy_file(
     let err = |m: String| PolicyFileError {
         path: path.display().to_string(),
         message: m,
+        source: None,
     };
     let names = file_agent_names(scenario);
     let mut bytes_of: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
@@ -140,7 +151,11 @@ pub fn write_policy_file(
         serde_json::to_string(&hidden).unwrap_or_default(),
     );
     let bytes = safetensors::serialize(views, Some(meta)).map_err(|e| err(e.to_string()))?;
-    write_atomic(path, &bytes).map_err(|e| err(e.to_string()))
+    write_atomic(path, &bytes).map_err(|e| PolicyFileError {
+        path: path.display().to_string(),
+        message: e.to_string(),
+        source: Some(e),
+    })
 }
 
 /// Reads a policy file (or a run folder holding `policy.safetensors`), checking every
@@ -156,6 +171,7 @@ pub fn read_policy_file(path: &Path) -> Result<PolicySet, PolicyFileError> {
         message: format!(
             "cannot read policy file: {e}; give a run folder or its policy.safetensors"
         ),
+        source: None,
     })?;
     policy_set_from_bytes(&bytes, &file.display().to_string())
 }
@@ -165,6 +181,7 @@ pub fn policy_set_from_bytes(bytes: &[u8], origin: &str) -> Result<PolicySet, Po
     let err = |m: String| PolicyFileError {
         path: origin.to_string(),
         message: m,
+        source: None,
     };
     let (_, header) = SafeTensors::read_metadata(bytes)
         .map_err(|e| err(format!("not a safetensors file: {e}")))?;

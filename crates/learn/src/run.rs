@@ -15,6 +15,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use maddpg_world::GameName;
+
 use serde::{Deserialize, Serialize};
 
 #[cfg(feature = "figures")]
@@ -32,17 +34,50 @@ pub const CHECKPOINT_FORMAT: u32 = 1;
 /// The ROS 2 node name whose parameters `params.yaml` holds.
 pub const TRAINER_NODE: &str = "trainer";
 
-/// A file of a run that could not be written or read.
+/// A file of a run that could not be written or read, with its cause.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    /// Reading or writing failed.
-    #[error("{path}: {message}")]
-    Io {
+    /// Writing failed: the disk, a permission, a missing folder.
+    #[error("{path}: {doing}{source}{hint}")]
+    Write {
+        /// The file or folder.
+        path: PathBuf,
+        /// What was being done, as the message's start (`cannot create: `), or empty.
+        doing: &'static str,
+        /// The system's error.
+        #[source]
+        source: std::io::Error,
+        /// What to do, as the message's end (`; give a run folder ...`), or empty.
+        hint: &'static str,
+    },
+    /// A file to continue from could not be read.
+    #[error("{path}: cannot read checkpoint: {source}{hint}")]
+    Read {
         /// The file.
         path: PathBuf,
-        /// What went wrong, and what to do.
+        /// The system's error.
+        #[source]
+        source: std::io::Error,
+        /// What to do, as the message's end.
+        hint: &'static str,
+    },
+    /// No run folder name was free under the base folder.
+    #[error("{path}: no free run folder name; clean up old runs")]
+    NoFreeName {
+        /// The base folder.
+        path: PathBuf,
+    },
+    /// A file's content could not be made (a value that cannot be written, a plot).
+    #[error("{path}: {message}")]
+    Content {
+        /// The file.
+        path: PathBuf,
+        /// What could not be made.
         message: String,
     },
+    /// The policy file could not be written.
+    #[error(transparent)]
+    PolicyFile(#[from] crate::policy_file::PolicyFileError),
     /// A checkpoint that does not fit.
     #[error("{path}: {message}")]
     Checkpoint {
@@ -51,10 +86,57 @@ pub enum RunError {
         /// What is wrong with it.
         message: String,
     },
+    /// The run's parameters were refused.
+    #[error("{path}: {source}")]
+    Params {
+        /// The parameter file the run writes (or reads).
+        path: PathBuf,
+        /// What was refused.
+        #[source]
+        source: crate::settings::ParamError,
+    },
+    /// The learner refused what the run gave it (a resumed state that does not fit).
+    #[error("{path}: {source}")]
+    Learner {
+        /// The run folder.
+        path: PathBuf,
+        /// What was refused.
+        #[source]
+        source: crate::LearnError,
+    },
 }
 
-fn io_err(path: &Path, e: impl std::fmt::Display) -> RunError {
-    RunError::Io {
+impl RunError {
+    /// Whether writing failed (the disk), rather than what the run was given.
+    pub fn is_write_failure(&self) -> bool {
+        match self {
+            RunError::Write { .. } => true,
+            RunError::PolicyFile(e) => e.is_write_failure(),
+            _ => false,
+        }
+    }
+}
+
+fn write_err(path: &Path, source: std::io::Error) -> RunError {
+    write_err_doing(path, "", source, "")
+}
+
+fn write_err_doing(
+    path: &Path,
+    doing: &'static str,
+    source: std::io::Error,
+    hint: &'static str,
+) -> RunError {
+    RunError::Write {
+        path: path.to_path_buf(),
+        doing,
+        source,
+        hint,
+    }
+}
+
+fn content_err(path: &Path, e: impl std::fmt::Display) -> RunError {
+    RunError::Content {
         path: path.to_path_buf(),
         message: e.to_string(),
     }
@@ -62,21 +144,82 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> RunError {
 
 /// A new, empty run folder `base/<scenario>-<n>` with the first free `n`.
 pub fn new_run_dir(base: &Path, scenario: &str) -> Result<PathBuf, RunError> {
-    std::fs::create_dir_all(base).map_err(|e| io_err(base, format!("cannot create: {e}")))?;
+    std::fs::create_dir_all(base).map_err(|e| write_err_doing(base, "cannot create: ", e, ""))?;
     for n in 1..100_000 {
         let dir = base.join(format!("{scenario}-{n:03}"));
         match std::fs::create_dir(&dir) {
             Ok(()) => return Ok(dir),
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-            Err(e) => return Err(io_err(&dir, format!("cannot create: {e}"))),
+            Err(e) => return Err(write_err_doing(&dir, "cannot create: ", e, "")),
         }
     }
-    Err(io_err(base, "no free run folder name; clean up old runs"))
+    Err(RunError::NoFreeName {
+        path: base.to_path_buf(),
+    })
+}
+
+/// Where a run goes, as `maddpg train` (`--out`, `--resume`) and the trainer node
+/// (`run_dir`, `resume`) are told.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RunFolder {
+    /// A new run: in this folder, or in a new `runs/<scenario>-NNN` when `None`.
+    New(Option<PathBuf>),
+    /// The run in this folder, continued from its checkpoint.
+    Resume(PathBuf),
+}
+
+/// A run folder ready to be written: where, and the checkpoint to continue from.
+pub struct OpenedRun {
+    /// The folder.
+    pub dir: PathBuf,
+    /// The checkpoint to continue from; `None` for a new run, or for a run stopped
+    /// before its first checkpoint, which starts again from its first episode.
+    pub checkpoint: Option<Checkpoint>,
+}
+
+impl OpenedRun {
+    /// What to tell the user when a run to resume has no checkpoint yet.
+    pub fn restart_note(&self) -> String {
+        format!(
+            "{} has no checkpoint yet (stopped before its first block): starting it again",
+            self.dir.display()
+        )
+    }
+}
+
+impl RunFolder {
+    /// Makes or finds the folder (`scenario` names a new one) and reads the checkpoint
+    /// to continue from: the one way both entry points open a run.
+    pub fn open(&self, scenario: GameName) -> Result<OpenedRun, RunError> {
+        match self {
+            RunFolder::Resume(dir) => Ok(OpenedRun {
+                dir: dir.clone(),
+                checkpoint: resume_checkpoint(dir)?,
+            }),
+            RunFolder::New(Some(dir)) => {
+                ensure_run_dir(dir)?;
+                Ok(OpenedRun {
+                    dir: dir.clone(),
+                    checkpoint: None,
+                })
+            }
+            RunFolder::New(None) => Ok(OpenedRun {
+                dir: new_run_dir(Path::new("runs"), scenario.as_str())?,
+                checkpoint: None,
+            }),
+        }
+    }
+
+    /// Whether this continues a run.
+    pub fn is_resume(&self) -> bool {
+        matches!(self, RunFolder::Resume(_))
+    }
 }
 
 /// Creates `dir` (and parents) for a run chosen by the user.
 pub fn ensure_run_dir(dir: &Path) -> Result<(), RunError> {
-    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, format!("cannot create run folder: {e}")))
+    std::fs::create_dir_all(dir)
+        .map_err(|e| write_err_doing(dir, "cannot create run folder: ", e, ""))
 }
 
 /// What `checkpoint.json` holds.
@@ -104,7 +247,8 @@ pub fn params_yaml(params: &TrainParams) -> Result<String, RunError> {
     let mut inner = BTreeMap::new();
     inner.insert("ros__parameters", params);
     node.insert(TRAINER_NODE, inner);
-    let text = serde_norway::to_string(&node).map_err(|e| io_err(Path::new("params.yaml"), e))?;
+    let text =
+        serde_norway::to_string(&node).map_err(|e| content_err(Path::new("params.yaml"), e))?;
     Ok(yaml11_floats(&text))
 }
 
@@ -143,7 +287,7 @@ fn is_bare_exponent(v: &str) -> bool {
 pub fn write_params(dir: &Path, params: &TrainParams) -> Result<(), RunError> {
     let path = dir.join("params.yaml");
     let text = params_yaml(params)?;
-    write_atomic(&path, text.as_bytes()).map_err(|e| io_err(&path, e))
+    write_atomic(&path, text.as_bytes()).map_err(|e| write_err(&path, e))
 }
 
 /// The name the original gives its pickle files' prefix.
@@ -157,10 +301,10 @@ pub fn write_curves(dir: &Path, params: &TrainParams, trainer: &Learning) -> Res
     let scenario = params.scenario.as_str();
     let log = trainer.log();
     let csv = dir.join("curve.csv");
-    write_curve_csv(&csv, scenario, log).map_err(|e| io_err(&csv, e))?;
+    write_curve_csv(&csv, scenario, log).map_err(|e| write_err(&csv, e))?;
     if let Some(shaped) = trainer.shaped_log() {
         let p = dir.join("shaped_curve.csv");
-        write_curve_csv(&p, scenario, shaped).map_err(|e| io_err(&p, e))?;
+        write_curve_csv(&p, scenario, shaped).map_err(|e| write_err(&p, e))?;
     }
     #[cfg(feature = "figures")]
     write_figures(dir, params, log)?;
@@ -173,9 +317,9 @@ fn write_figures(dir: &Path, params: &TrainParams, log: &RewardLog) -> Result<()
     let scenario = params.scenario.as_str();
     let exp = exp_name(params);
     let p = dir.join(format!("{exp}_rewards.pkl"));
-    write_pickle_list(&p, &log.pickle_rewards()).map_err(|e| io_err(&p, e))?;
+    write_pickle_list(&p, &log.pickle_rewards()).map_err(|e| write_err(&p, e))?;
     let p = dir.join(format!("{exp}_agrewards.pkl"));
-    write_pickle_list(&p, &log.pickle_agent_rewards()).map_err(|e| io_err(&p, e))?;
+    write_pickle_list(&p, &log.pickle_agent_rewards()).map_err(|e| write_err(&p, e))?;
     if !log.blocks().is_empty() {
         let p = dir.join("curve.png");
         let title = format!(
@@ -192,7 +336,7 @@ fn write_figures(dir: &Path, params: &TrainParams, log: &RewardLog) -> Result<()
             },
             &agent_series(params, log),
         )
-        .map_err(|e| io_err(&p, e))?;
+        .map_err(|e| content_err(&p, e))?;
     }
     Ok(())
 }
@@ -200,7 +344,8 @@ fn write_figures(dir: &Path, params: &TrainParams, log: &RewardLog) -> Result<()
 /// One line per agent of a learning curve.
 #[cfg(feature = "figures")]
 pub fn agent_series(params: &TrainParams, log: &RewardLog) -> Vec<Series> {
-    let names = agent_names(params.scenario);
+    let spec = params.scenario.spec();
+    let names = spec.agent_names;
     (0..names.len())
         .map(|i| Series {
             label: names[i].to_string(),
@@ -210,16 +355,12 @@ pub fn agent_series(params: &TrainParams, log: &RewardLog) -> Vec<Series> {
                 .iter()
                 .map(|b| [b.episode as f64, b.agents[i]])
                 .collect(),
-            // The UAV shares the ranger's reward: dashed, so the line under it stays visible.
-            dashed: i == 2,
+            // An agent with another's reward (the UAV, the ranger's) is dashed, so the
+            // line under it stays visible.
+            dashed: spec.same_reward_as[i].is_some(),
             ..Default::default()
         })
         .collect()
-}
-
-/// The agents' names, in id order, as users type them (`agent_0`; `poacher`, ...).
-pub fn agent_names(game: maddpg_world::GameName) -> &'static [&'static str] {
-    game.agent_names()
 }
 
 /// Writes `checkpoint.json` atomically.
@@ -238,8 +379,8 @@ pub fn write_checkpoint(
         shaped_log: trainer.shaped_log(),
         learner: trainer.learner(),
     };
-    let bytes = serde_json::to_vec(&ck).map_err(|e| io_err(&path, e))?;
-    write_atomic(&path, &bytes).map_err(|e| io_err(&path, e))
+    let bytes = serde_json::to_vec(&ck).map_err(|e| content_err(&path, e))?;
+    write_atomic(&path, &bytes).map_err(|e| write_err(&path, e))
 }
 
 #[derive(Serialize)]
@@ -261,11 +402,10 @@ pub fn read_checkpoint(path: &Path) -> Result<Checkpoint, RunError> {
     } else {
         path.to_path_buf()
     };
-    let bytes = std::fs::read(&file).map_err(|e| {
-        io_err(
-            &file,
-            format!("cannot read checkpoint: {e}; give a run folder or its checkpoint.json"),
-        )
+    let bytes = std::fs::read(&file).map_err(|source| RunError::Read {
+        path: file.clone(),
+        source,
+        hint: "; give a run folder or its checkpoint.json",
     })?;
     checkpoint_from_bytes(&bytes, &file)
 }
@@ -390,8 +530,11 @@ pub fn write_progress(
 pub fn write_final(dir: &Path, params: &TrainParams, learning: &Learning) -> Result<(), RunError> {
     write_progress(dir, params, learning)?;
     let policy = dir.join("policy.safetensors");
-    crate::policy_file::write_policy_file(&policy, params.scenario, learning.learner())
-        .map_err(|e| io_err(&policy, e))
+    Ok(crate::policy_file::write_policy_file(
+        &policy,
+        params.scenario,
+        learning.learner(),
+    )?)
 }
 
 /// Trains `params` into `dir` (continuing `resume` when given): writes `params.yaml` first,
@@ -403,11 +546,15 @@ pub fn execute(
     observer: &mut dyn crate::train::TrainObserver,
 ) -> Result<RunSummary, RunError> {
     let start = std::time::Instant::now();
-    params
-        .validate()
-        .map_err(|e| io_err(&dir.join("params.yaml"), e))?;
+    params.validate().map_err(|source| RunError::Params {
+        path: dir.join("params.yaml"),
+        source,
+    })?;
     let settings = params.clone();
-    let learn_err = |e: crate::LearnError| io_err(dir, e);
+    let learn_err = |source: crate::LearnError| RunError::Learner {
+        path: dir.to_path_buf(),
+        source,
+    };
     let mut trainer = match resume {
         Some(ck) => {
             check_compatible(&ck, params, &dir.join("checkpoint.json"))?;

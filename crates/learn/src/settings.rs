@@ -8,6 +8,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+use maddpg_params::{ParamKind, ParamType, Params};
 use maddpg_world::GameName;
 
 use crate::maddpg::{ActorHead, Algorithm, Config, CriticAction};
@@ -52,99 +53,109 @@ pub enum HeadChoice {
     Tanh,
 }
 
-/// Every training parameter, flat, with its ROS 2 parameter name.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrainParams {
-    /// Game: `simple` or `ranger_poacher_uav`.
-    pub scenario: GameName,
-    /// Episodes to train.
-    pub episodes: u64,
-    /// Time limit of an episode.
-    pub max_episode_len: u32,
-    /// Episodes per learning-curve block and checkpoint.
-    pub save_rate: usize,
-    /// Seed of resets and learner.
-    pub seed: u64,
-    /// Agents (from id 0) that form the adversary team.
-    pub num_adversaries: usize,
-    /// `maddpg` or `ddpg` for the good team.
-    pub good_policy: Algorithm,
-    /// `maddpg` or `ddpg` for the adversaries.
-    pub adv_policy: Algorithm,
-    /// `original` or `shaped`: the reward the learner is trained on.
-    pub reward: RewardChoice,
-    /// Adam learning rate.
-    pub lr: f32,
-    /// Adam beta1.
-    pub adam_beta1: f32,
-    /// Adam beta2.
-    pub adam_beta2: f32,
-    /// Adam epsilon.
-    pub adam_eps: f32,
-    /// Discount.
-    pub gamma: f32,
-    /// Soft target update rate.
-    pub tau: f32,
-    /// Mini-batch size.
-    pub batch_size: usize,
-    /// Replay capacity in transitions.
-    pub buffer_capacity: usize,
-    /// Train steps between update rounds.
-    pub update_every: u64,
-    /// Per-tensor gradient-norm clip.
-    pub grad_clip: f32,
-    /// Units of each hidden layer (the original's `--num-units`, twice).
-    pub hidden: Vec<usize>,
-    /// Weight of the actor's `mean(logits^2)` penalty.
-    pub policy_reg: f32,
-    /// `control` (u, 2 values) or `movement` (the 5-way sample) as the critic's action input.
-    pub critic_action: CriticAction,
-    /// `gumbel` or `tanh` actor head.
-    pub actor_head: HeadChoice,
-    /// Exploration noise of the tanh head.
-    pub tanh_noise_std: f32,
-    /// Threads of an update round (1 or 2): the batch is split in two fixed halves either
-    /// way, so results do not depend on it.
-    pub update_threads: usize,
+maddpg_params::params! {
+    /// Every training parameter, flat, with its ROS 2 parameter name: the one declaration
+    /// of each (its default for `game`, range, description, and whether `maddpg train`
+    /// has a named flag for it). All are read when a run starts, so read-only in the
+    /// trainer node.
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct TrainParams for game: GameName {
+        /// Game: simple or ranger_poacher_uav
+        #[param(read_only, flag)]
+        scenario: GameName = game,
+        /// Episodes to train
+        #[param(range(1, i64::MAX), read_only, flag)]
+        episodes: u64 = game.spec().defaults.episodes,
+        /// Time limit of an episode in steps
+        #[param(range(1, u32::MAX), read_only, flag)]
+        max_episode_len: u32 = game.spec().defaults.max_episode_len,
+        /// Episodes per learning-curve block and checkpoint
+        #[param(range(1, i64::MAX), read_only, flag)]
+        save_rate: usize = game.spec().defaults.save_rate,
+        /// Seed of the episodes' resets and of the learner
+        #[param(range(0, i64::MAX), read_only, flag)]
+        seed: u64 = 0,
+        /// Agents (from id 0) that form the adversary team
+        #[param(range(0, i64::MAX), read_only, flag)]
+        num_adversaries: usize = game.spec().num_adversaries,
+        /// maddpg or ddpg for the good team
+        #[param(read_only, flag)]
+        good_policy: Algorithm = Algorithm::Maddpg,
+        /// maddpg or ddpg for the adversaries
+        #[param(read_only, flag)]
+        adv_policy: Algorithm = Algorithm::Maddpg,
+        /// original or shaped: the reward the learner is trained on
+        #[param(read_only, flag)]
+        reward: RewardChoice = RewardChoice::Original,
+        /// Adam learning rate
+        #[param(read_only, flag)]
+        lr: f32 = Config::default().lr,
+        /// Adam beta1
+        #[param(read_only)]
+        adam_beta1: f32 = Config::default().adam_beta1,
+        /// Adam beta2
+        #[param(read_only)]
+        adam_beta2: f32 = Config::default().adam_beta2,
+        /// Adam epsilon
+        #[param(read_only)]
+        adam_eps: f32 = Config::default().adam_eps,
+        /// Discount, in [0, 1]
+        #[param(range(0.0, 1.0), read_only, flag)]
+        gamma: f32 = Config::default().gamma,
+        /// Soft target update rate, in [0, 1]
+        #[param(range(0.0, 1.0), read_only, flag)]
+        tau: f32 = Config::default().tau,
+        /// Mini-batch size
+        #[param(range(1, i64::MAX), read_only, flag)]
+        batch_size: usize = Config::default().batch_size,
+        /// Replay capacity in transitions
+        #[param(range(1, i64::MAX), read_only)]
+        buffer_capacity: usize = Config::default().buffer_capacity,
+        /// Train steps between update rounds
+        #[param(range(1, i64::MAX), read_only)]
+        update_every: u64 = Config::default().update_every,
+        /// Per-tensor gradient-norm clip (positive)
+        #[param(read_only)]
+        grad_clip: f32 = Config::default().grad_clip,
+        /// Units of each hidden layer (the original's --num-units, twice)
+        #[param(range(1, i64::MAX), read_only)]
+        hidden: Vec<usize> = Config::default().hidden,
+        /// Weight of the actor's mean(logits^2) penalty
+        #[param(range(0.0, f64::MAX), read_only)]
+        policy_reg: f32 = Config::default().policy_reg,
+        /// control (u) or movement (the 5-way sample) as the critic's action input
+        #[param(read_only)]
+        critic_action: CriticAction = Config::default().critic_action,
+        /// gumbel or tanh actor head
+        #[param(read_only)]
+        actor_head: HeadChoice = HeadChoice::Gumbel,
+        /// Exploration noise of the tanh head
+        #[param(range(0.0, f64::MAX), read_only)]
+        tanh_noise_std: f32 = 0.1,
+        /// Threads of an update round: 1 or 2 (the batch is split in two fixed halves either way, so results do not depend on it)
+        #[param(range(1, 2), read_only)]
+        update_threads: usize = Config::default().update_threads,
+    }
+}
+
+impl ParamType for RewardChoice {
+    const KIND: ParamKind = ParamKind::String;
+    fn choices() -> Option<Vec<&'static str>> {
+        Some(vec!["original", "shaped"])
+    }
+}
+
+impl ParamType for HeadChoice {
+    const KIND: ParamKind = ParamKind::String;
+    fn choices() -> Option<Vec<&'static str>> {
+        Some(vec!["gumbel", "tanh"])
+    }
 }
 
 impl TrainParams {
-    /// The original's defaults for `game`: 25 steps and 1000-episode blocks for `simple`,
-    /// 50 steps and 500-episode blocks for `ranger_poacher_uav` (whose poacher is the adversary).
+    /// The defaults for `game` (see [`TrainParams`]'s declaration).
     pub fn for_game(game: GameName) -> Self {
-        let (episodes, max_episode_len, save_rate, num_adversaries) = match game {
-            GameName::Simple => (5000, 25, 1000, 0),
-            GameName::RangerPoacherUav => (3000, 50, 500, 1),
-        };
-        let c = Config::default();
-        Self {
-            scenario: game,
-            episodes,
-            max_episode_len,
-            save_rate,
-            seed: 0,
-            num_adversaries,
-            good_policy: Algorithm::Maddpg,
-            adv_policy: Algorithm::Maddpg,
-            reward: RewardChoice::Original,
-            lr: c.lr,
-            adam_beta1: c.adam_beta1,
-            adam_beta2: c.adam_beta2,
-            adam_eps: c.adam_eps,
-            gamma: c.gamma,
-            tau: c.tau,
-            batch_size: c.batch_size,
-            buffer_capacity: c.buffer_capacity,
-            update_every: c.update_every,
-            grad_clip: c.grad_clip,
-            hidden: c.hidden,
-            policy_reg: c.policy_reg,
-            critic_action: c.critic_action,
-            actor_head: HeadChoice::Gumbel,
-            tanh_noise_std: 0.1,
-            update_threads: c.update_threads,
-        }
+        <Self as Params>::defaults(game)
     }
 
     /// Each agent's algorithm: adversaries first.
@@ -158,48 +169,6 @@ impl TrainParams {
                 }
             })
             .collect()
-    }
-
-    /// What parameter `name` sets, in a line, for `ros2 param describe` and listings.
-    pub fn description(name: &str) -> Option<&'static str> {
-        Some(match name {
-            "scenario" => "Game: simple or ranger_poacher_uav",
-            "episodes" => "Episodes to train",
-            "max_episode_len" => "Time limit of an episode in steps",
-            "save_rate" => "Episodes per learning-curve block and checkpoint",
-            "seed" => "Seed of the episodes' resets and of the learner",
-            "num_adversaries" => "Agents (from id 0) that form the adversary team",
-            "good_policy" => "maddpg or ddpg for the good team",
-            "adv_policy" => "maddpg or ddpg for the adversaries",
-            "reward" => "original or shaped: the reward the learner is trained on",
-            "lr" => "Adam learning rate",
-            "adam_beta1" => "Adam beta1",
-            "adam_beta2" => "Adam beta2",
-            "adam_eps" => "Adam epsilon",
-            "gamma" => "Discount, in [0, 1]",
-            "tau" => "Soft target update rate, in [0, 1]",
-            "batch_size" => "Mini-batch size",
-            "buffer_capacity" => "Replay capacity in transitions",
-            "update_every" => "Train steps between update rounds",
-            "grad_clip" => "Per-tensor gradient-norm clip (positive)",
-            "hidden" => "Units of each hidden layer",
-            "policy_reg" => "Weight of the actor's mean(logits^2) penalty",
-            "critic_action" => {
-                "control (u) or movement (the 5-way sample) as the critic's action input"
-            }
-            "actor_head" => "gumbel or tanh actor head",
-            "tanh_noise_std" => "Exploration noise of the tanh head",
-            "update_threads" => "Threads of an update round: 1 or 2 (same results either way)",
-            _ => return None,
-        })
-    }
-
-    /// The names of every parameter, in order.
-    pub fn names() -> Vec<String> {
-        match serde_json::to_value(Self::for_game(GameName::Simple)) {
-            Ok(Value::Object(m)) => m.keys().cloned().collect(),
-            _ => Vec::new(),
-        }
     }
 
     /// These parameters with `overrides` applied one by one; each is checked by name and type.
@@ -218,7 +187,7 @@ impl TrainParams {
                 return Err(ParamError::Unknown {
                     origin: origin.to_string(),
                     name: name.clone(),
-                    known: Self::names().join(", "),
+                    known: known_names(),
                 });
             }
             map.insert(name.clone(), value.clone());
@@ -270,15 +239,11 @@ impl TrainParams {
     /// Checks every value for range and consistency; the error names the parameter.
     pub fn validate(&self) -> Result<(), ParamError> {
         let bad = |m: String| Err(ParamError::Range(m));
-        if self.episodes == 0 {
-            return bad("episodes must be at least 1".into());
-        }
-        if self.max_episode_len == 0 {
-            return bad("max_episode_len must be at least 1".into());
-        }
-        if self.save_rate == 0 {
-            return bad("save_rate must be at least 1".into());
-        }
+        // The learner's own checks first, so their messages stay what its users know.
+        self.learner_config()
+            .validate()
+            .map_err(|e| ParamError::Range(e.to_string()))?;
+        self.check_ranges().map_err(ParamError::Range)?;
         if self.reward == RewardChoice::Shaped
             && Env::new(self.scenario, 0, 1)
                 .with_shaping(ShapingWeights::default(), 0.95)
@@ -289,10 +254,15 @@ impl TrainParams {
                 self.scenario
             ));
         }
-        self.learner_config()
-            .validate()
-            .map_err(|e| ParamError::Range(e.to_string()))
+        Ok(())
     }
+}
+
+/// Every training parameter's name, alphabetically, for messages.
+fn known_names() -> String {
+    let mut names = TrainParams::names();
+    names.sort_unstable();
+    names.join(", ")
 }
 
 /// A parameter that could not be used.
@@ -475,9 +445,13 @@ pub fn parse_override(text: &str) -> Result<(String, Value), ParamError> {
     if name.is_empty() {
         return Err(ParamError::Syntax(text.to_string()));
     }
-    let value: Value =
-        serde_norway::from_str(value).unwrap_or_else(|_| Value::String(value.to_string()));
-    Ok((name, value))
+    Ok((name, parse_value(value)))
+}
+
+/// A value typed on the command line, read as YAML (`0.01`, `ddpg`, `[64, 64]`); text
+/// that is not YAML is the string itself.
+pub fn parse_value(text: &str) -> Value {
+    serde_norway::from_str(text).unwrap_or_else(|_| Value::String(text.to_string()))
 }
 
 /// The parameters of a run: game defaults, then a parameter file, then command-line overrides.
@@ -518,7 +492,7 @@ pub fn resolve_values(
                 message: e.to_string(),
             })?
         }
-        None => GameName::RangerPoacherUav,
+        None => GameName::DEFAULT,
     };
     layered(
         TrainParams::for_game(game),
@@ -600,11 +574,15 @@ mod tests {
     }
 
     #[test]
-    fn every_parameter_has_a_description() {
-        for name in TrainParams::names() {
-            assert!(TrainParams::description(&name).is_some(), "{name}");
+    fn every_parameter_has_a_description_and_its_default_is_in_range() {
+        for game in GameName::ALL {
+            let specs = TrainParams::specs(game);
+            assert_eq!(specs.len(), TrainParams::names().len());
+            for spec in specs {
+                assert!(!spec.description.is_empty(), "{}", spec.name);
+                assert_eq!(spec.check(&spec.default), Ok(()), "{}", spec.name);
+            }
         }
-        assert_eq!(TrainParams::description("nope"), None);
     }
 
     #[test]

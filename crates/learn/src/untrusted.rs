@@ -55,7 +55,9 @@ pub fn policy_file(bytes: &[u8]) {
     let Ok(set) = policy_set_from_bytes(bytes, "policy.safetensors") else {
         return;
     };
-    for (name, dim) in crate::run::agent_names(set.scenario)
+    for (name, dim) in set
+        .scenario
+        .agent_names()
         .iter()
         .zip(set.scenario.obs_dims())
     {

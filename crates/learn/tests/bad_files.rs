@@ -7,6 +7,7 @@ use maddpg_learn::policy_file::{read_policy_file, write_policy_file};
 use maddpg_learn::run::read_checkpoint;
 use maddpg_learn::settings::{TrainParams, read_ros_params, resolve};
 use maddpg_learn::train::Trainer;
+use maddpg_params::Params;
 use maddpg_world::GameName;
 use proptest::prelude::*;
 
@@ -20,6 +21,21 @@ fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, bytes).unwrap();
     p
+}
+
+/// Why `bytes`, written as `dir/name`, are refused as a policy file.
+fn policy_error(dir: &Path, name: &str, bytes: &[u8]) -> String {
+    read_policy_file(&write(dir, name, bytes))
+        .unwrap_err()
+        .to_string()
+}
+
+/// Why `bytes`, written as `dir/name`, are refused as a checkpoint.
+fn checkpoint_error(dir: &Path, name: &str, bytes: &[u8]) -> String {
+    read_checkpoint(&write(dir, name, bytes))
+        .map(|_| ())
+        .unwrap_err()
+        .to_string()
 }
 
 /// A real policy file and checkpoint of a tiny run, to corrupt.
@@ -50,31 +66,24 @@ fn truncated_and_corrupted_real_files_are_errors_naming_the_file() {
     assert!(read_policy_file(&write(&dir, "ok.safetensors", &policy)).is_ok());
     assert!(read_checkpoint(&write(&dir, "ok.json", &checkpoint)).is_ok());
     for cut in [0, 1, 8, policy.len() / 3, policy.len() - 1] {
-        let p = write(&dir, "cut.safetensors", &policy[..cut]);
-        let e = read_policy_file(&p).unwrap_err().to_string();
+        let e = policy_error(&dir, "cut.safetensors", &policy[..cut]);
         assert!(e.contains("cut.safetensors"), "{e}");
     }
     for cut in [0, 1, checkpoint.len() / 2, checkpoint.len() - 1] {
-        let p = write(&dir, "cut.json", &checkpoint[..cut]);
-        let e = read_checkpoint(&p).map(|_| ()).unwrap_err().to_string();
+        let e = checkpoint_error(&dir, "cut.json", &checkpoint[..cut]);
         assert!(e.contains("cut.json"), "{e}");
     }
     // A NaN weight: the header is intact, the last f32 of the data is replaced.
     let mut nan = policy.clone();
     let n = nan.len();
     nan[n - 4..].copy_from_slice(&f32::NAN.to_le_bytes());
-    let e = read_policy_file(&write(&dir, "nan.safetensors", &nan))
-        .unwrap_err()
-        .to_string();
+    let e = policy_error(&dir, "nan.safetensors", &nan);
     assert!(e.contains("finite"), "{e}");
     // A checkpoint of a format this program does not read.
     let text = String::from_utf8(checkpoint)
         .unwrap()
         .replacen("\"format\":1", "\"format\":9", 1);
-    let e = read_checkpoint(&write(&dir, "v9.json", text.as_bytes()))
-        .map(|_| ())
-        .unwrap_err()
-        .to_string();
+    let e = checkpoint_error(&dir, "v9.json", text.as_bytes());
     assert!(e.contains("format 9"), "{e}");
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -102,9 +111,7 @@ fn network_sizes_beyond_what_the_file_holds_are_refused_before_allocating() {
         r#""hidden":"[4,4]""#,
         r#""hidden":"[100000,100000]""#,
     );
-    let e = read_policy_file(&write(&dir, "big.safetensors", &big))
-        .unwrap_err()
-        .to_string();
+    let e = policy_error(&dir, "big.safetensors", &big);
     assert!(e.contains("need more weights than the file's"), "{e}");
     // Sizes whose parameter count overflows: an error, not an overflow.
     let text = String::from_utf8(checkpoint).unwrap();
@@ -116,10 +123,7 @@ fn network_sizes_beyond_what_the_file_holds_are_refused_before_allocating() {
         &text[end..],
         m = usize::MAX / 2
     );
-    let e = read_checkpoint(&write(&dir, "huge.json", huge.as_bytes()))
-        .map(|_| ())
-        .unwrap_err()
-        .to_string();
+    let e = checkpoint_error(&dir, "huge.json", huge.as_bytes());
     assert!(e.contains("needs more parameters"), "{e}");
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -1,13 +1,11 @@
 //! Column-major batch matrices and the three products a dense layer needs.
 //!
 //! Every batch matrix holds one sample per column, so a sample is contiguous.
-//! Large products go through nalgebra's `gemm` on strided views: that is the
-//! only nalgebra entry point that reaches matrixmultiply's `sgemm` (`tr_mul`
-//! and `gemm_tr` do not), and a transposed operand is just a view with swapped
-//! strides, never a copy. nalgebra drops to per-column `gemv` loops when any
-//! dimension is 5 or less (the 5-way head, the critic's 1-wide output, a
-//! 4-wide observation); those shapes are handled here by loops written so
-//! that the innermost loop always runs over a contiguous, long dimension.
+//! Large products go to matrixmultiply's `sgemm` on strided operands: a
+//! transposed operand is just swapped strides, never a copy. Products with
+//! any dimension of 5 or less (the 5-way head, the critic's 1-wide output, a
+//! 4-wide observation) run loops written here so that the innermost loop
+//! always runs over a contiguous, long dimension; sgemm is slower on them.
 //!
 //! The product functions are the learner's internals, public so benchmarks
 //! can time them: they check shapes with `debug_assert` only, and a caller
@@ -19,10 +17,10 @@
 // hide the shared index that the register blocking is built around.
 #![allow(clippy::needless_range_loop)]
 
-use nalgebra::{DMatrixView, DMatrixViewMut, Dyn};
-
-/// nalgebra sends a product to matrixmultiply only when all of m, k and n exceed this.
-pub const NALGEBRA_SMALL_DIM: usize = 5;
+/// A product goes to sgemm only when all of m, k and n exceed this: the
+/// limit nalgebra's `gemm` applied when it made these calls, kept so that
+/// every product is computed as before, bit for bit.
+pub const SMALL_DIM: usize = 5;
 
 /// A read-only column-major matrix over a slice; column `j` starts at `j * col_stride`.
 #[derive(Clone, Copy, Debug)]
@@ -125,13 +123,26 @@ impl<'a> MatRef<'a> {
         self.data[j * self.col_stride + r]
     }
 
-    fn na(&self) -> DMatrixView<'a, f32, Dyn, Dyn> {
-        DMatrixView::from_slice_with_strides(self.data, self.rows, self.cols, 1, self.col_stride)
+    /// This matrix as an sgemm operand.
+    fn strided(&self) -> Strided<'a> {
+        Strided {
+            data: self.data,
+            rows: self.rows,
+            cols: self.cols,
+            row_stride: 1,
+            col_stride: self.col_stride,
+        }
     }
 
-    /// The transpose as a view with swapped strides, so `sgemm` still runs.
-    fn na_t(&self) -> DMatrixView<'a, f32, Dyn, Dyn> {
-        DMatrixView::from_slice_with_strides(self.data, self.cols, self.rows, self.col_stride, 1)
+    /// The transpose as an sgemm operand: the same values, strides swapped.
+    fn strided_t(&self) -> Strided<'a> {
+        Strided {
+            data: self.data,
+            rows: self.cols,
+            cols: self.rows,
+            row_stride: self.col_stride,
+            col_stride: 1,
+        }
     }
 }
 
@@ -198,15 +209,72 @@ impl<'a> MatMut<'a> {
     pub fn reborrow(&mut self) -> MatMut<'_> {
         MatMut::from_parts(self.data, self.rows, self.cols, self.col_stride)
     }
+}
 
-    fn na(&mut self) -> DMatrixViewMut<'_, f32, Dyn, Dyn> {
-        DMatrixViewMut::from_slice_with_strides_mut(
-            self.data,
-            self.rows,
-            self.cols,
+/// A read-only sgemm operand: element (i, j) is `data[i * row_stride + j * col_stride]`.
+#[derive(Clone, Copy, Debug)]
+struct Strided<'a> {
+    data: &'a [f32],
+    rows: usize,
+    cols: usize,
+    row_stride: usize,
+    col_stride: usize,
+}
+
+/// Whether every element (i, j) of a `rows x cols` matrix, at
+/// `i * row_stride + j * col_stride`, lies below `len`, with strides that
+/// fit an `isize` as sgemm takes them.
+fn within(len: usize, rows: usize, cols: usize, row_stride: usize, col_stride: usize) -> bool {
+    if rows == 0 || cols == 0 {
+        return true;
+    }
+    let last = (rows - 1)
+        .checked_mul(row_stride)
+        .zip((cols - 1).checked_mul(col_stride))
+        .and_then(|(a, b)| a.checked_add(b));
+    last.is_some_and(|l| l < len)
+        && isize::try_from(row_stride).is_ok()
+        && isize::try_from(col_stride).is_ok()
+}
+
+/// `c = a · b` by matrixmultiply's `sgemm` with alpha 1 and beta 0 (so
+/// `c` is only written), the call nalgebra's `gemm` made for these operands.
+/// Panics if the shapes disagree or an operand reaches past its slice.
+fn sgemm(a: Strided<'_>, b: Strided<'_>, c: &mut MatMut<'_>) {
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    assert!(
+        b.rows == k && c.rows == m && c.cols == n,
+        "sgemm: {m}x{k} times {}x{n} into {}x{}",
+        b.rows,
+        c.rows,
+        c.cols
+    );
+    assert!(
+        within(a.data.len(), m, k, a.row_stride, a.col_stride)
+            && within(b.data.len(), k, n, b.row_stride, b.col_stride)
+            && within(c.data.len(), m, n, 1, c.col_stride),
+        "sgemm: an operand reaches past its slice"
+    );
+    // SAFETY: by the asserts, every element sgemm reads lies in `a.data` or
+    // `b.data` and every element it writes lies in `c.data`, a unique borrow
+    // that neither operand aliases; the strides fit an `isize`.
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.data.as_ptr(),
+            a.row_stride as isize,
+            a.col_stride as isize,
+            b.data.as_ptr(),
+            b.row_stride as isize,
+            b.col_stride as isize,
+            0.0,
+            c.data.as_mut_ptr(),
             1,
-            self.col_stride,
-        )
+            c.col_stride as isize,
+        );
     }
 }
 
@@ -277,12 +345,12 @@ fn transpose_into(w: MatRef<'_>, out: &mut [f32]) {
     }
 }
 
-/// At most this many outputs: nalgebra would not use sgemm, so the few-output kernels run.
-pub const FEW_OUTPUTS: usize = NALGEBRA_SMALL_DIM;
+/// At most this many outputs: no sgemm, the few-output kernels run.
+pub const FEW_OUTPUTS: usize = SMALL_DIM;
 
 /// At most this many inputs: the few-input kernels run. From 6 on sgemm is
-/// faster than them (see `benches/kernels.rs`), so this is nalgebra's own limit.
-pub const FEW_INPUTS: usize = NALGEBRA_SMALL_DIM;
+/// faster than them (see `benches/kernels.rs`), so this is also sgemm's limit.
+pub const FEW_INPUTS: usize = SMALL_DIM;
 
 /// Scratch length the product functions may need for weights of shape `m x k`.
 pub fn scratch_len(m: usize, k: usize) -> usize {
@@ -661,7 +729,7 @@ mod avx2_kernels {
 }
 
 fn uses_gemm(m: usize, k: usize, n: usize) -> bool {
-    m > NALGEBRA_SMALL_DIM && k > NALGEBRA_SMALL_DIM && n > NALGEBRA_SMALL_DIM
+    m > SMALL_DIM && k > SMALL_DIM && n > SMALL_DIM
 }
 
 /// Whether a product with an `m x k` weight matrix over `n` batch columns goes to sgemm,
@@ -671,19 +739,15 @@ pub fn takes_sgemm(m: usize, k: usize, n: usize) -> bool {
     m > FEW_OUTPUTS && k > FEW_INPUTS && uses_gemm(m, k, n)
 }
 
-// The `*_gemm` kernels are only entered when nalgebra will take its sgemm
-// path: its own small-dimension fallback, given a transposed (strided) view,
-// trips slice-bounds preconditions in nalgebra 0.35.
-
 // ---------------------------------------------------------------- forward
 
-/// `out = w · x + bias` through nalgebra's `gemm` (sgemm), ReLU applied if asked.
+/// `out = w · x + bias` through sgemm, ReLU applied if asked.
 ///
 /// `beta = 0` so sgemm only writes `out`; bias (and ReLU) then go in one
 /// pass instead of a bias fill, a read-modify-write sgemm and a ReLU pass.
 fn affine_gemm(w: MatRef<'_>, bias: &[f32], x: MatRef<'_>, mut out: MatMut<'_>, relu: bool) {
     debug_assert!(uses_gemm(w.rows, w.cols, x.cols));
-    out.na().gemm(1.0, &w.na(), &x.na(), 0.0);
+    sgemm(w.strided(), x.strided(), &mut out);
     for j in 0..x.cols {
         let oj = out.col_mut(j);
         if relu {
@@ -857,10 +921,10 @@ pub fn bias_grad(dz: MatRef<'_>, db: &mut [f32]) {
     }
 }
 
-/// `dw = dz · xᵀ` through nalgebra's `gemm` (sgemm), the transpose being a strided view.
+/// `dw = dz · xᵀ` through sgemm, the transpose being swapped strides.
 fn grad_weights_gemm(dz: MatRef<'_>, x: MatRef<'_>, mut dw: MatMut<'_>) {
     debug_assert!(uses_gemm(dz.rows, dz.cols, x.rows));
-    dw.na().gemm(1.0, &dz.na(), &x.na_t(), 0.0);
+    sgemm(dz.strided(), x.strided_t(), &mut dw);
 }
 
 /// `dw = dz · xᵀ` for few outputs (m <= 5): for each block of 2W inputs,
@@ -1010,10 +1074,10 @@ pub fn grad_weights(
 
 // -------------------------------------------------------- input gradients
 
-/// `dx = wᵀ · dz` through nalgebra's `gemm` (sgemm), the transpose being a strided view.
+/// `dx = wᵀ · dz` through sgemm, the transpose being swapped strides.
 fn grad_input_gemm(w: MatRef<'_>, dz: MatRef<'_>, mut dx: MatMut<'_>) {
     debug_assert!(uses_gemm(w.rows, w.cols, dz.cols));
-    dx.na().gemm(1.0, &w.na_t(), &dz.na(), 0.0);
+    sgemm(w.strided_t(), dz.strided(), &mut dx);
 }
 
 /// `dx = wᵀ · dz` for few outputs (m <= 5): each input-gradient column is m
@@ -1331,6 +1395,104 @@ mod tests {
                 }
             }
         }
+    }
+
+    // The direct sgemm calls give what nalgebra's `gemm` gave on the same
+    // strided views (it called this sgemm), bit for bit, transposes included.
+    #[test]
+    fn sgemm_products_are_nalgebras_bit_for_bit() {
+        use nalgebra::{DMatrixView, DMatrixViewMut};
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for &(m, k, n) in &[
+            (6, 6, 6),
+            (64, 34, 512),
+            (64, 64, 512),
+            (7, 69, 13),
+            (128, 9, 1024),
+        ] {
+            let pad = 3;
+            let w = rand_vec(&mut rng, m * k);
+            let wm = MatRef::from_parts(&w, m, k, m);
+            let x = rand_vec(&mut rng, (k + pad) * n);
+            let xm = MatRef::from_parts(&x, k, n, k + pad);
+            let dz = rand_vec(&mut rng, m * n);
+            let dzm = MatRef::from_parts(&dz, m, n, m);
+            let view = |d, r, c, rs, cs| DMatrixView::from_slice_with_strides(d, r, c, rs, cs);
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+
+            // out = w · x
+            let (mut ours, mut theirs) =
+                (vec![f32::NAN; (m + pad) * n], vec![f32::NAN; (m + pad) * n]);
+            sgemm(
+                wm.strided(),
+                xm.strided(),
+                &mut MatMut::from_parts(&mut ours, m, n, m + pad),
+            );
+            DMatrixViewMut::from_slice_with_strides_mut(&mut theirs, m, n, 1, m + pad).gemm(
+                1.0,
+                &view(&w, m, k, 1, m),
+                &view(&x, k, n, 1, k + pad),
+                0.0,
+            );
+            assert_eq!(bits(&ours), bits(&theirs), "w·x {m}x{k}x{n}");
+
+            // dw = dz · xᵀ
+            let (mut ours, mut theirs) = (vec![f32::NAN; m * k], vec![f32::NAN; m * k]);
+            sgemm(
+                dzm.strided(),
+                xm.strided_t(),
+                &mut MatMut::from_parts(&mut ours, m, k, m),
+            );
+            DMatrixViewMut::from_slice_with_strides_mut(&mut theirs, m, k, 1, m).gemm(
+                1.0,
+                &view(&dz, m, n, 1, m),
+                &view(&x, n, k, k + pad, 1),
+                0.0,
+            );
+            assert_eq!(bits(&ours), bits(&theirs), "dz·xᵀ {m}x{k}x{n}");
+
+            // dx = wᵀ · dz
+            let (mut ours, mut theirs) =
+                (vec![f32::NAN; (k + pad) * n], vec![f32::NAN; (k + pad) * n]);
+            sgemm(
+                wm.strided_t(),
+                dzm.strided(),
+                &mut MatMut::from_parts(&mut ours, k, n, k + pad),
+            );
+            DMatrixViewMut::from_slice_with_strides_mut(&mut theirs, k, n, 1, k + pad).gemm(
+                1.0,
+                &view(&w, k, m, m, 1),
+                &view(&dz, m, n, 1, m),
+                0.0,
+            );
+            assert_eq!(bits(&ours), bits(&theirs), "wᵀ·dz {m}x{k}x{n}");
+        }
+    }
+
+    // sgemm takes raw pointers: an operand that reaches past its slice is
+    // refused before the call, also in release builds.
+    #[test]
+    #[should_panic(expected = "reaches past its slice")]
+    fn sgemm_refuses_an_operand_past_its_slice() {
+        let (a, b) = (vec![1.0f32; 6 * 6], vec![1.0f32; 6 * 6 - 1]);
+        let mut c = vec![0.0f32; 6 * 6];
+        let am = MatRef {
+            data: &a,
+            rows: 6,
+            cols: 6,
+            col_stride: 6,
+        };
+        let bm = MatRef {
+            data: &b,
+            rows: 6,
+            cols: 6,
+            col_stride: 6,
+        };
+        sgemm(
+            am.strided(),
+            bm.strided(),
+            &mut MatMut::from_parts(&mut c, 6, 6, 6),
+        );
     }
 
     #[test]

@@ -648,27 +648,31 @@ pub(crate) mod tests {
                 }
             }
         }
+        central_differences("param", &p64, &grads, |p| loss(p, &x64))?;
+        central_differences("input", &x64, &gx, |xs| loss(&p64, xs))
+    }
+
+    /// Checks each `analytic[i]` against the central difference of `loss` in `at[i]`; the
+    /// first that is off, as "`what` i: analytic .. numeric ..".
+    fn central_differences(
+        what: &str,
+        at: &[f64],
+        analytic: &[f32],
+        loss: impl Fn(&[f64]) -> f64,
+    ) -> Result<(), String> {
         let h = 1e-6;
-        for i in 0..p64.len() {
-            let mut p = p64.clone();
+        for i in 0..at.len() {
+            let mut p = at.to_vec();
             p[i] += h;
-            let lp = loss(&p, &x64);
+            let lp = loss(&p);
             p[i] -= 2.0 * h;
-            let lm = loss(&p, &x64);
+            let lm = loss(&p);
             let num = (lp - lm) / (2.0 * h);
-            if !grad_close(f64::from(grads[i]), num) {
-                return Err(format!("param {i}: analytic {} numeric {num}", grads[i]));
-            }
-        }
-        for i in 0..x64.len() {
-            let mut xs = x64.clone();
-            xs[i] += h;
-            let lp = loss(&p64, &xs);
-            xs[i] -= 2.0 * h;
-            let lm = loss(&p64, &xs);
-            let num = (lp - lm) / (2.0 * h);
-            if !grad_close(f64::from(gx[i]), num) {
-                return Err(format!("input {i}: analytic {} numeric {num}", gx[i]));
+            if !grad_close(f64::from(analytic[i]), num) {
+                return Err(format!(
+                    "{what} {i}: analytic {} numeric {num}",
+                    analytic[i]
+                ));
             }
         }
         Ok(())
@@ -702,22 +706,16 @@ pub(crate) mod tests {
         let mut ws = MlpWorkspace::new(&net, n);
         net.forward(xin, &mut ws).unwrap();
         ws.output_grad_mut().data_mut().fill(1.0);
-        let mut full = vec![0.0; 10 * n];
-        net.backward(
-            xin,
-            &mut ws,
-            None,
-            Some((0, MatMut::dense(&mut full, 10, n).unwrap())),
-        )
-        .unwrap();
-        let mut part = vec![0.0; 2 * n];
-        net.backward(
-            xin,
-            &mut ws,
-            None,
-            Some((6, MatMut::dense(&mut part, 2, n).unwrap())),
-        )
-        .unwrap();
+        // The input gradient of `rows` rows from `first` on.
+        let mut input_grad = |first: usize, rows: usize| {
+            let mut g = vec![0.0; rows * n];
+            let block = MatMut::dense(&mut g, rows, n).unwrap();
+            net.backward(xin, &mut ws, None, Some((first, block)))
+                .unwrap();
+            g
+        };
+        let full = input_grad(0, 10);
+        let part = input_grad(6, 2);
         for j in 0..n {
             for r in 0..2 {
                 assert!((part[j * 2 + r] - full[j * 10 + 6 + r]).abs() < 1e-6);

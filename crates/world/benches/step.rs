@@ -15,12 +15,18 @@ const ORIGINAL_PROVENANCE: &str = "measured with the original code (numpy MPE) o
      2-core machine, where assets/reference/original-curves.csv was made, on an earlier \
      occasion (../shared/SCENARIO.md, 'Reference results measured here')";
 
-/// The original's measured cost per environment step (numpy), in microseconds.
-fn original_us(game: GameName) -> f64 {
-    match game {
-        GameName::Simple => 25.0,
-        GameName::RangerPoacherUav => 2100.0,
-    }
+/// The original's measured cost per environment step (numpy), in microseconds, of the
+/// games it has.
+const ORIGINAL_US: [(GameName, f64); 2] = [
+    (GameName::Simple, 25.0),
+    (GameName::RangerPoacherUav, 2100.0),
+];
+
+fn original_us(game: GameName) -> Option<f64> {
+    ORIGINAL_US
+        .iter()
+        .find(|(g, _)| *g == game)
+        .map(|(_, us)| *us)
 }
 
 /// Controls that change every step so nothing is constant-folded.
@@ -28,6 +34,16 @@ fn controls(t: usize, n: usize, out: &mut [Control]) {
     for (i, c) in out.iter_mut().enumerate().take(n) {
         let a = (t * 7 + i * 13) as f64 * 0.37;
         *c = Control(Vec2::new(a.sin(), a.cos()));
+    }
+}
+
+/// One step of `env` (the `t`-th, counted here) under [`controls`] written to `u`; a new
+/// episode when one ends.
+fn advance(env: &mut Env, t: &mut usize, u: &mut [Control]) {
+    *t += 1;
+    controls(*t, u.len(), u);
+    if env.step(black_box(&*u)).episode_over {
+        env.reset();
     }
 }
 
@@ -39,22 +55,10 @@ fn bench_game(c: &mut Criterion, game: GameName, max_len: u32) {
     let mut u = vec![Control::ZERO; n];
     let mut obs: Vec<Vec<f64>> = game.obs_dims().iter().map(|&d| vec![0.0; d]).collect();
     let mut t = 0usize;
-    group.bench_function("step", |b| {
-        b.iter(|| {
-            t += 1;
-            controls(t, n, &mut u);
-            if env.step(black_box(&u)).episode_over {
-                env.reset();
-            }
-        })
-    });
+    group.bench_function("step", |b| b.iter(|| advance(&mut env, &mut t, &mut u)));
     group.bench_function("step+observe_all", |b| {
         b.iter(|| {
-            t += 1;
-            controls(t, n, &mut u);
-            if env.step(black_box(&u)).episode_over {
-                env.reset();
-            }
+            advance(&mut env, &mut t, &mut u);
             for (i, o) in obs.iter_mut().enumerate() {
                 env.observe(AgentId(i), o);
             }
@@ -62,16 +66,15 @@ fn bench_game(c: &mut Criterion, game: GameName, max_len: u32) {
         })
     });
     group.finish();
-    eprintln!(
-        "{}: the original (numpy) cost {} us per step, {ORIGINAL_PROVENANCE}",
-        game,
-        original_us(game)
-    );
+    if let Some(us) = original_us(game) {
+        eprintln!("{game}: the original (numpy) cost {us} us per step, {ORIGINAL_PROVENANCE}");
+    }
 }
 
 fn benches(c: &mut Criterion) {
-    bench_game(c, GameName::Simple, 25);
-    bench_game(c, GameName::RangerPoacherUav, 50);
+    for game in GameName::ALL {
+        bench_game(c, game, game.spec().defaults.max_episode_len);
+    }
 }
 
 criterion_group!(step, benches);

@@ -272,15 +272,11 @@ impl Env {
             Some(StepEvent::AnimalCaptured(animal)) => Ending::AnimalCaptured { animal, step },
             None => Ending::TimeOut { steps: step },
         };
-        let final_distance = (self.game.name() == GameName::Simple).then(|| {
-            let w = self.game.world();
-            (w.bodies[0].pos - w.bodies[1].pos).norm()
-        });
         EpisodeOutcome {
             episode: self.episode,
             ending,
             returns: self.returns.clone(),
-            final_distance,
+            final_distance: self.game.final_distance(),
         }
     }
 }

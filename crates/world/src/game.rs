@@ -1,4 +1,5 @@
-//! What every game provides, and choosing a game by name.
+//! What every game provides, and the registry of games: each game's facts ([`GameSpec`])
+//! are declared once, in its module, and found by name ([`GameName::spec`]).
 
 use std::fmt;
 use std::str::FromStr;
@@ -7,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::games::{ranger_poacher_uav, simple};
 use crate::physics::{Control, World};
+use crate::policy::Policy;
 use crate::render::Scene;
 use crate::shaping::{ShapingTerms, ShapingWeights};
 
@@ -20,69 +22,190 @@ impl fmt::Display for AgentId {
     }
 }
 
-/// The games this crate knows.
-// Deserialized through `FromStr` (below), so a parameter file's unknown game gets the
-// same message as a command-line flag's, instead of serde's "unknown variant".
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum GameName {
+/// Everything the rest of the workspace knows about one game, declared once, in the
+/// game's own module (`games/<game>.rs`), and found through [`GameName::spec`]: the name,
+/// the agents, the observation sizes, the training defaults and the constructors.
+#[derive(Debug)]
+pub struct GameSpec {
+    /// The name users type and files carry (`simple`, `ranger_poacher_uav`).
+    pub name: &'static str,
+    /// The agents' names in id order, as users type them and as the ROS 2 graph's
+    /// namespaces (`agent_0`; `poacher`, `ranger`, `uav`).
+    pub agent_names: &'static [&'static str],
+    /// The same names in the original code's spelling (`agent 0`, with a space): the
+    /// world's bodies, the policy file's tensors and the messages carry these.
+    pub original_names: &'static [&'static str],
+    /// Each agent's observation length (the network input), in id order.
+    pub obs_dims: &'static [usize],
+    /// Agents, from id 0, of the adversary team (the poacher): the default of the
+    /// training parameter `num_adversaries`.
+    pub num_adversaries: usize,
+    /// Per agent: `Some(k)` if its original reward is always agent `k`'s (the UAV gets
+    /// the ranger's), so one curve speaks for both.
+    pub same_reward_as: &'static [Option<usize>],
+    /// Whether an episode can end before its time limit (a catch, a capture); if not,
+    /// every episode times out and reports leave out how episodes ended.
+    pub ends_early: bool,
+    /// The original's training defaults.
+    pub defaults: TrainingDefaults,
+    /// A fresh game, not yet reset.
+    pub build: fn() -> Box<dyn Game>,
+    /// The scripted baseline of an agent.
+    pub scripted: fn(AgentId) -> Box<dyn Policy>,
+}
+
+/// A game's defaults of the training parameters that differ between games.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TrainingDefaults {
+    /// Episodes to train.
+    pub episodes: u64,
+    /// Time limit of an episode in steps.
+    pub max_episode_len: u32,
+    /// Episodes per learning-curve block and checkpoint.
+    pub save_rate: usize,
+}
+
+impl GameSpec {
+    /// Number of agents.
+    pub fn n_agents(&self) -> usize {
+        self.agent_names.len()
+    }
+
+    /// Agent `i`'s column stem in CSV files: its name without underscores (`agent0`;
+    /// `poacher`).
+    pub fn csv_key(&self, i: usize) -> String {
+        self.agent_names[i].replace('_', "")
+    }
+}
+
+/// A game's structured observation, the type its [`Observation`] variant holds.
+pub trait GameObservation {
+    /// Length of the encoded vector.
+    fn encoded_len(&self) -> usize;
+    /// Writes the network input into `out`, exactly the original's observation vector.
+    ///
+    /// # Panics
+    /// If `out.len()` differs from [`GameObservation::encoded_len`].
+    fn encode(&self, out: &mut [f64]);
+}
+
+/// Defines [`GameName`] (with [`GameName::ALL`] and [`GameName::spec`]) and
+/// [`Observation`] from the registry's lines, so that they cannot disagree.
+macro_rules! registry {
+    ($($(#[$doc:meta])* $game:ident($obs:ty) => $spec:path,)+) => {
+        /// The games this crate knows.
+        // Deserialized through `FromStr` (below), so a parameter file's unknown game gets
+        // the same message as a command-line flag's, instead of serde's "unknown variant".
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+        pub enum GameName {
+            $($(#[$doc])* $game,)+
+        }
+
+        impl GameName {
+            /// Every known game, in registry order.
+            pub const ALL: [GameName; [$(GameName::$game),+].len()] = [$(GameName::$game),+];
+
+            /// This game's facts, as its module declares them.
+            pub fn spec(self) -> &'static GameSpec {
+                match self {
+                    $(GameName::$game => &$spec,)+
+                }
+            }
+        }
+
+        /// What one agent perceives, in its game's structured form;
+        /// [`Observation::encode`] is the network input.
+        // Boxing the larger variant would allocate on every observation in the step loop.
+        #[allow(clippy::large_enum_variant)]
+        #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+        pub enum Observation {
+            $(
+                #[doc = concat!("An agent's observation in [`GameName::", stringify!($game), "`].")]
+                $game($obs),
+            )+
+        }
+
+        impl Observation {
+            /// The game this observation is of.
+            pub fn game(&self) -> GameName {
+                match self {
+                    $(Observation::$game(_) => GameName::$game,)+
+                }
+            }
+
+            /// Length of the encoded vector.
+            pub fn len(&self) -> usize {
+                match self {
+                    $(Observation::$game(o) => o.encoded_len(),)+
+                }
+            }
+
+            /// Writes the network input into `out`, exactly the original's observation vector.
+            ///
+            /// # Panics
+            /// If `out.len()` differs from [`Observation::len`].
+            pub fn encode(&self, out: &mut [f64]) {
+                match self {
+                    $(Observation::$game(o) => o.encode(out),)+
+                }
+            }
+        }
+    };
+}
+
+// The registry: one line per game. Adding a game is a module in `games/` (its `Game`, its
+// observation type and its `SPEC`) and a line here.
+registry! {
     /// One agent walks to one landmark.
-    Simple,
+    Simple(simple::SimpleObservation) => simple::SPEC,
     /// A poacher, a ranger and a UAV around eight animals.
-    RangerPoacherUav,
+    RangerPoacherUav(ranger_poacher_uav::RpuObservation) => ranger_poacher_uav::SPEC,
 }
 
 impl GameName {
-    /// Every known game.
-    pub const ALL: [GameName; 2] = [GameName::Simple, GameName::RangerPoacherUav];
+    /// The game a command or node plays when none is named.
+    pub const DEFAULT: GameName = GameName::RangerPoacherUav;
 
     /// The name users type (`simple`, `ranger_poacher_uav`).
     pub fn as_str(self) -> &'static str {
-        match self {
-            GameName::Simple => "simple",
-            GameName::RangerPoacherUav => "ranger_poacher_uav",
-        }
+        self.spec().name
     }
 
     /// A fresh game of this kind, not yet reset.
     pub fn build(self) -> Box<dyn Game> {
-        match self {
-            GameName::Simple => Box::new(simple::Simple::new()),
-            GameName::RangerPoacherUav => Box::new(ranger_poacher_uav::RangerPoacherUav::new()),
-        }
+        (self.spec().build)()
     }
 
     /// The number of agents and each one's observation length, without building the game.
     pub fn obs_dims(self) -> &'static [usize] {
-        match self {
-            GameName::Simple => &[simple::OBS_DIM],
-            GameName::RangerPoacherUav => &[ranger_poacher_uav::OBS_DIM; 3],
-        }
+        self.spec().obs_dims
     }
 
     /// The agents' names in id order, as users type them and as the ROS 2 graph's
     /// namespaces: `agent_0` in `simple`; `poacher`, `ranger`, `uav`.
     pub fn agent_names(self) -> &'static [&'static str] {
-        match self {
-            GameName::Simple => &["agent_0"],
-            GameName::RangerPoacherUav => &["poacher", "ranger", "uav"],
-        }
+        self.spec().agent_names
     }
 
     /// The agent `name` names: one of [`GameName::agent_names`], the original code's
-    /// spelling with a space (`agent 0`, which policy files and messages still carry), or
-    /// the id (`0`).
+    /// spelling (`agent 0`, which policy files and messages still carry), or the id (`0`).
     pub fn agent(self, name: &str) -> Result<AgentId, UnknownAgent> {
-        let names = self.agent_names();
-        names
-            .iter()
-            .position(|n| *n == name || n.replace('_', " ") == name)
-            .or_else(|| name.parse::<usize>().ok().filter(|&i| i < names.len()))
+        let spec = self.spec();
+        (0..spec.n_agents())
+            .position(|i| spec.agent_names[i] == name || spec.original_names[i] == name)
+            .or_else(|| name.parse::<usize>().ok().filter(|&i| i < spec.n_agents()))
             .map(AgentId)
             .ok_or_else(|| UnknownAgent {
                 given: name.to_string(),
                 game: self,
             })
+    }
+}
+
+impl Serialize for GameName {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        // What serde's derive writes for a unit variant, named as the spec names it.
+        s.serialize_unit_variant("GameName", *self as u32, self.as_str())
     }
 }
 
@@ -164,40 +287,10 @@ pub struct StepReport {
     pub event: Option<StepEvent>,
 }
 
-/// What one agent perceives, in structured form; [`Observation::encode`] is the network input.
-// Boxing the larger variant would allocate on every observation in the step loop.
-#[allow(clippy::large_enum_variant)]
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub enum Observation {
-    /// `simple`: own velocity and where the landmark is.
-    Simple(simple::SimpleObservation),
-    /// `ranger_poacher_uav`: own state, the others where seen, the animals.
-    RangerPoacherUav(ranger_poacher_uav::RpuObservation),
-}
-
 impl Observation {
-    /// Length of the encoded vector.
-    pub fn len(&self) -> usize {
-        match self {
-            Observation::Simple(_) => simple::OBS_DIM,
-            Observation::RangerPoacherUav(_) => ranger_poacher_uav::OBS_DIM,
-        }
-    }
-
     /// Always false: every observation has values (keeps clippy's `len` rule happy).
     pub fn is_empty(&self) -> bool {
         false
-    }
-
-    /// Writes the network input into `out`, exactly the original's observation vector.
-    ///
-    /// # Panics
-    /// If `out.len()` differs from [`Observation::len`].
-    pub fn encode(&self, out: &mut [f64]) {
-        match self {
-            Observation::Simple(o) => o.encode(out),
-            Observation::RangerPoacherUav(o) => o.encode(out),
-        }
     }
 
     /// The encoded vector as a new `Vec` (for callers outside the hot loop).
@@ -238,6 +331,11 @@ pub trait Game: Send {
     fn scene(&self) -> Scene;
     /// The shaped-reward terms of the current state, for games that define a shaped reward.
     fn shaping_terms(&self, _weights: &ShapingWeights) -> Option<ShapingTerms> {
+        None
+    }
+    /// The game's figure of merit at the end of an episode, for games that have one
+    /// (`simple`: the agent's distance to the landmark).
+    fn final_distance(&self) -> Option<f64> {
         None
     }
 }
@@ -299,14 +397,107 @@ mod tests {
             err,
             "unknown agent '3' in ranger_poacher_uav; agents: poacher, ranger, uav (or the id, 0 to 2)"
         );
-        // The names are the world's own bodies', spaces made underscores for ROS.
+    }
+
+    #[test]
+    fn every_spec_agrees_with_its_game() {
         for g in GameName::ALL {
-            let game = g.build();
-            let bodies: Vec<String> = game.world().bodies[..game.n_agents()]
+            let spec = g.spec();
+            let n = spec.n_agents();
+            assert_eq!(spec.name, g.as_str());
+            assert_eq!(spec.original_names.len(), n, "{g}");
+            assert_eq!(spec.obs_dims.len(), n, "{g}");
+            assert_eq!(spec.same_reward_as.len(), n, "{g}");
+            assert!(spec.num_adversaries <= n, "{g}");
+            assert!(
+                spec.same_reward_as
+                    .iter()
+                    .enumerate()
+                    .all(|(i, k)| k.is_none_or(|k| k < i)),
+                "{g}: an agent shares an earlier agent's reward"
+            );
+            let d = spec.defaults;
+            assert!(
+                d.episodes > 0 && d.max_episode_len > 0 && d.save_rate > 0,
+                "{g}"
+            );
+            // The names are the world's own bodies', spaces made underscores for ROS.
+            let mut game = g.build();
+            assert_eq!(game.name(), g);
+            assert_eq!(game.n_agents(), n, "{g}");
+            let bodies: Vec<&str> = game.world().bodies[..n]
                 .iter()
-                .map(|b| b.name.replace(' ', "_"))
+                .map(|b| b.name.as_str())
                 .collect();
-            assert_eq!(bodies, g.agent_names(), "{g}");
+            assert_eq!(bodies, spec.original_names, "{g}");
+            for (name, original) in spec.agent_names.iter().zip(spec.original_names) {
+                assert_eq!(*name, original.replace(' ', "_"), "{g}");
+            }
+            // CSV columns stay distinct.
+            let keys: std::collections::BTreeSet<String> =
+                (0..n).map(|i| spec.csv_key(i)).collect();
+            assert_eq!(keys.len(), n, "{g}");
+            // The observation sizes are what the game observes.
+            let mut draws = (1..).map(|k| f64::from(k) * 0.618 % 1.0);
+            game.reset(&mut || draws.next().unwrap_or(0.5));
+            for (i, &dim) in spec.obs_dims.iter().enumerate() {
+                let obs = game.observation(AgentId(i));
+                assert_eq!(obs.game(), g);
+                assert_eq!(obs.len(), dim, "{g} agent {i}");
+            }
         }
+        assert_eq!(GameName::Simple.spec().csv_key(0), "agent0");
+        assert_eq!(GameName::RangerPoacherUav.spec().csv_key(2), "uav");
+    }
+
+    #[test]
+    fn agents_said_to_share_a_reward_get_it_and_only_games_that_end_early_do() {
+        use crate::policy::BuiltinPolicy;
+        for g in GameName::ALL {
+            let spec = g.spec();
+            let n = spec.n_agents();
+            let mut env = crate::Env::new(g, 3, spec.defaults.max_episode_len);
+            let mut policies: Vec<_> = (0..n)
+                .map(|i| BuiltinPolicy::Scripted.build(g, AgentId(i), 0))
+                .collect();
+            let mut early = 0;
+            for _ in 0..3000 {
+                let u: Vec<Control> = (0..n)
+                    .map(|i| policies[i].act(&env.game().observation(AgentId(i))))
+                    .collect();
+                let r = env.step(&u);
+                for (i, k) in spec.same_reward_as.iter().enumerate() {
+                    if let Some(k) = *k {
+                        assert_eq!(r.rewards[i], r.rewards[k], "{g}: agent {i} and {k}");
+                    }
+                }
+                early += usize::from(r.done);
+                if r.episode_over {
+                    env.reset();
+                }
+            }
+            assert_eq!(
+                early > 0,
+                spec.ends_early,
+                "{g}: {early} episodes ended early"
+            );
+        }
+    }
+
+    #[test]
+    fn games_serialize_as_their_derive_did() {
+        // Unit variants, so every format (JSON, YAML, pickle) writes what it wrote before.
+        assert_eq!(
+            serde_json::to_string(&GameName::Simple).unwrap(),
+            "\"simple\""
+        );
+        assert_eq!(
+            serde_json::to_string(&GameName::RangerPoacherUav).unwrap(),
+            "\"ranger_poacher_uav\""
+        );
+        assert_eq!(
+            GameName::ALL,
+            [GameName::Simple, GameName::RangerPoacherUav]
+        );
     }
 }

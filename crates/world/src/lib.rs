@@ -2,13 +2,14 @@
 //! `ranger_poacher_uav`, matching the original Python code step for step.
 //!
 //! Pure: no ROS, no learning. [`physics`] moves discs; [`game`] defines what a game is and
-//! chooses one by name; [`games`] holds the scenarios; [`episode`] runs seeded episodes and
-//! reports their outcomes; [`policy`] holds scripted and random baselines; [`render`] draws
-//! frames and GIFs without a display.
+//! holds the registry of games, each declared once by its module; [`games`] holds the
+//! scenarios; [`episode`] runs seeded episodes and reports their outcomes; [`policy`] holds
+//! scripted and random baselines; [`render`] draws frames and GIFs without a display.
 
 pub mod episode;
 pub mod game;
 pub mod games;
+mod param_types;
 pub mod physics;
 pub mod play;
 pub mod policy;
@@ -17,6 +18,7 @@ pub mod shaping;
 
 pub use episode::{Ending, EndingCounts, Env, EpisodeOutcome, NoShaping, StepResult};
 pub use game::{
-    AgentId, Game, GameName, Observation, StepEvent, StepReport, UnknownAgent, UnknownGame,
+    AgentId, Game, GameName, GameObservation, GameSpec, Observation, StepEvent, StepReport,
+    TrainingDefaults, UnknownAgent, UnknownGame,
 };
 pub use physics::{Body, Control, PhysicsParams, Vec2, World};

@@ -10,7 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::game::{AgentId, GameName, Observation};
-use crate::games::ranger_poacher_uav::{N_ANIMALS, POACHER, RANGER, RpuObservation, UAV};
+use crate::games::ranger_poacher_uav::{N_ANIMALS, RpuObservation};
 use crate::physics::{Control, Vec2};
 
 /// Something that turns an observation into a control.
@@ -40,7 +40,7 @@ impl Policy for ScriptedSeeker {
     fn act(&mut self, obs: &Observation) -> Control {
         match obs {
             Observation::Simple(o) => steer_with(o.pos, o.vel, o.landmark, 4.0, 2.0),
-            Observation::RangerPoacherUav(_) => Control::ZERO,
+            _ => Control::ZERO,
         }
     }
 }
@@ -48,7 +48,7 @@ impl Policy for ScriptedSeeker {
 fn rpu(obs: &Observation) -> Option<&RpuObservation> {
     match obs {
         Observation::RangerPoacherUav(o) => Some(o),
-        Observation::Simple(_) => None,
+        _ => None,
     }
 }
 
@@ -219,16 +219,10 @@ impl BuiltinPolicy {
             .unwrap_or("scripted")
     }
 
-    /// This built-in for `agent` of `game` (scripted needs to know the game and the role).
+    /// This built-in for `agent` of `game` (scripted: the game's baseline for the role).
     pub fn build(self, game: GameName, agent: AgentId, seed: u64) -> Box<dyn Policy> {
         match self {
-            BuiltinPolicy::Scripted => match (game, agent) {
-                (GameName::Simple, _) => Box::new(ScriptedSeeker),
-                (_, POACHER) => Box::new(ScriptedPoacher),
-                (_, RANGER) => Box::new(ScriptedRanger::default()),
-                (_, UAV) => Box::new(ScriptedUav::default()),
-                _ => Box::new(IdlePolicy),
-            },
+            BuiltinPolicy::Scripted => (game.spec().scripted)(agent),
             BuiltinPolicy::Random => Box::new(RandomPolicy::new(seed)),
             BuiltinPolicy::Idle => Box::new(IdlePolicy),
         }
@@ -267,7 +261,7 @@ mod tests {
     use super::*;
     use crate::episode::{Ending, Env};
     use crate::game::Game;
-    use crate::games::ranger_poacher_uav::{CAPTURE_STEPS, RangerPoacherUav};
+    use crate::games::ranger_poacher_uav::{CAPTURE_STEPS, POACHER, RANGER, RangerPoacherUav};
 
     fn play(
         game: &mut RangerPoacherUav,

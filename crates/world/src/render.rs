@@ -757,6 +757,15 @@ mod tests {
         [c.red(), c.green(), c.blue()]
     }
 
+    /// The default camera's frame of `discs` alone (no status bar).
+    fn frame_of(discs: Vec<Disc>) -> Pixmap {
+        let scene = Scene {
+            discs,
+            status: None,
+        };
+        render_frame(&scene, &Camera::default()).expect("frame")
+    }
+
     fn scratch_dir(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("maddpg-render-{}-{name}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
@@ -784,11 +793,7 @@ mod tests {
 
     #[test]
     fn agents_are_half_transparent() {
-        let scene = Scene {
-            discs: vec![Disc::agent([0.0, 0.0], 0.1, [0.0, 0.0, 1.0])],
-            status: None,
-        };
-        let frame = render_frame(&scene, &Camera::default()).expect("frame");
+        let frame = frame_of(vec![Disc::agent([0.0, 0.0], 0.1, [0.0, 0.0, 1.0])]);
         let [r, g, b] = rgb(&frame, 350, 350);
         assert!(
             (120..=135).contains(&r) && (120..=135).contains(&g) && b == 255,
@@ -798,11 +803,7 @@ mod tests {
 
     #[test]
     fn sight_circle_is_outlined_at_its_radius_only() {
-        let scene = Scene {
-            discs: vec![Disc::agent([0.0, 0.0], 0.05, RANGER).with_sight(0.3)],
-            status: None,
-        };
-        let frame = render_frame(&scene, &Camera::default()).expect("frame");
+        let frame = frame_of(vec![Disc::agent([0.0, 0.0], 0.05, RANGER).with_sight(0.3)]);
         // 0.3 world units is 105 px from the centre (350, 350).
         for (x, y) in [(455, 350), (245, 350), (350, 245), (350, 455)] {
             let [r, g, b] = rgb(&frame, x, y);
@@ -817,11 +818,9 @@ mod tests {
 
     #[test]
     fn capture_progress_arc_runs_clockwise_from_the_top() {
-        let scene = Scene {
-            discs: vec![Disc::landmark([0.0, 0.0], 0.06, ANIMAL).with_progress(0.6)],
-            status: None,
-        };
-        let frame = render_frame(&scene, &Camera::default()).expect("frame");
+        let frame = frame_of(vec![
+            Disc::landmark([0.0, 0.0], 0.06, ANIMAL).with_progress(0.6),
+        ]);
         // The disc is 21 px; the ring spans about 22 to 29 px out.
         let ring = 27;
         let strong_red = |[r, g, b]: [u8; 3]| r > 180 && g < 80 && b < 80;

@@ -48,8 +48,33 @@ fn vec2(v: &Value) -> Vec2 {
     Vec2::new(f(&v[0]), f(&v[1]))
 }
 
+/// The recorded list `v`, each item read by `item`.
+fn list<T>(v: &Value, item: impl Fn(&Value) -> T) -> Vec<T> {
+    v.as_array().expect("array").iter().map(item).collect()
+}
+
 fn floats(v: &Value) -> Vec<f64> {
-    v.as_array().expect("array").iter().map(f).collect()
+    list(v, f)
+}
+
+fn bools(v: &Value) -> Vec<bool> {
+    list(v, |b| b.as_bool().unwrap())
+}
+
+/// The capture counters (`landmark_poacher_collision_time`) of a recorded state.
+fn counters(state: &Value) -> Vec<u32> {
+    list(&state["landmark_poacher_collision_time"], |c| {
+        c.as_u64().unwrap() as u32
+    })
+}
+
+/// A recorded state's bodies in the world's order: the agents, then the landmarks.
+fn recorded_bodies(state: &Value) -> impl Iterator<Item = &Value> {
+    state["agents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .chain(state["landmarks"].as_array().unwrap())
 }
 
 fn close(what: &str, got: f64, want: f64) {
@@ -61,11 +86,7 @@ fn close(what: &str, got: f64, want: f64) {
 }
 
 fn apply_bodies(world: &mut maddpg_world::World, state: &Value) {
-    let recorded = state["agents"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .chain(state["landmarks"].as_array().unwrap());
+    let recorded = recorded_bodies(state);
     let n = world.bodies.len();
     let mut count = 0;
     for (body, rec) in world.bodies.iter_mut().zip(recorded) {
@@ -78,11 +99,7 @@ fn apply_bodies(world: &mut maddpg_world::World, state: &Value) {
 }
 
 fn check_bodies(case: &str, world: &maddpg_world::World, state: &Value) {
-    let recorded = state["agents"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .chain(state["landmarks"].as_array().unwrap());
+    let recorded = recorded_bodies(state);
     for (body, rec) in world.bodies.iter().zip(recorded) {
         let (p, v) = (vec2(&rec["p_pos"]), vec2(&rec["p_vel"]));
         for k in 0..2 {
@@ -119,20 +136,16 @@ fn check_obs(case: &str, game: &dyn Game, obs: &Value) {
 }
 
 fn check_progress(case: &str, game: &RangerPoacherUav, state: &Value) {
-    let counters: Vec<u32> = state["landmark_poacher_collision_time"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_u64().unwrap() as u32)
-        .collect();
-    assert_eq!(counters, game.capture_steps, "{case}: capture counters");
-    let caught: Vec<bool> = state["landmark_caught"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_bool().unwrap())
-        .collect();
-    assert_eq!(caught, game.captured, "{case}: animals captured");
+    assert_eq!(
+        counters(state),
+        game.capture_steps,
+        "{case}: capture counters"
+    );
+    assert_eq!(
+        bools(&state["landmark_caught"]),
+        game.captured,
+        "{case}: animals captured"
+    );
     assert_eq!(
         state["poacher_caught_flag"].as_bool(),
         Some(game.poacher_caught),
@@ -175,15 +188,9 @@ fn replay(path: &Path) -> usize {
     let initial = &data["initial"];
     apply_bodies(replay.game().world_mut(), initial);
     if let Replay::Rpu(g) = &mut replay {
-        let c: Vec<u32> = initial["landmark_poacher_collision_time"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_u64().unwrap() as u32)
-            .collect();
-        let mut counters = [0u32; N_ANIMALS];
-        counters.copy_from_slice(&c);
-        g.set_progress(counters, initial["poacher_caught_flag"].as_bool().unwrap());
+        let mut c = [0u32; N_ANIMALS];
+        c.copy_from_slice(&counters(initial));
+        g.set_progress(c, initial["poacher_caught_flag"].as_bool().unwrap());
         check_progress(&format!("{case} initial"), g, initial);
     }
     check_obs(&format!("{case} initial"), replay.game(), &initial["obs"]);
@@ -195,15 +202,9 @@ fn replay(path: &Path) -> usize {
     for step in steps {
         let t = step["t"].as_u64().unwrap();
         let at = format!("{case} t={t}");
-        let controls: Vec<Control> = step["action"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|a| {
-                let a = floats(a);
-                Control::from_movement(&a.try_into().expect("5-vector action"))
-            })
-            .collect();
+        let controls: Vec<Control> = list(&step["action"], |a| {
+            Control::from_movement(&floats(a).try_into().expect("5-vector action"))
+        });
         let game = replay.game();
         for (i, (u, want)) in controls
             .iter()
@@ -219,13 +220,7 @@ fn replay(path: &Path) -> usize {
         check_bodies(&at, game.world(), step);
         check_obs(&at, game, &step["obs"]);
         assert_eq!(rewards, floats(&step["reward"]), "{at}: rewards");
-        let done: Vec<bool> = step["done"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_bool().unwrap())
-            .collect();
-        assert_eq!(done, vec![report.done; n], "{at}: done");
+        assert_eq!(bools(&step["done"]), vec![report.done; n], "{at}: done");
         if let Replay::Rpu(g) = &replay {
             check_progress(&at, g, step);
         }

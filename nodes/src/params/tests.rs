@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use maddpg_learn::settings::TrainParams;
+use maddpg_params::Params;
 use maddpg_world::GameName;
 
 /// A file in the temp directory, removed on drop.
@@ -742,9 +743,9 @@ fn read_only_parameters_take_overrides_at_startup() {
 // ---- the trainer's parameters from TrainParams ----
 
 fn trainer_table() -> ParamTable {
-    let defaults = serde_json::to_value(TrainParams::for_game(GameName::RangerPoacherUav)).unwrap();
     let mut t = ParamTable::new();
-    t.declare_json_defaults(&defaults).unwrap();
+    t.declare_specs(&TrainParams::specs(GameName::RangerPoacherUav))
+        .unwrap();
     t
 }
 
@@ -755,7 +756,7 @@ fn shipped(name: &str) -> String {
 #[test]
 fn shipped_trainer_yaml_loads_for_the_trainer_node() {
     let mut t = trainer_table();
-    let declared: Vec<String> = TrainParams::names();
+    let declared = TrainParams::names();
     for n in &declared {
         assert!(t.has(n), "{n} declared");
     }
@@ -767,7 +768,7 @@ fn shipped_trainer_yaml_loads_for_the_trainer_node() {
         "/",
     )
     .unwrap();
-    let back: TrainParams = serde_json::from_value(t.to_json_of(&declared)).unwrap();
+    let back: TrainParams = t.read().unwrap();
     assert_eq!(back, TrainParams::for_game(GameName::RangerPoacherUav));
     assert_eq!(t.get_double("lr"), Some(0.01));
     assert_eq!(t.get_string("scenario"), Some("ranger_poacher_uav"));
@@ -798,7 +799,7 @@ fn shipped_trainer_yaml_loads_for_the_trainer_node() {
         "/",
     )
     .unwrap();
-    let back: TrainParams = serde_json::from_value(t.to_json_of(&declared)).unwrap();
+    let back: TrainParams = t.read().unwrap();
     assert_eq!(
         (back.lr, back.hidden.clone(), back.seed),
         (1.0, vec![32, 32], 9)
@@ -835,8 +836,7 @@ fn every_shipped_trainer_file_loads() {
             "/",
         )
         .unwrap_or_else(|e| panic!("{name}: {e}"));
-        let _: TrainParams = serde_json::from_value(t.to_json_of(&TrainParams::names()))
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let _: TrainParams = t.read().unwrap_or_else(|e| panic!("{name}: {e}"));
     }
 }
 

@@ -155,10 +155,10 @@ impl Accumulator {
             self.start = [nearest, ranger_dist];
             return;
         }
-        let seen = match game.observation(RANGER) {
-            Observation::RangerPoacherUav(o) => o.poacher().is_some(),
-            Observation::Simple(_) => false,
-        };
+        let seen = matches!(
+            game.observation(RANGER),
+            Observation::RangerPoacherUav(o) if o.poacher().is_some()
+        );
         // The capture counters are public knowledge: every observation carries them.
         if let Observation::RangerPoacherUav(o) = game.observation(POACHER) {
             let held = o.capture_steps.iter().copied().max().unwrap_or(0);

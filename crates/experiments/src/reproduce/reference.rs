@@ -123,20 +123,34 @@ pub fn original_over_ours(
     Some((theirs / theirs_episodes as f64) / (ours_seconds / ours_episodes as f64))
 }
 
-/// The assignment's figure for the final reward of each agent ("about -6"; "[-0.06, 0.06, 0.06]").
+/// The assignment's figures for the games it sets: each agent's final reward ("about -6";
+/// "[-0.06, 0.06, 0.06]") and the training time, as it states them.
+static ASSIGNMENT: [(GameName, &[f64], &str); 2] = [
+    (
+        GameName::Simple,
+        &[-6.0],
+        "10-15 s per 1000 episodes (50-75 s for 5000)",
+    ),
+    (
+        GameName::RangerPoacherUav,
+        &[-0.06, 0.06, 0.06],
+        "60-100 s per 500 episodes (360-600 s for 3000)",
+    ),
+];
+
+fn assignment(game: GameName) -> Option<&'static (GameName, &'static [f64], &'static str)> {
+    ASSIGNMENT.iter().find(|(g, _, _)| *g == game)
+}
+
+/// The assignment's figure for the final reward of each agent (empty for a game it does
+/// not set).
 pub fn assignment_final(game: GameName) -> Vec<f64> {
-    match game {
-        GameName::Simple => vec![-6.0],
-        GameName::RangerPoacherUav => vec![-0.06, 0.06, 0.06],
-    }
+    assignment(game).map_or_else(Vec::new, |(_, finals, _)| finals.to_vec())
 }
 
 /// The assignment's training time, as it states it.
-pub fn assignment_time(game: GameName) -> &'static str {
-    match game {
-        GameName::Simple => "10-15 s per 1000 episodes (50-75 s for 5000)",
-        GameName::RangerPoacherUav => "60-100 s per 500 episodes (360-600 s for 3000)",
-    }
+pub fn assignment_time(game: GameName) -> Option<&'static str> {
+    assignment(game).map(|(_, _, time)| *time)
 }
 
 #[cfg(test)]

@@ -12,7 +12,6 @@ use super::measure::{Measured, Metric};
 use super::reference::{self, ORIGINAL_CURVES_SOURCE};
 use super::{CrossCell, ExperimentId, ExperimentResult, Reproduction, SeedCurve, Side};
 use crate::eval::Estimate;
-use maddpg_learn::run::agent_names;
 
 /// The section headings, in order (the end-to-end test checks them).
 pub const SECTIONS: [&str; 9] = [
@@ -264,7 +263,7 @@ fn change(curve: &SeedCurve, agent: usize) -> Option<([f64; 3], [f64; 3], Cmp)> 
 }
 
 fn trained_curve_note(s: &mut String, e: &ExperimentResult, tc: &SeedCurve) {
-    let names = agent_names(e.experiment.params.scenario);
+    let names = e.experiment.params.scenario.agent_names();
     let (Some((e0, _)), Some((e1, _))) = (tc.first(), tc.last()) else {
         return;
     };
@@ -304,7 +303,7 @@ fn finals(s: &mut String, r: &Reproduction) {
         let Some(f) = e.final_rewards() else { continue };
         let orig = e.reference.last();
         let assign = reference::assignment_final(game);
-        for (i, n) in agent_names(game).iter().enumerate() {
+        for (i, n) in game.agent_names().iter().enumerate() {
             let o = orig
                 .and_then(|b| b.agents.get(i))
                 .map_or("—".to_string(), |v| f3(*v));
@@ -333,15 +332,13 @@ fn finals(s: &mut String, r: &Reproduction) {
         };
         let game = e.experiment.params.scenario;
         // The UAV's reward is the ranger's, so the ranger speaks for the team.
-        let agents: &[usize] = match game {
-            GameName::Simple => &[0],
-            GameName::RangerPoacherUav => &[0, 1],
-        };
+        let spec = game.spec();
+        let agents = (0..spec.n_agents()).filter(|&i| spec.same_reward_as[i].is_none());
         let mut parts = Vec::new();
-        for &i in agents {
+        for i in agents {
             let Some(&ov) = o.agents.get(i) else { continue };
             let v = f[i];
-            let name = agent_names(game)[i];
+            let name = game.agent_names()[i];
             let rel = if ov >= v[1] && ov <= v[2] {
                 "inside the spread of the seeds"
             } else if ov < v[1] {
@@ -406,7 +403,7 @@ fn times(s: &mut String, r: &Reproduction) {
             lo,
             hi,
             orig,
-            reference::assignment_time(game)
+            reference::assignment_time(game).unwrap_or("—")
         );
     }
     let train: f64 = r.experiments.iter().map(|e| e.wall_seconds).sum();
@@ -418,11 +415,9 @@ fn times(s: &mut String, r: &Reproduction) {
     );
 }
 
-fn cell_str(c: Option<&CrossCell>, f: impl Fn(&Measured) -> Estimate) -> String {
-    c.map_or("—".into(), |c| f(&c.pooled).to_string())
-}
-
-fn matrix(s: &mut String, r: &Reproduction, title: &str, f: impl Fn(&Measured) -> Estimate) {
+/// A poacher-by-team table under `title`, each played cell as `f` gives it ("—" where
+/// none was played).
+fn matrix(s: &mut String, r: &Reproduction, title: &str, f: impl Fn(&CrossCell) -> String) {
     let _ = writeln!(s, "{title}\n");
     let _ = writeln!(
         s,
@@ -432,11 +427,16 @@ fn matrix(s: &mut String, r: &Reproduction, title: &str, f: impl Fn(&Measured) -
     for p in Side::ALL {
         let row: Vec<String> = Side::ALL
             .iter()
-            .map(|t| cell_str(r.cell(p, *t), &f))
+            .map(|t| r.cell(p, *t).map_or("—".into(), &f))
             .collect();
         let _ = writeln!(s, "| {} poacher | {} |", p.label(), row.join(" | "));
     }
     s.push('\n');
+}
+
+/// A pooled rate of each played cell, for [`matrix`].
+fn pooled(f: impl Fn(&Measured) -> Estimate) -> impl Fn(&CrossCell) -> String {
+    move |c| f(&c.pooled).to_string()
 }
 
 fn crossplay(s: &mut String, r: &Reproduction) {
@@ -450,38 +450,20 @@ fn crossplay(s: &mut String, r: &Reproduction) {
          the ranger chases a seen poacher and patrols the animals otherwise; the UAV sweeps \
          the animals and then shadows the poacher). Pooled over seeds; rate [95% interval].\n"
     );
-    matrix(s, r, "**Poacher caught** (good for the team):", |m| {
-        m.report.caught
-    });
-    matrix(s, r, "**Animal captured** (good for the poacher):", |m| {
-        m.report.captured
-    });
-    matrix(s, r, "**Time-out**:", |m| m.report.timeout);
-    let _ = writeln!(s, "**Poacher caught, per seed** ({}):\n", {
-        let v: Vec<String> = r.plan.seeds.iter().map(|x| format!("seed {x}")).collect();
-        v.join(" / ")
-    });
-    let _ = writeln!(
-        s,
-        "| poacher \\ ranger+UAV | unshaped team | shaped team | scripted team |"
-    );
-    let _ = writeln!(s, "|---|---|---|---|");
-    for p in Side::ALL {
-        let row: Vec<String> = Side::ALL
+    let title = "**Poacher caught** (good for the team):";
+    matrix(s, r, title, pooled(|m| m.report.caught));
+    let title = "**Animal captured** (good for the poacher):";
+    matrix(s, r, title, pooled(|m| m.report.captured));
+    matrix(s, r, "**Time-out**:", pooled(|m| m.report.timeout));
+    let seeds: Vec<String> = r.plan.seeds.iter().map(|x| format!("seed {x}")).collect();
+    let title = format!("**Poacher caught, per seed** ({}):", seeds.join(" / "));
+    matrix(s, r, &title, |c| {
+        c.per_seed
             .iter()
-            .map(|t| {
-                r.cell(p, *t).map_or("—".into(), |c| {
-                    c.per_seed
-                        .iter()
-                        .map(|(_, m)| f3(m.report.caught.mean))
-                        .collect::<Vec<_>>()
-                        .join(" / ")
-                })
-            })
-            .collect();
-        let _ = writeln!(s, "| {} poacher | {} |", p.label(), row.join(" | "));
-    }
-    s.push('\n');
+            .map(|(_, m)| f3(m.report.caught.mean))
+            .collect::<Vec<_>>()
+            .join(" / ")
+    });
     let _ = writeln!(
         s,
         "**Behaviour** (pooled means; intervals in [crossplay.csv](crossplay.csv)). \
@@ -926,6 +908,14 @@ impl Shift {
         }
     }
 
+    /// [`Shift::of`] for each `(metric, wanted, term)` of `table`.
+    fn all(a: &CrossCell, b: &CrossCell, table: &[(Metric, i8, &str)]) -> Vec<Self> {
+        table
+            .iter()
+            .map(|&(metric, wanted, term)| Self::of(a, b, metric, wanted, term))
+            .collect()
+    }
+
     fn with_shaping(&self) -> bool {
         matches!((self.cmp, self.wanted), (Cmp::Higher, 1) | (Cmp::Lower, -1))
     }
@@ -1000,6 +990,93 @@ fn upper_first(s: &str) -> String {
     }
 }
 
+/// A side of the ranger_poacher_uav game, for the tables that set its shaped policies
+/// against its unshaped ones.
+#[derive(Clone, Copy)]
+enum Role {
+    Team,
+    Poacher,
+}
+
+impl Role {
+    /// Its name, and its opponent's.
+    fn names(self) -> (&'static str, &'static str) {
+        match self {
+            Role::Team => ("team", "poacher"),
+            Role::Poacher => ("poacher", "team"),
+        }
+    }
+
+    /// The names of its good and its bad outcome.
+    fn outcome_names(self) -> (&'static str, &'static str) {
+        match self {
+            Role::Team => ("caught", "captured"),
+            Role::Poacher => ("captured", "caught"),
+        }
+    }
+
+    /// Its good outcome's rate, its bad outcome's and its return in `m`.
+    fn figures(self, m: &Measured) -> (Estimate, Estimate, Estimate) {
+        match self {
+            Role::Team => (m.report.caught, m.report.captured, m.report.returns[1]),
+            Role::Poacher => (m.report.captured, m.report.caught, m.report.returns[0]),
+        }
+    }
+
+    /// Whether `a` is clearly better than `b` for this side.
+    fn verdict(self, a: &Measured, b: &Measured) -> Verdict {
+        match self {
+            Role::Team => team_verdict(a, b),
+            Role::Poacher => poacher_verdict(a, b),
+        }
+    }
+
+    /// The cross-play cells of this side's unshaped and its shaped policies against
+    /// `opponent`, when both were played.
+    fn against(self, r: &Reproduction, opponent: Side) -> Option<(&CrossCell, &CrossCell)> {
+        let cell = |own| match self {
+            Role::Team => r.cell(opponent, own),
+            Role::Poacher => r.cell(own, opponent),
+        };
+        Some((cell(Side::Unshaped)?, cell(Side::Shaped)?))
+    }
+}
+
+/// Writes the table of `role`'s shaped against its unshaped policies, a row for each
+/// opponent both met: each opponent with its verdict and in how many of how many seeds the
+/// shaped side's good outcome is the higher.
+fn shaped_against_unshaped(
+    s: &mut String,
+    r: &Reproduction,
+    role: Role,
+) -> Vec<(Side, Verdict, usize, usize)> {
+    let (who, opp) = role.names();
+    let (good, bad) = role.outcome_names();
+    let _ = writeln!(
+        s,
+        "| {opp} | {good}: unshaped {who} | {good}: shaped {who} | {bad}: unshaped {who} | \
+         {bad}: shaped {who} | {who} return: unshaped | {who} return: shaped | seeds | verdict |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    let mut rows = Vec::new();
+    for o in [Side::Scripted, Side::Unshaped, Side::Shaped] {
+        let Some((u, sh)) = role.against(r, o) else {
+            continue;
+        };
+        let v = role.verdict(&sh.pooled, &u.pooled);
+        let (k, n) = seeds_higher(sh, u, |m| role.figures(m).0.mean);
+        let ((ug, ub, ur), (sg, sb, sr)) = (role.figures(&u.pooled), role.figures(&sh.pooled));
+        let _ = writeln!(
+            s,
+            "| {} | {ug} | {sg} | {ub} | {sb} | {ur} | {sr} | {k} of {n} | {} |",
+            side_name(o, opp),
+            verdict_word(v)
+        );
+        rows.push((o, v, k, n));
+    }
+    rows
+}
+
 fn task_3_4(s: &mut String, r: &Reproduction) {
     let _ = writeln!(s, "{}\n", SECTIONS[7]);
     gif_line(s, r, ExperimentId::RpuShaped);
@@ -1018,63 +1095,13 @@ fn task_3_4(s: &mut String, r: &Reproduction) {
          without its bad outcome being clearly more frequent. *Seeds*: in how many training \
          seeds the shaped side's rate of its good outcome is the higher.\n"
     );
-    // The team: shaped against unshaped, against each poacher.
+    // Each side: shaped against unshaped, against each opponent.
     let _ = writeln!(s, "**The team** against each poacher:\n");
-    let _ = writeln!(
-        s,
-        "| poacher | caught: unshaped team | caught: shaped team | captured: unshaped team | captured: shaped team | team return: unshaped | team return: shaped | seeds | verdict |"
-    );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
-    let mut team = Vec::new();
-    let mut team_seeds = Vec::new();
-    for p in [Side::Scripted, Side::Unshaped, Side::Shaped] {
-        let (Some(u), Some(sh)) = (r.cell(p, Side::Unshaped), r.cell(p, Side::Shaped)) else {
-            continue;
-        };
-        let v = team_verdict(&sh.pooled, &u.pooled);
-        let (k, n) = seeds_higher(sh, u, |m| m.report.caught.mean);
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {} | {} | {k} of {n} | {} |",
-            side_name(p, "poacher"),
-            u.pooled.report.caught,
-            sh.pooled.report.caught,
-            u.pooled.report.captured,
-            sh.pooled.report.captured,
-            u.pooled.report.returns[1],
-            sh.pooled.report.returns[1],
-            verdict_word(v)
-        );
-        team.push((p, v));
-        team_seeds.push((p, k, n));
-    }
+    let team_rows = shaped_against_unshaped(s, r, Role::Team);
     let _ = writeln!(s, "\n**The poacher** against each team:\n");
-    let _ = writeln!(
-        s,
-        "| team | captured: unshaped poacher | captured: shaped poacher | caught: unshaped poacher | caught: shaped poacher | poacher return: unshaped | poacher return: shaped | seeds | verdict |"
-    );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
-    let mut poacher = Vec::new();
-    for t in [Side::Scripted, Side::Unshaped, Side::Shaped] {
-        let (Some(u), Some(sh)) = (r.cell(Side::Unshaped, t), r.cell(Side::Shaped, t)) else {
-            continue;
-        };
-        let v = poacher_verdict(&sh.pooled, &u.pooled);
-        let (k, n) = seeds_higher(sh, u, |m| m.report.captured.mean);
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {} | {} | {k} of {n} | {} |",
-            side_name(t, "team"),
-            u.pooled.report.captured,
-            sh.pooled.report.captured,
-            u.pooled.report.caught,
-            sh.pooled.report.caught,
-            u.pooled.report.returns[0],
-            sh.pooled.report.returns[0],
-            verdict_word(v)
-        );
-        poacher.push((t, v));
-    }
+    let poacher_rows = shaped_against_unshaped(s, r, Role::Poacher);
+    let team: Vec<(Side, Verdict)> = team_rows.iter().map(|&(p, v, _, _)| (p, v)).collect();
+    let poacher: Vec<(Side, Verdict)> = poacher_rows.iter().map(|&(t, v, _, _)| (t, v)).collect();
     s.push('\n');
 
     // The learning curves, which mix both sides' learning.
@@ -1085,7 +1112,7 @@ fn task_3_4(s: &mut String, r: &Reproduction) {
             .and_then(|e| e.final_rewards()),
     );
     if let (Some(fu), Some(fs)) = finals {
-        let names = agent_names(GameName::RangerPoacherUav);
+        let names = GameName::RangerPoacherUav.agent_names();
         let mut parts = Vec::new();
         for i in [0, 1] {
             let (a, b) = (fs[i], fu[i]);
@@ -1119,7 +1146,7 @@ fn task_3_4(s: &mut String, r: &Reproduction) {
     let scripted_clear = team
         .iter()
         .any(|(p, v)| *p == Side::Scripted && *v != Verdict::Unclear);
-    if let Some((_, k, n)) = team_seeds.iter().find(|(p, _, _)| *p == Side::Scripted)
+    if let Some((_, _, k, n)) = team_rows.iter().find(|(p, _, _, _)| *p == Side::Scripted)
         && scripted_clear
     {
         let _ = write!(
@@ -1134,23 +1161,22 @@ fn task_3_4(s: &mut String, r: &Reproduction) {
 
     // Why: what the shaped policies do differently, against the same scripted opponent.
     let _ = writeln!(s, "**Why, as far as the data show.**\n");
-    if let (Some(u), Some(sh)) = (
-        r.cell(Side::Scripted, Side::Unshaped),
-        r.cell(Side::Scripted, Side::Shaped),
-    ) {
-        let shifts = [
-            Shift::of(
-                sh,
-                u,
-                Metric::TeamSees,
-                1,
-                "the UAV's in-sight bonus and the potentials' jump on spotting the poacher",
-            ),
-            Shift::of(sh, u, Metric::RangerPoacher, -1, "the ranger's potential"),
-            Shift::of(sh, u, Metric::UavPoacher, -1, "the UAV's potential"),
-            Shift::of(sh, u, Metric::RangerOutside, -1, "the out-of-field penalty"),
-            Shift::of(sh, u, Metric::UavOutside, -1, "the out-of-field penalty"),
-        ];
+    if let Some((u, sh)) = Role::Team.against(r, Side::Scripted) {
+        let shifts = Shift::all(
+            sh,
+            u,
+            &[
+                (
+                    Metric::TeamSees,
+                    1,
+                    "the UAV's in-sight bonus and the potentials' jump on spotting the poacher",
+                ),
+                (Metric::RangerPoacher, -1, "the ranger's potential"),
+                (Metric::UavPoacher, -1, "the UAV's potential"),
+                (Metric::RangerOutside, -1, "the out-of-field penalty"),
+                (Metric::UavOutside, -1, "the out-of-field penalty"),
+            ],
+        );
         let _ = writeln!(s, "The teams against the scripted poacher:\n");
         for x in &shifts {
             let _ = writeln!(s, "- {}.", x.line);
@@ -1205,44 +1231,26 @@ fn task_3_4(s: &mut String, r: &Reproduction) {
         }
         s.push_str("\n\n");
     }
-    if let (Some(u), Some(sh)) = (
-        r.cell(Side::Unshaped, Side::Scripted),
-        r.cell(Side::Shaped, Side::Scripted),
-    ) {
-        let shifts = [
-            Shift::of(
-                sh,
-                u,
-                Metric::PoacherAnimal,
-                -1,
-                "the poacher's distance potential",
-            ),
-            Shift::of(
-                sh,
-                u,
-                Metric::PoacherOnAnimal,
-                1,
-                "the poacher's progress term",
-            ),
-            Shift::of(
-                sh,
-                u,
-                Metric::CaptureProgress,
-                1,
-                "the poacher's progress term",
-            ),
-            Shift::of(
-                sh,
-                u,
-                Metric::PoacherOutside,
-                -1,
-                "the out-of-field penalty",
-            ),
-        ];
-        let context = [
-            Shift::of(sh, u, Metric::TeamSees, 0, ""),
-            Shift::of(sh, u, Metric::RangerPoacher, 0, ""),
-        ];
+    if let Some((u, sh)) = Role::Poacher.against(r, Side::Scripted) {
+        let shifts = Shift::all(
+            sh,
+            u,
+            &[
+                (
+                    Metric::PoacherAnimal,
+                    -1,
+                    "the poacher's distance potential",
+                ),
+                (Metric::PoacherOnAnimal, 1, "the poacher's progress term"),
+                (Metric::CaptureProgress, 1, "the poacher's progress term"),
+                (Metric::PoacherOutside, -1, "the out-of-field penalty"),
+            ],
+        );
+        let context = Shift::all(
+            sh,
+            u,
+            &[(Metric::TeamSees, 0, ""), (Metric::RangerPoacher, 0, "")],
+        );
         let _ = writeln!(s, "The poachers against the scripted team:\n");
         for x in shifts.iter().chain(&context) {
             let _ = writeln!(s, "- {}.", x.line);

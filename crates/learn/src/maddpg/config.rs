@@ -230,3 +230,17 @@ impl Config {
         Ok(())
     }
 }
+
+impl maddpg_params::ParamType for CriticAction {
+    const KIND: maddpg_params::ParamKind = maddpg_params::ParamKind::String;
+    fn choices() -> Option<Vec<&'static str>> {
+        Some(vec!["control", "movement"])
+    }
+}
+
+impl maddpg_params::ParamType for Algorithm {
+    const KIND: maddpg_params::ParamKind = maddpg_params::ParamKind::String;
+    fn choices() -> Option<Vec<&'static str>> {
+        Some(vec!["maddpg", "ddpg"])
+    }
+}

@@ -1,5 +1,17 @@
 //! The second core for an update round: one persistent helper thread that
 //! runs one closure while the caller runs another, as `rayon::join` does.
+//!
+//! Why not `std::thread::scope` or rayon (issue 14, item 7, measured on the
+//! 2-core machine with joins of two 0.4 or 0.8 ms halves and a short serial
+//! step between them, as in a round): a scope spawns a thread per join,
+//! about 120 to 480 µs each; rayon's worker (`in_place_scope` on a 1-thread
+//! pool, or `install` + `join` on 2) sleeps as soon as its job is done, so
+//! each phase pays a wake-up, about 90 to 150 µs a join; this helper, which
+//! spins for `SPIN` before it parks, costs about 10 to 50 µs, and the update
+//! bench's rounds on 2 threads were slower with either. A persistent thread
+//! cannot run a closure that borrows the caller's stack without erasing that
+//! borrow's lifetime, as scoped threads and rayon also do inside: the one
+//! `transmute` below, whose safety `join` upholds.
 
 use std::fmt;
 use std::panic::{self, AssertUnwindSafe};

@@ -214,18 +214,10 @@ fn check_actor_path(case: &ActorCase, with_reg: bool, split: usize) -> Result<()
     if (loss - want).abs() > 1e-4 * (1.0 + want.abs()) {
         return Err(format!("loss {loss} vs reference {want}"));
     }
-    let eps = 1e-6;
-    for i in 0..theta.len() {
-        let mut t = theta.clone();
-        t[i] += eps;
-        let lp = reference(&t, with_reg);
-        t[i] -= 2.0 * eps;
-        let num = (lp - reference(&t, with_reg)) / (2.0 * eps);
-        if !grad_close(f64::from(grads[i]), num) {
-            return Err(format!(
-                "actor param {i}: analytic {} numeric {num}",
-                grads[i]
-            ));
+    for (i, &g) in grads.iter().enumerate() {
+        let num = central_difference(|t| reference(t, with_reg), &theta, i);
+        if !grad_close(f64::from(g), num) {
+            return Err(format!("actor param {i}: analytic {g} numeric {num}"));
         }
     }
     Ok(())
@@ -328,17 +320,11 @@ fn critic_loss_in_two_halves_matches_finite_differences() {
         let (want_loss, want_q) = reference(&p);
         assert!((sq / n as f64 - want_loss).abs() < 1e-5 * (1.0 + want_loss));
         assert!((q / n as f64 - want_q).abs() < 1e-5 * (1.0 + want_q.abs()));
-        let eps = 1e-6;
-        for i in 0..p.len() {
-            let mut t = p.clone();
-            t[i] += eps;
-            let lp = reference(&t).0;
-            t[i] -= 2.0 * eps;
-            let num = (lp - reference(&t).0) / (2.0 * eps);
+        for (i, &g) in grads.iter().enumerate() {
+            let num = central_difference(|t| reference(t).0, &p, i);
             assert!(
-                grad_close(f64::from(grads[i]), num),
-                "split {split}, param {i}: analytic {} numeric {num}",
-                grads[i]
+                grad_close(f64::from(g), num),
+                "split {split}, param {i}: analytic {g} numeric {num}"
             );
         }
     }
@@ -353,6 +339,21 @@ fn small_config() -> Config {
         buffer_capacity: 1000,
         ..Config::default()
     }
+}
+
+/// The central difference of `f` in `theta[i]` (step 1e-6).
+fn central_difference(f: impl Fn(&[f64]) -> f64, theta: &[f64], i: usize) -> f64 {
+    let eps = 1e-6;
+    let mut t = theta.to_vec();
+    t[i] += eps;
+    let lp = f(&t);
+    t[i] -= 2.0 * eps;
+    (lp - f(&t)) / (2.0 * eps)
+}
+
+/// A learner of [`small_config`] for agents with `dims` observations and `algorithms`.
+fn small(dims: &[usize], algorithms: &[Algorithm], seed: u64) -> Maddpg {
+    Maddpg::new(dims, algorithms, small_config(), seed).unwrap()
 }
 
 fn fill(m: &mut Maddpg, steps: usize, seed: u64) {
@@ -433,13 +434,11 @@ fn bad_configs_are_rejected_with_reasons() {
 
 #[test]
 fn critic_inputs_follow_algorithm() {
-    let m = Maddpg::new(
+    let m = small(
         &[4, 6, 5],
         &[Algorithm::Maddpg, Algorithm::Ddpg, Algorithm::Maddpg],
-        small_config(),
         0,
-    )
-    .unwrap();
+    );
     assert_eq!(m.critic_input_dim(0).unwrap(), 15 + 3 * 2);
     assert_eq!(m.critic_input_dim(1).unwrap(), 6 + 2);
     assert_eq!(
@@ -483,13 +482,7 @@ fn update_is_gated_by_warmup_and_period() {
 
 #[test]
 fn targets_move_by_exactly_one_polyak_step() {
-    let mut m = Maddpg::new(
-        &[3, 2],
-        &[Algorithm::Maddpg, Algorithm::Maddpg],
-        small_config(),
-        2,
-    )
-    .unwrap();
+    let mut m = small(&[3, 2], &[Algorithm::Maddpg, Algorithm::Maddpg], 2);
     fill(&mut m, 40, 0);
     let old: Vec<Mlp> = (0..2)
         .map(|i| m.network(i, NetKind::TargetActor).unwrap().clone())
@@ -507,13 +500,7 @@ fn targets_move_by_exactly_one_polyak_step() {
 #[test]
 fn fixed_seed_reproduces_exactly() {
     let run = |seed: u64| {
-        let mut m = Maddpg::new(
-            &[4, 3],
-            &[Algorithm::Maddpg, Algorithm::Maddpg],
-            small_config(),
-            seed,
-        )
-        .unwrap();
+        let mut m = small(&[4, 3], &[Algorithm::Maddpg, Algorithm::Maddpg], seed);
         fill(&mut m, 40, 5);
         let mut last = None;
         for t in 0..3 {
@@ -530,13 +517,7 @@ fn fixed_seed_reproduces_exactly() {
 
 #[test]
 fn checkpoint_round_trips_and_rejects_wrong_shapes() {
-    let mut m = Maddpg::new(
-        &[4, 3],
-        &[Algorithm::Maddpg, Algorithm::Ddpg],
-        small_config(),
-        3,
-    )
-    .unwrap();
+    let mut m = small(&[4, 3], &[Algorithm::Maddpg, Algorithm::Ddpg], 3);
     fill(&mut m, 40, 5);
     m.update(0).unwrap();
     let json = serde_json::to_string(&m).unwrap();
@@ -585,7 +566,7 @@ fn checkpoint_round_trips_and_rejects_wrong_shapes() {
 
 #[test]
 fn policy_serialises_and_loads_weights() {
-    let m = Maddpg::new(&[4], &[Algorithm::Maddpg], small_config(), 0).unwrap();
+    let m = small(&[4], &[Algorithm::Maddpg], 0);
     let p = m.policy(0).unwrap().clone();
     let json = serde_json::to_string(&p).unwrap();
     let mut q: Policy = serde_json::from_str(&json).unwrap();
@@ -667,26 +648,26 @@ fn bandit(head: ActorHead, steps: u64) -> (f32, f32, Maddpg) {
     (early, late, m)
 }
 
-#[test]
-fn gumbel_bandit_learns() {
-    let (early, late, mut m) = bandit(ActorHead::Gumbel, 1500);
-    assert!(late > early + 0.1, "mean reward {early} -> {late}");
+/// The bandit trained `steps` times with `head` gains more than `gain` in mean reward and
+/// then plays the best control, (0.5, -0.3), within `tol`.
+fn assert_bandit_learns(head: ActorHead, steps: u64, gain: f32, tol: f32) {
+    let (early, late, mut m) = bandit(head, steps);
+    assert!(late > early + gain, "mean reward {early} -> {late}");
     let u = m.act(0, &[1.0, -1.0], false).unwrap().control();
     assert!(
-        (u[0] - 0.5).abs() < 0.25 && (u[1] + 0.3).abs() < 0.25,
+        (u[0] - 0.5).abs() < tol && (u[1] + 0.3).abs() < tol,
         "{u:?}"
     );
 }
 
 #[test]
+fn gumbel_bandit_learns() {
+    assert_bandit_learns(ActorHead::Gumbel, 1500, 0.1, 0.25);
+}
+
+#[test]
 fn tanh_bandit_learns() {
-    let (early, late, mut m) = bandit(ActorHead::tanh(), 1000);
-    assert!(late > early, "mean reward {early} -> {late}");
-    let u = m.act(0, &[1.0, -1.0], false).unwrap().control();
-    assert!(
-        (u[0] - 0.5).abs() < 0.1 && (u[1] + 0.3).abs() < 0.1,
-        "{u:?}"
-    );
+    assert_bandit_learns(ActorHead::tanh(), 1000, 0.0, 0.1);
 }
 
 #[test]

@@ -6,8 +6,12 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::game::{AgentId, Game, GameName, Observation, StepEvent, StepReport};
+use crate::game::{
+    AgentId, Game, GameName, GameObservation, GameSpec, Observation, StepEvent, StepReport,
+    TrainingDefaults,
+};
 use crate::physics::{Body, Control, PhysicsParams, Vec2, World};
+use crate::policy::{IdlePolicy, Policy, ScriptedPoacher, ScriptedRanger, ScriptedUav};
 use crate::render::{Disc, Scene};
 use crate::shaping::{ShapingTerms, ShapingWeights};
 
@@ -35,6 +39,40 @@ pub const RESET_HALF_WIDTH: f64 = 0.9;
 pub const CATCH_REWARD: [f64; 3] = [-1.0, 1.0, 1.0];
 /// Rewards (poacher, ranger, UAV) for a step in which an animal is captured.
 pub const CAPTURE_REWARD: [f64; 3] = [1.25, -5.0, -5.0];
+
+/// The agents' names: without spaces, the original's spelling is the one users type.
+const AGENT_NAMES: &[&str] = &["poacher", "ranger", "uav"];
+
+/// What the rest of the workspace knows of `ranger_poacher_uav`.
+pub static SPEC: GameSpec = GameSpec {
+    name: "ranger_poacher_uav",
+    agent_names: AGENT_NAMES,
+    original_names: AGENT_NAMES,
+    obs_dims: &[OBS_DIM; N_AGENTS],
+    // The poacher.
+    num_adversaries: 1,
+    // The UAV gets the ranger's reward (`CATCH_REWARD`, `CAPTURE_REWARD`).
+    same_reward_as: &[None, None, Some(RANGER.0)],
+    ends_early: true,
+    defaults: TrainingDefaults {
+        episodes: 3000,
+        max_episode_len: 50,
+        save_rate: 500,
+    },
+    build: || Box::new(RangerPoacherUav::new()),
+    scripted,
+};
+
+/// The scripted baseline of `agent`.
+fn scripted(agent: AgentId) -> Box<dyn Policy> {
+    match agent {
+        POACHER => Box::new(ScriptedPoacher),
+        RANGER => Box::new(ScriptedRanger::default()),
+        UAV => Box::new(ScriptedUav::default()),
+        _ => Box::new(IdlePolicy),
+    }
+}
+
 /// The animals' fixed positions, on a circle of radius 0.70.
 pub const ANIMALS: [[f64; 2]; N_ANIMALS] = [
     [0.647, 0.268],
@@ -99,9 +137,24 @@ impl RpuObservation {
         ids
     }
 
+    /// The poacher as this observer sees it, if it does (ranger and UAV only).
+    pub fn poacher(&self) -> Option<SeenAgent> {
+        self.others
+            .iter()
+            .flatten()
+            .find(|o| o.id == POACHER)
+            .copied()
+    }
+}
+
+impl GameObservation for RpuObservation {
+    fn encoded_len(&self) -> usize {
+        OBS_DIM
+    }
+
     /// Writes the original's 34 values: own pos, own vel, per other agent
     /// (relative pos, velocity, one-hot id) or 7 zeros, then animals relative to self.
-    pub fn encode(&self, out: &mut [f64]) {
+    fn encode(&self, out: &mut [f64]) {
         assert_eq!(
             out.len(),
             OBS_DIM,
@@ -125,15 +178,6 @@ impl RpuObservation {
             out[base + 2 * k] = rel.x;
             out[base + 2 * k + 1] = rel.y;
         }
-    }
-
-    /// The poacher as this observer sees it, if it does (ranger and UAV only).
-    pub fn poacher(&self) -> Option<SeenAgent> {
-        self.others
-            .iter()
-            .flatten()
-            .find(|o| o.id == POACHER)
-            .copied()
     }
 }
 
@@ -168,10 +212,11 @@ fn agent(name: &str, size: f64, accel: f64, max_speed: f64, color: [f32; 3]) -> 
 impl RangerPoacherUav {
     /// The course's world: poacher, ranger, UAV and the eight animals.
     pub fn new() -> Self {
+        let [poacher, ranger, uav] = [POACHER, RANGER, UAV].map(|a| SPEC.original_names[a.0]);
         let agents = vec![
-            agent("poacher", 0.075, 2.0, 1.0, [0.85, 0.35, 0.35]),
-            agent("ranger", 0.075, 2.15, 1.0, [0.35, 0.35, 0.85]),
-            agent("uav", 0.05, 3.0, 1.3, [0.35, 0.85, 0.35]),
+            agent(poacher, 0.075, 2.0, 1.0, [0.85, 0.35, 0.35]),
+            agent(ranger, 0.075, 2.15, 1.0, [0.35, 0.35, 0.85]),
+            agent(uav, 0.05, 3.0, 1.3, [0.35, 0.85, 0.35]),
         ];
         let animals = ANIMALS
             .iter()

@@ -2,12 +2,33 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::game::{AgentId, Game, GameName, Observation, StepReport};
+use crate::game::{
+    AgentId, Game, GameName, GameObservation, GameSpec, Observation, StepReport, TrainingDefaults,
+};
 use crate::physics::{Body, Control, PhysicsParams, Vec2, World};
+use crate::policy::ScriptedSeeker;
 use crate::render::{Disc, Scene};
 
 /// Observation length: own velocity (2) and landmark position relative to the agent (2).
 pub const OBS_DIM: usize = 4;
+
+/// What the rest of the workspace knows of `simple`.
+pub static SPEC: GameSpec = GameSpec {
+    name: "simple",
+    agent_names: &["agent_0"],
+    original_names: &["agent 0"],
+    obs_dims: &[OBS_DIM],
+    num_adversaries: 0,
+    same_reward_as: &[None],
+    ends_early: false,
+    defaults: TrainingDefaults {
+        episodes: 5000,
+        max_episode_len: 25,
+        save_rate: 1000,
+    },
+    build: || Box::new(Simple::new()),
+    scripted: |_| Box::new(ScriptedSeeker),
+};
 
 /// What the agent of `simple` perceives.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -20,9 +41,13 @@ pub struct SimpleObservation {
     pub landmark: Vec2,
 }
 
-impl SimpleObservation {
+impl GameObservation for SimpleObservation {
+    fn encoded_len(&self) -> usize {
+        OBS_DIM
+    }
+
     /// Writes `[v, p_landmark - p_agent]`.
-    pub fn encode(&self, out: &mut [f64]) {
+    fn encode(&self, out: &mut [f64]) {
         assert_eq!(out.len(), OBS_DIM, "simple observation has 4 values");
         let rel = self.landmark - self.pos;
         out.copy_from_slice(&[self.vel.x, self.vel.y, rel.x, rel.y]);
@@ -44,7 +69,7 @@ impl Default for Simple {
 impl Simple {
     /// The world of `simple.py`: a grey agent and a red landmark, neither colliding.
     pub fn new() -> Self {
-        let mut agent = Body::new("agent 0", true);
+        let mut agent = Body::new(SPEC.original_names[0], true);
         agent.collide = false;
         agent.color = [0.25, 0.25, 0.25];
         let mut landmark = Body::new("landmark 0", false);
@@ -100,6 +125,10 @@ impl Game for Simple {
             pos: self.world.bodies[0].pos,
             landmark: self.world.bodies[1].pos,
         })
+    }
+
+    fn final_distance(&self) -> Option<f64> {
+        Some(self.distance())
     }
 
     fn scene(&self) -> Scene {
