@@ -118,7 +118,7 @@ fn simulator_scenario(path: &Path) -> Result<GameName, LaunchError> {
     let s = p
         .get("scenario")
         .and_then(Value::as_str)
-        .unwrap_or("ranger_poacher_uav");
+        .unwrap_or(GameName::DEFAULT.as_str());
     s.parse()
         .map_err(|e| LaunchError::Setup(format!("{}: simulator scenario: {e}", path.display())))
 }

@@ -141,10 +141,12 @@ impl NodeKind {
             NodeKind::Trainer => {
                 let game = maddpg_world::GameName::DEFAULT;
                 let first = NodeStartup::new(args.clone(), env, name, "/", trainer::params(game))?;
+                // The defaults depend on the game: declared again for the one asked for.
                 match first
                     .params
-                    .get_string("scenario")
-                    .and_then(|s| s.parse().ok())
+                    .read::<maddpg_learn::settings::TrainParams>()
+                    .ok()
+                    .map(|p| p.scenario)
                 {
                     Some(g) if g != game => {
                         NodeStartup::new(args, env, name, "/", trainer::params(g))

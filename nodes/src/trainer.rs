@@ -67,14 +67,8 @@ fn own_params(t: &ParamTable) -> Result<TrainerParams, NodeError> {
 
 /// The training parameters the table holds, checked as `maddpg train` checks them.
 pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
-    let game: GameName = t
-        .get_string("scenario")
-        .unwrap_or_default()
-        .parse()
-        .map_err(|e| NodeError::Param {
-            name: "scenario".into(),
-            message: format!("{e}"),
-        })?;
+    // The game's defaults are the bottom layer: the table's values, typed, say which game.
+    let game = t.read::<TrainParams>()?.scenario;
     let Value::Object(map) = t.to_json_of(&TrainParams::names()) else {
         return Err(NodeError::Run("parameters are not a table".into()));
     };

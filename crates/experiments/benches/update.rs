@@ -21,12 +21,10 @@ fn bench_updates(c: &mut Criterion) {
         .sample_size(20)
         .measurement_time(Duration::from_secs(8))
         .warm_up_time(Duration::from_secs(2));
-    for (shape, game) in [
-        ("simple_1x4", GameName::Simple),
-        ("ranger_poacher_uav_3x34", GameName::RangerPoacherUav),
-    ] {
+    for game in GameName::ALL {
         let config = TrainParams::for_game(game).learner_config();
         let dims = game.obs_dims();
+        let shape = format!("{game}_{}x{}", dims.len(), dims[0]);
         // A plain timing as well, so the numbers are printed even under `--bench` filters.
         let s = RoundSpeed::measure(dims, &config, Effort::FULL).expect("valid shapes");
         eprintln!(
