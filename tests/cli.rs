@@ -176,6 +176,10 @@ fn a_file_that_cannot_be_written_is_a_failure_with_status_1() {
                 vec!["train", "--episodes", "1", "--out", run, "--quiet"],
                 "/proc/maddpg-run: cannot create run folder",
             ),
+            (
+                vec!["reproduce", "--quick", "--out", "/proc/maddpg-reproduce"],
+                "/proc/maddpg-reproduce: cannot create folder",
+            ),
         ],
     );
 }

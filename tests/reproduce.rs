@@ -346,7 +346,8 @@ fn bad_reproduce_input_is_an_error_that_names_it() {
     std::fs::write(&file, "not a folder").unwrap();
     let inside = file.join("out");
     let o = maddpg(&["reproduce", "--quick", "--out", inside.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    // A folder that cannot be made fails the command as it runs (1), not its input (2).
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(text(&o).contains("a-file"), "{}", text(&o));
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -376,12 +376,15 @@ pub enum ReproduceError {
     #[error(transparent)]
     Plot(#[from] PlotError),
     /// A file could not be written.
-    #[error("{path}: {message}")]
-    Io {
-        /// The file.
+    #[error("{path}: {doing}{source}; check that the folder is writable and the disk is not full")]
+    Write {
+        /// The file or folder.
         path: PathBuf,
-        /// What went wrong and what to do.
-        message: String,
+        /// What was being done, as the message's start (`cannot create folder: `), or empty.
+        doing: &'static str,
+        /// The system's error.
+        #[source]
+        source: std::io::Error,
     },
     /// The built-in reference curves are unreadable (a broken build).
     #[error("{source_file}: {message}")]
@@ -393,10 +396,15 @@ pub enum ReproduceError {
     },
 }
 
-fn io_err(path: &Path, e: impl std::fmt::Display) -> ReproduceError {
-    ReproduceError::Io {
+fn write_err(path: &Path, source: std::io::Error) -> ReproduceError {
+    write_err_doing(path, "", source)
+}
+
+fn write_err_doing(path: &Path, doing: &'static str, source: std::io::Error) -> ReproduceError {
+    ReproduceError::Write {
         path: path.to_path_buf(),
-        message: format!("{e}; check that the folder is writable and the disk is not full"),
+        doing,
+        source,
     }
 }
 
@@ -426,7 +434,7 @@ pub fn reproduce(
 ) -> Result<Reproduction, ReproduceError> {
     let start = Instant::now();
     plan.validate()?;
-    std::fs::create_dir_all(out).map_err(|e| io_err(out, format!("cannot create folder: {e}")))?;
+    std::fs::create_dir_all(out).map_err(|e| write_err_doing(out, "cannot create folder: ", e))?;
     let runs_dir = out.join("runs");
 
     let mut experiments = Vec::new();
@@ -484,7 +492,7 @@ pub fn reproduce(
     write_times_csv(&result, &out.join("times.csv"))?;
     let md = report::render(&result);
     let path = out.join("report.md");
-    write_atomic(&path, md.as_bytes()).map_err(|e| io_err(&path, e))?;
+    write_atomic(&path, md.as_bytes()).map_err(|e| write_err(&path, e))?;
     Ok(result)
 }
 
@@ -785,7 +793,7 @@ fn write_curve_files(r: &ExperimentResult, out: &Path) -> Result<(), ReproduceEr
         &csv,
         curve_csv(p.scenario, &r.curve, &r.reference).as_bytes(),
     )
-    .map_err(|e| io_err(&csv, e))?;
+    .map_err(|e| write_err(&csv, e))?;
     let title = match id {
         ExperimentId::Simple => "simple".to_string(),
         ExperimentId::Rpu => "ranger_poacher_uav, trained on the original reward".to_string(),
@@ -961,7 +969,7 @@ fn write_crossplay_csv(cells: &[CrossCell], path: &Path) -> Result<(), Reproduce
     for c in cells {
         crossplay_row(&mut s, "pooled", c, &c.pooled);
     }
-    write_atomic(path, s.as_bytes()).map_err(|e| io_err(path, e))
+    write_atomic(path, s.as_bytes()).map_err(|e| write_err(path, e))
 }
 
 /// The header of `summary.csv`.
@@ -999,7 +1007,7 @@ fn write_summary_csv(results: &[ExperimentResult], path: &Path) -> Result<(), Re
             );
         }
     }
-    write_atomic(path, s.as_bytes()).map_err(|e| io_err(path, e))
+    write_atomic(path, s.as_bytes()).map_err(|e| write_err(path, e))
 }
 
 /// The header of `times.csv`: a row per training seed (`seed` set), then per experiment
@@ -1026,7 +1034,7 @@ fn write_times_csv(r: &Reproduction, path: &Path) -> Result<(), ReproduceError> 
     }
     let _ = writeln!(s, "evaluation,,,,{}", r.eval_seconds);
     let _ = writeln!(s, "total,,,,{}", r.total_seconds);
-    write_atomic(path, s.as_bytes()).map_err(|e| io_err(path, e))
+    write_atomic(path, s.as_bytes()).map_err(|e| write_err(path, e))
 }
 
 #[cfg(test)]
