@@ -158,6 +158,13 @@ struct AgentLink {
     observation: Publisher<AgentObservation>,
     cmd_vel: Subscription<TwistStamped>,
     odom: Publisher<Odometry>,
+    commands: AgentCommands,
+}
+
+/// What an agent's commands have been, without DDS: the latest good one, whether it
+/// answered the step waited for (lock-step), and whether it fell silent (real time).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AgentCommands {
     command_speed: f64,
     latest: Option<(Control, Instant)>,
     answered: bool,
@@ -165,6 +172,119 @@ struct AgentLink {
     silent: bool,
     /// Real time: a command of its has come since the simulator started (said once).
     heard: bool,
+}
+
+/// A change in an agent's commanding that the simulator tells about (real time).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CommandNotice {
+    /// Its first command: from here on, a silence is a policy node gone (a tool, or a
+    /// test, waits for this line before it takes one away).
+    First,
+    /// Its last command is older than `command_timeout`: driven with zero until back.
+    Silent,
+    /// Commanding again after a silence.
+    Back,
+}
+
+impl AgentCommands {
+    /// An agent driven at most at `command_speed`, with no command yet.
+    pub fn new(command_speed: f64) -> Self {
+        Self {
+            command_speed,
+            latest: None,
+            answered: false,
+            silent: false,
+            heard: false,
+        }
+    }
+
+    /// Takes a received command heard at `now`, counting what is wrong with it; with
+    /// `stamp` (lock-step) only one answering that step counts, and marks it answered.
+    pub fn receive(
+        &mut self,
+        cmd: &TwistStamped,
+        stamp: Option<Time>,
+        now: Instant,
+        stats: &mut SimulatorStats,
+    ) {
+        let control = match judge_command(cmd, stamp, self.command_speed) {
+            Command::Refused => {
+                stats.refused_commands += 1;
+                return;
+            }
+            Command::Stale => {
+                stats.stale_commands += 1;
+                return;
+            }
+            Command::Clamped(c) => {
+                stats.clamped_commands += 1;
+                c
+            }
+            Command::Taken(c) => c,
+        };
+        self.latest = Some((control, now));
+        if stamp.is_some() {
+            self.answered = true;
+        }
+    }
+
+    /// Lock-step: waits for an answer to the next step.
+    pub fn await_answer(&mut self) {
+        self.answered = false;
+    }
+
+    /// Lock-step: whether it answered the step waited for.
+    pub fn answered(&self) -> bool {
+        self.answered
+    }
+
+    /// Lock-step: its answer to the step, or zero when it did not answer in time.
+    pub fn lockstep_control(&self) -> Control {
+        match self.latest {
+            Some((u, _)) if self.answered => u,
+            _ => Control::ZERO,
+        }
+    }
+
+    /// Real time at `now`: its latest command if not older than `timeout`, else zero,
+    /// and what changed in its commanding, to be told once.
+    pub fn realtime_control(
+        &mut self,
+        now: Instant,
+        timeout: Duration,
+    ) -> (Control, Option<CommandNotice>) {
+        let fresh = self
+            .latest
+            .filter(|(_, at)| now.saturating_duration_since(*at) <= timeout);
+        let control = fresh.map_or(Control::ZERO, |(u, _)| u);
+        if self.latest.is_some() && !self.heard {
+            self.heard = true;
+            return (control, Some(CommandNotice::First));
+        }
+        let notice = match (fresh.is_some(), self.silent) {
+            (false, false) if self.latest.is_some() => {
+                self.silent = true;
+                Some(CommandNotice::Silent)
+            }
+            (true, true) => {
+                self.silent = false;
+                Some(CommandNotice::Back)
+            }
+            _ => None,
+        };
+        (control, notice)
+    }
+
+    /// Whether it has fallen silent (real time).
+    pub fn silent(&self) -> bool {
+        self.silent
+    }
+
+    /// The game paused: its commands start afresh when it goes on.
+    pub fn forget(&mut self) {
+        self.latest = None;
+        self.silent = false;
+    }
 }
 
 /// The progress line of episode `o`, with how the episodes so far ended: `episode 3:
@@ -371,11 +491,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             observation,
             cmd_vel,
             odom,
-            command_speed: env.game().world().command_speed(i),
-            latest: None,
-            answered: false,
-            silent: false,
-            heard: false,
+            commands: AgentCommands::new(env.game().world().command_speed(i)),
         });
     }
     let clock: Publisher<Clock> = node.publisher("clock", qos::best_effort(1))?;
@@ -435,8 +551,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
             // goes on, as at the first step.
             next_due = None;
             for a in agents.iter_mut() {
-                a.latest = None;
-                a.silent = false;
+                a.commands.forget();
             }
             if last_status.elapsed() >= live.status_period {
                 last_status = Instant::now();
@@ -465,31 +580,24 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
                 waiter.wait(due.saturating_duration_since(Instant::now()));
             }
             take_commands(&mut agents, None, &mut stats, &mut tape);
+            let now = Instant::now();
             for (c, a) in controls.iter_mut().zip(agents.iter_mut()) {
-                let fresh = a.latest.filter(|(_, at)| at.elapsed() <= timeout);
-                *c = fresh.map_or(Control::ZERO, |(u, _)| u);
-                // Its first command: from here on, a silence is a policy node gone (a
-                // tool, or a test, waits for this line before it takes one away).
-                if a.latest.is_some() && !a.heard {
-                    a.heard = true;
-                    node.log(&format!("first cmd_vel from {}", a.name));
-                }
-                // Say once when an agent falls silent (a dead policy node) and once when
-                // it is back; in between it drifts under zero control.
-                match (fresh.is_some(), a.silent) {
-                    (false, false) if a.latest.is_some() => {
-                        a.silent = true;
-                        node.warn(&format!(
-                            "no cmd_vel from {} for {:.2} s (command_timeout): driving it with zero until it is back",
-                            a.name,
-                            timeout.as_secs_f64()
-                        ));
+                let (control, notice) = a.commands.realtime_control(now, timeout);
+                *c = control;
+                // Said once each; in a silence the agent drifts under zero control.
+                match notice {
+                    Some(CommandNotice::First) => {
+                        node.log(&format!("first cmd_vel from {}", a.name));
                     }
-                    (true, true) => {
-                        a.silent = false;
+                    Some(CommandNotice::Silent) => node.warn(&format!(
+                        "no cmd_vel from {} for {:.2} s (command_timeout): driving it with zero until it is back",
+                        a.name,
+                        timeout.as_secs_f64()
+                    )),
+                    Some(CommandNotice::Back) => {
                         node.log(&format!("{} is commanding again", a.name));
                     }
-                    _ => {}
+                    None => {}
                 }
             }
         } else {
@@ -506,11 +614,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
                 &mut tape,
             )?;
             for (c, a) in controls.iter_mut().zip(&agents) {
-                *c = if a.answered {
-                    a.latest.map(|(u, _)| u).unwrap_or(Control::ZERO)
-                } else {
-                    Control::ZERO
-                };
+                *c = a.commands.lockstep_control();
             }
         }
         if stop.load(Ordering::Relaxed) {
@@ -743,7 +847,7 @@ fn status_message(
         clamped_commands: stats.clamped_commands,
         silent_agents: agents
             .iter()
-            .filter(|a| a.silent)
+            .filter(|a| a.commands.silent())
             .map(|a| a.name.clone())
             .collect(),
     }
@@ -813,7 +917,11 @@ fn publish_observations(
     meta: &StepMeta,
     tape: &mut Tape,
 ) -> Result<(), NodeError> {
-    for (i, a) in agents.iter().enumerate().filter(|(_, a)| !a.answered) {
+    for (i, a) in agents
+        .iter()
+        .enumerate()
+        .filter(|(_, a)| !a.commands.answered())
+    {
         let msg = AgentObservation::from_observation(&env.game().observation(AgentId(i)), meta);
         tape.put(|t| t.observations[i], &msg);
         // A full send window means a subscriber that stopped answering acknowledgements
@@ -859,25 +967,7 @@ fn take_commands(
     for (i, a) in agents.iter_mut().enumerate() {
         while let Ok(Some((cmd, _))) = a.cmd_vel.take() {
             tape.put(|t| t.commands[i], &cmd);
-            let control = match judge_command(&cmd, stamp, a.command_speed) {
-                Command::Refused => {
-                    stats.refused_commands += 1;
-                    continue;
-                }
-                Command::Stale => {
-                    stats.stale_commands += 1;
-                    continue;
-                }
-                Command::Clamped(c) => {
-                    stats.clamped_commands += 1;
-                    c
-                }
-                Command::Taken(c) => c,
-            };
-            a.latest = Some((control, Instant::now()));
-            if stamp.is_some() {
-                a.answered = true;
-            }
+            a.commands.receive(&cmd, stamp, Instant::now(), stats);
         }
     }
 }
@@ -926,21 +1016,21 @@ fn lockstep_commands(
     tape: &mut Tape,
 ) -> Result<(), NodeError> {
     for a in agents.iter_mut() {
-        a.answered = false;
+        a.commands.await_answer();
     }
     publish_observations(env, agents, meta, tape)?;
     let start = Instant::now();
     let mut last_publish = start;
     loop {
         take_commands(agents, Some(meta.stamp), stats, tape);
-        if agents.iter().all(|a| a.answered) || stop.load(Ordering::Relaxed) {
+        if agents.iter().all(|a| a.commands.answered()) || stop.load(Ordering::Relaxed) {
             return Ok(());
         }
         let waited = start.elapsed();
         if waited >= patience {
             let late: Vec<&str> = agents
                 .iter()
-                .filter(|a| !a.answered)
+                .filter(|a| !a.commands.answered())
                 .map(|a| a.name.as_str())
                 .collect();
             if first {
@@ -1069,6 +1159,76 @@ mod tests {
             }
         }
         assert!(g.flush().is_none(), "every step was sent");
+    }
+
+    fn twist(x: f64, y: f64, stamp: Time) -> TwistStamped {
+        let mut cmd = TwistStamped::default();
+        cmd.header.stamp = stamp;
+        cmd.twist.linear.x = x;
+        cmd.twist.linear.y = y;
+        cmd
+    }
+
+    #[test]
+    fn lockstep_commands_count_only_the_answer_to_the_step() {
+        let mut a = AgentCommands::new(1.0);
+        let mut stats = SimulatorStats::default();
+        let (now, step) = (Instant::now(), stamp_of(3));
+        a.await_answer();
+        a.receive(&twist(0.5, 0.0, stamp_of(2)), Some(step), now, &mut stats);
+        a.receive(&twist(f64::NAN, 0.0, step), Some(step), now, &mut stats);
+        assert!(!a.answered());
+        assert_eq!(a.lockstep_control(), Control::ZERO);
+        a.receive(&twist(2.0, 0.0, step), Some(step), now, &mut stats);
+        assert!(a.answered());
+        assert_eq!(
+            a.lockstep_control(),
+            Control::from_velocity(Vec2::new(2.0, 0.0), 1.0)
+        );
+        assert_eq!(
+            (
+                stats.stale_commands,
+                stats.refused_commands,
+                stats.clamped_commands
+            ),
+            (1, 1, 1)
+        );
+        a.await_answer();
+        assert_eq!(a.lockstep_control(), Control::ZERO, "a new step waits anew");
+    }
+
+    #[test]
+    fn a_realtime_agent_is_told_about_once_when_first_heard_silent_and_back() {
+        let mut a = AgentCommands::new(1.0);
+        let mut stats = SimulatorStats::default();
+        let timeout = Duration::from_millis(100);
+        let t0 = Instant::now();
+        assert_eq!(a.realtime_control(t0, timeout), (Control::ZERO, None));
+        a.receive(&twist(0.5, 0.0, stamp_of(0)), None, t0, &mut stats);
+        let driven = Control::from_velocity(Vec2::new(0.5, 0.0), 1.0);
+        let at = |ms| t0 + Duration::from_millis(ms);
+        assert_eq!(
+            a.realtime_control(at(10), timeout),
+            (driven, Some(CommandNotice::First))
+        );
+        assert_eq!(a.realtime_control(at(50), timeout), (driven, None));
+        assert_eq!(
+            a.realtime_control(at(200), timeout),
+            (Control::ZERO, Some(CommandNotice::Silent))
+        );
+        assert!(a.silent());
+        assert_eq!(
+            a.realtime_control(at(300), timeout),
+            (Control::ZERO, None),
+            "said once"
+        );
+        a.receive(&twist(0.5, 0.0, stamp_of(0)), None, at(310), &mut stats);
+        assert_eq!(
+            a.realtime_control(at(320), timeout),
+            (driven, Some(CommandNotice::Back))
+        );
+        a.forget();
+        assert_eq!(a.realtime_control(at(330), timeout), (Control::ZERO, None));
     }
 
     #[test]
