@@ -182,6 +182,21 @@ fn a_file_that_cannot_be_written_is_a_failure_with_status_1() {
             ),
         ],
     );
+    // A plot that cannot be written fails the run as its CSV would.
+    let d = scratch("unwritable-plot");
+    std::fs::create_dir_all(d.join("curve.png")).unwrap();
+    let args = [
+        "train",
+        "--scenario",
+        "simple",
+        "--episodes",
+        "20",
+        "--save-rate",
+        "10",
+    ];
+    let o = maddpg(&[&args[..], &["--quiet", "--out", path(&d)]].concat());
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("curve.png"), "{}", text(&o));
 }
 
 #[test]

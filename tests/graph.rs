@@ -582,6 +582,25 @@ fn a_simulator_killed_mid_run_is_replaced_and_the_trainer_takes_the_new_one() {
 }
 
 #[test]
+fn a_launch_whose_node_fails_while_running_exits_1() {
+    // The plan is sound, so the nodes start; the trainer cannot make its run folder.
+    let o = maddpg_in(
+        69,
+        &[
+            "launch",
+            "simple",
+            "--episodes",
+            "20",
+            "--out",
+            "/proc/maddpg-graph/run",
+        ],
+    );
+    let log = text(&o);
+    assert_eq!(o.status.code(), Some(1), "a failure while running:\n{log}");
+    assert!(log.contains("/proc/maddpg-graph/run"), "{log}");
+}
+
+#[test]
 fn a_launch_with_a_bad_value_or_missing_weights_starts_nothing_and_says_so_once() {
     let dir = scratch("graph-bad-launch");
     let missing = dir.join("no-such-run");

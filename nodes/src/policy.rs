@@ -39,7 +39,7 @@ maddpg_params::params! {
         #[param(range(0, i64::MAX), read_only)]
         seed: u64 = 0,
         /// Exploration noise of a tanh actor head
-        #[param(range(0.0, 10.0))]
+        #[param(range(0.0, 10.0), read_only)]
         tanh_noise_std: f64 = 0.1,
     }
 }

@@ -71,9 +71,10 @@ maddpg_params::params! {
         #[param(range(0.001, 3600.0))]
         command_timeout: f64 = 1.0,
         /// Seconds to wait at start for every policy (and the trainer) to appear and answer
-        #[param(range(0.1, 3600.0))]
+        #[param(range(0.1, 3600.0), read_only)]
         startup_timeout: f64 = 60.0,
         /// Do not start before a trainer subscribes to /maddpg/transitions
+        #[param(read_only)]
         wait_for_trainer: bool = false,
         /// Publish odometry and markers every this many steps; 0: never
         #[param(range(0, 1_000_000))]

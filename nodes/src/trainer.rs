@@ -26,22 +26,24 @@ use crate::{NodeStartup, ParamTable};
 const MAX_AGENTS: usize = 8;
 
 maddpg_params::params! {
-    /// The trainer node's own parameters, beside every training parameter.
+    /// The trainer node's own parameters, beside every training parameter. All are read
+    /// when the run starts: read-only, so a set while it runs is refused, not ignored.
     #[derive(Clone, Debug, PartialEq)]
     pub struct TrainerParams {
         /// Run folder to write; empty: a new runs/<scenario>-NNN
         #[param(read_only)]
         run_dir: String = String::new(),
         /// Seconds between training status messages
-        #[param(range(0.01, 3600.0))]
+        #[param(range(0.01, 3600.0), read_only)]
         status_period: f64 = 1.0,
         /// Publish the actors' weights after every this many update rounds
-        #[param(range(1, 1_000_000))]
+        #[param(range(1, 1_000_000), read_only)]
         weights_every: u64 = 1,
         /// Print a progress line per curve block to stderr
+        #[param(read_only)]
         progress: bool = false,
         /// Seconds a stream's publisher must have sent nothing before another publisher of the same stream_id is taken (a restarted simulator); until then the other's transitions are refused. Keep it above the time between two of a stream's batches (a paused or slow real-time simulator)
-        #[param(range(0.1, 3600.0))]
+        #[param(range(0.1, 3600.0), read_only)]
         stream_handover: f64 = 5.0,
         /// Continue the run in run_dir from its checkpoint.json (after a crash, say); its curve goes on where the checkpoint ends
         #[param(read_only)]
@@ -714,7 +716,11 @@ mod tests {
         let mut t = params(GameName::Simple);
         let e = t.set("lr", ParameterValue::Double(0.5)).unwrap_err();
         assert!(e.contains("read-only"), "{e}");
-        assert!(t.set("status_period", ParameterValue::Double(2.0)).is_ok());
+        // Read when the run starts, like every trainer parameter: refused, not ignored.
+        let e = t
+            .set("status_period", ParameterValue::Double(2.0))
+            .unwrap_err();
+        assert!(e.contains("read-only"), "{e}");
         let listing = t.reference_yaml("trainer");
         assert!(
             listing.contains("# Adam learning rate; read-only"),

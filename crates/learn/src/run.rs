@@ -107,10 +107,11 @@ pub enum RunError {
 }
 
 impl RunError {
-    /// Whether writing failed (the disk), rather than what the run was given.
+    /// Whether writing failed (the disk, or a file's content that could not be made),
+    /// rather than what the run was given.
     pub fn is_write_failure(&self) -> bool {
         match self {
-            RunError::Write { .. } => true,
+            RunError::Write { .. } | RunError::Content { .. } | RunError::NoFreeName { .. } => true,
             RunError::PolicyFile(e) => e.is_write_failure(),
             _ => false,
         }

@@ -67,7 +67,7 @@ maddpg_params::params! {
         #[param(range(1, i64::MAX), read_only, flag)]
         episodes: u64 = game.spec().defaults.episodes,
         /// Time limit of an episode in steps
-        #[param(range(1, u32::MAX), read_only, flag)]
+        #[param(range(1, 1_000_000), read_only, flag)]
         max_episode_len: u32 = game.spec().defaults.max_episode_len,
         /// Episodes per learning-curve block and checkpoint
         #[param(range(1, i64::MAX), read_only, flag)]
@@ -121,7 +121,7 @@ maddpg_params::params! {
         #[param(range(1, i64::MAX), read_only)]
         hidden: Vec<usize> = Config::default().hidden,
         /// Weight of the actor's mean(logits^2) penalty
-        #[param(range(0.0, f64::MAX), read_only)]
+        #[param(range(0.0, 1000.0), read_only)]
         policy_reg: f32 = Config::default().policy_reg,
         /// control (u) or movement (the 5-way sample) as the critic's action input
         #[param(read_only)]
@@ -130,7 +130,7 @@ maddpg_params::params! {
         #[param(read_only)]
         actor_head: HeadChoice = HeadChoice::Gumbel,
         /// Exploration noise of the tanh head
-        #[param(range(0.0, f64::MAX), read_only)]
+        #[param(range(0.0, 10.0), read_only)]
         tanh_noise_std: f32 = 0.1,
         /// Threads of an update round: 1 or 2 (the batch is split in two fixed halves either way, so results do not depend on it)
         #[param(range(1, 2), read_only)]

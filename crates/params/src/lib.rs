@@ -182,6 +182,18 @@ impl ParamSpec {
         if let Some(range) = &self.range
             && !range.contains(value)
         {
+            let beyond_i64 = |v: &Value| v.as_u64().is_some_and(|u| u > i64::MAX as u64);
+            let too_wide = match value {
+                Value::Array(items) => items.iter().any(beyond_i64),
+                v => beyond_i64(v),
+            };
+            if too_wide {
+                return Err(format!(
+                    "{} must be at most {} (ROS 2 integers are 64-bit signed), got {value}",
+                    self.name,
+                    i64::MAX
+                ));
+            }
             return Err(format!("{}, got {}", range.requirement(self.name), value));
         }
         if let (Some(choices), Value::String(s)) = (&self.choices, value)
@@ -556,6 +568,14 @@ mod tests {
             ..d.clone()
         };
         assert!(wide.check_ranges().is_err());
+        let huge = serde_json::json!(u64::MAX);
+        assert_eq!(
+            Sample::specs(5)[0].check(&huge),
+            Err(format!(
+                "steps must be at most {} (ROS 2 integers are 64-bit signed), got {huge}",
+                i64::MAX
+            ))
+        );
     }
 
     #[test]
