@@ -583,20 +583,19 @@ fn a_simulator_killed_mid_run_is_replaced_and_the_trainer_takes_the_new_one() {
 
 #[test]
 fn a_launch_whose_node_fails_while_running_exits_1() {
+    let _g = lock();
     // The plan is sound, so the nodes start; the trainer cannot make its run folder.
-    let o = maddpg_in(
-        69,
-        &[
-            "launch",
-            "simple",
-            "--episodes",
-            "20",
-            "--out",
-            "/proc/maddpg-graph/run",
-        ],
-    );
-    let log = text(&o);
-    assert_eq!(o.status.code(), Some(1), "a failure while running:\n{log}");
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_maddpg"));
+    dds_env(&mut cmd, 69).args([
+        "launch",
+        "simple",
+        "--episodes",
+        "20",
+        "--out",
+        "/proc/maddpg-graph/run",
+    ]);
+    let (status, log) = common::Watched::spawn(&mut cmd).wait();
+    assert_eq!(status.code(), Some(1), "a failure while running:\n{log}");
     assert!(log.contains("/proc/maddpg-graph/run"), "{log}");
 }
 

@@ -53,11 +53,6 @@ pub fn params() -> ParamTable {
     t
 }
 
-/// The policy node's parameters as the table holds them.
-fn typed(t: &ParamTable) -> Result<PolicyParams, NodeError> {
-    Ok(t.read()?)
-}
-
 fn bad(name: &str, message: String) -> NodeError {
     NodeError::Param {
         name: name.into(),
@@ -215,12 +210,16 @@ fn setup(p: &PolicyParams, namespace: &str) -> Result<Setup, NodeError> {
 /// Everything the node would refuse at start, without opening DDS (the launcher checks
 /// every node this way before it starts any).
 pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
-    setup(&typed(&startup.params)?, &startup.identity.namespace).map(|_| ())
+    setup(
+        &startup.params.read::<PolicyParams>()?,
+        &startup.identity.namespace,
+    )
+    .map(|_| ())
 }
 
 /// Runs the policy node until `stop` is set.
 pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
-    let p = typed(&node.params())?;
+    let p = node.params().read::<PolicyParams>()?;
     let Setup {
         game,
         agent,
@@ -298,7 +297,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
         // A set of `explore` (from rclpy, say) applies from the next observation on.
         if node.params_generation() != params_seen {
             params_seen = node.params_generation();
-            explore = typed(&node.params())?.explore;
+            explore = node.params().read::<PolicyParams>()?.explore;
         }
         let mut answered = false;
         while let Ok(Some((obs, _))) = observations.take() {

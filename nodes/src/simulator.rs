@@ -107,11 +107,6 @@ pub fn params() -> ParamTable {
     t
 }
 
-/// The simulator's parameters as the table holds them.
-fn typed(t: &ParamTable) -> Result<SimulatorParams, NodeError> {
-    Ok(t.read()?)
-}
-
 fn stamp_of(step: u64) -> Time {
     Time::from_nanos(step as i64 * STEP_NANOS)
 }
@@ -139,7 +134,7 @@ fn build_env(p: &SimulatorParams) -> Result<Env, NodeError> {
 /// settings, and the bag folder (the launcher checks every node this way before it
 /// starts any).
 pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
-    let p = typed(&startup.params)?;
+    let p = startup.params.read::<SimulatorParams>()?;
     build_env(&p)?;
     if !p.record.is_empty() {
         Recorder::check_folder(Path::new(&p.record)).map_err(|e| NodeError::Param {
@@ -463,7 +458,7 @@ pub struct SimulatorStats {
 
 /// Runs the simulator until `episodes` are done or `stop` is set.
 pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError> {
-    let p = typed(&node.params())?;
+    let p = node.params().read::<SimulatorParams>()?;
     let env = build_env(&p)?;
     let game = env.game().name();
     let spec = game.spec();
@@ -541,7 +536,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         // A parameter set from outside (rclpy, say) takes effect from the next step on.
         if node.params_generation() != params_seen {
             params_seen = node.params_generation();
-            live = Live::from(&typed(&node.params())?);
+            live = Live::from(&node.params().read::<SimulatorParams>()?);
         }
         let max_episodes = live.episodes;
         if max_episodes > 0 && stats.episodes >= max_episodes {

@@ -62,11 +62,6 @@ pub fn params(game: GameName) -> ParamTable {
     t
 }
 
-/// The node's own parameters as the table holds them.
-fn own_params(t: &ParamTable) -> Result<TrainerParams, NodeError> {
-    Ok(t.read()?)
-}
-
 /// The training parameters the table holds, checked as `maddpg train` checks them.
 pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
     // The game's defaults are the bottom layer: the table's values, typed, say which game.
@@ -149,7 +144,7 @@ fn run_folder(own: &TrainerParams) -> Result<RunFolder, NodeError> {
 /// before it starts any).
 pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
     let params = train_params(&startup.params)?;
-    if let RunFolder::Resume(dir) = run_folder(&own_params(&startup.params)?)?
+    if let RunFolder::Resume(dir) = run_folder(&startup.params.read::<TrainerParams>()?)?
         && let Some(ck) = resume_checkpoint(&dir)?
     {
         resume_learning(&dir, ck, &params)?;
@@ -161,7 +156,7 @@ pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
 pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeError> {
     let t = node.params();
     let params = train_params(&t)?;
-    let own = own_params(&t)?;
+    let own = t.read::<TrainerParams>()?;
     let run = run_folder(&own)?.open(params.scenario)?;
     let dir = run.dir.clone();
     let learning = match run.checkpoint {
@@ -371,14 +366,18 @@ impl<W: PartialEq + Clone> TrainerCore<W> {
                 return Ok(taken);
             }
         };
-        let stream = self
-            .streams
-            .entry(tr.stream_id.clone())
-            .or_insert_with(|| Stream {
+        // The id is copied once per stream, not once per transition.
+        if !self.streams.contains_key(&tr.stream_id) {
+            let fresh = Stream {
                 transitions: 0,
                 original: vec![0.0; n],
                 shaped: vec![0.0; n],
-            });
+            };
+            self.streams.insert(tr.stream_id.clone(), fresh);
+        }
+        let Some(stream) = self.streams.get_mut(&tr.stream_id) else {
+            unreachable!("the stream was inserted above")
+        };
         if admitted == Admitted::HandedOver {
             taken.warning = Some(format!(
                 "stream '{}' has a new publisher (a restarted simulator?): its open episode is dropped and the stream starts afresh",
