@@ -234,6 +234,30 @@ fn spawn_policies(domain: u16, run: &Path, agents: &[&str]) -> Vec<Watched> {
     nodes
 }
 
+/// Every parameter's descriptor in `table`, as rclpy's check reads them back from
+/// `describe_parameters`: what the node itself declares, so the two cannot drift.
+fn descriptors(table: &maddpg_nodes::ParamTable) -> Value {
+    let mut out = serde_json::Map::new();
+    for name in table.names() {
+        let d = table
+            .describe(&name)
+            .expect("a declared parameter has a descriptor");
+        assert!(!d.description.is_empty(), "{name} has no description");
+        out.insert(
+            name,
+            json!({
+                "type": d.parameter_type.code(),
+                "description": d.description,
+                "read_only": d.read_only,
+                "float_range": d.floating_point_range.map(|r| vec![json!([r.from_value, r.to_value, r.step])]).unwrap_or_default(),
+                "int_range": d.integer_range.map(|r| vec![json!([r.from_value, r.to_value, r.step])]).unwrap_or_default(),
+                "additional_constraints": d.additional_constraints,
+            }),
+        );
+    }
+    Value::Object(out)
+}
+
 fn spawn(cmd: &mut Command) -> Watched {
     Watched::spawn(cmd)
 }
@@ -314,6 +338,13 @@ fn rclpy_lists_reads_and_sets_every_nodes_parameters_and_a_set_takes_effect() {
                 "/ranger/policy": ["scenario", "explore", "weights_file"],
                 "/uav/policy": ["scenario", "explore", "weights_file"],
                 "/trainer": ["scenario", "lr", "gamma", "batch_size", "episodes", "run_dir"],
+            },
+            "describe": {
+                "/simulator": descriptors(&maddpg_nodes::simulator::params()),
+                "/poacher/policy": descriptors(&maddpg_nodes::policy::params()),
+                "/ranger/policy": descriptors(&maddpg_nodes::policy::params()),
+                "/uav/policy": descriptors(&maddpg_nodes::policy::params()),
+                "/trainer": descriptors(&maddpg_nodes::trainer::params(GameName::DEFAULT)),
             },
         }),
         &dir,
@@ -543,4 +574,39 @@ fn foreign_nan_and_too_fast_commands_and_replayed_transitions_do_not_corrupt_tra
             "{field}: {status} vs {sim}"
         );
     }
+}
+
+#[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
+fn a_graph_started_beside_a_running_rclpy_tool_reaches_it_every_time() {
+    // The short version of scripts/tools-first (50 of each there): rclpy subscribed to
+    // every cmd_vel, odom and /rosout, with a parameter client per node, before the
+    // launch starts; and once with the graph first. Every topic and every parameter
+    // service must reach it within 5 s of the graph being up.
+    let venv = venv();
+    let _g = lock();
+    let dir = scratch("interop-tools-first");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/tools_first.py");
+    let home = std::env::var_os("HOME").unwrap_or_else(|| dir.as_os_str().to_owned());
+    let out = dds_env(&mut Command::new(venv.join("bin/python")), 77)
+        .arg(script)
+        .args([
+            "run",
+            env!("CARGO_BIN_EXE_maddpg"),
+            path(&dir),
+            "3",
+            "2",
+            "2",
+        ])
+        .env("AMENT_PREFIX_PATH", &venv)
+        .env("HOME", home)
+        .env("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+        .output()
+        .expect("the venv's python runs");
+    let report = text(&out);
+    assert!(out.status.success(), "{report}");
+    assert!(report.contains("\"summary\""), "{report}");
 }

@@ -2,7 +2,7 @@
 //! node with every parameter declared (so rclpy can list, get and set them), topics by
 //! their ROS names with our remaps applied, and waiting on several subscriptions at once.
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
@@ -15,6 +15,7 @@ use ros2_client::{
     qos::{Durability, History, WhenFull},
 };
 
+use crate::param_services::ParamServices;
 use crate::ros_args::LogOutput;
 use crate::{NodeStartup, ParamTable, ParameterValue, StartupError};
 
@@ -131,11 +132,14 @@ pub struct RosNode {
     rosout: Option<Publisher<ros2_client::Log>>,
     /// What `--log-level` and `--enable-/--disable-*-logs` asked for.
     log: LogOutput,
+    /// Tells the parameter services' thread to end with the node.
+    stop: Arc<AtomicBool>,
+    _services: std::thread::JoinHandle<()>,
     _spinner: std::thread::JoinHandle<()>,
     _context: Context,
 }
 
-fn to_ros(v: &ParameterValue) -> ros2_client::ParameterValue {
+pub(crate) fn to_ros(v: &ParameterValue) -> ros2_client::ParameterValue {
     use ros2_client::ParameterValue as R;
     match v.clone() {
         ParameterValue::NotSet => R::NotSet,
@@ -151,7 +155,7 @@ fn to_ros(v: &ParameterValue) -> ros2_client::ParameterValue {
     }
 }
 
-fn from_ros(v: &ros2_client::ParameterValue) -> ParameterValue {
+pub(crate) fn from_ros(v: &ros2_client::ParameterValue) -> ParameterValue {
     use ros2_client::ParameterValue as R;
     match v.clone() {
         R::NotSet => ParameterValue::NotSet,
@@ -167,9 +171,15 @@ fn from_ros(v: &ros2_client::ParameterValue) -> ParameterValue {
     }
 }
 
-fn lock(t: &Mutex<ParamTable>) -> MutexGuard<'_, ParamTable> {
+pub(crate) fn lock(t: &Mutex<ParamTable>) -> MutexGuard<'_, ParamTable> {
     // A panic elsewhere cannot leave a table half-set: every set replaces one value.
     t.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl Drop for RosNode {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Release);
+    }
 }
 
 /// ros2-client's and RustDDS's own log lines on stderr, at the level `MADDPG_DDS_LOG`
@@ -216,10 +226,83 @@ fn rosout_publisher(node: &mut Node) -> Option<Publisher<ros2_client::Log>> {
     node.create_publisher(&topic, Some(qos)).ok()
 }
 
+/// How long a new participant must go without discovering another before the node
+/// creates its endpoints, and the most it waits for that.
+///
+/// Fast DDS (rclpy's) sometimes never matches endpoints announced while it is still
+/// taking in a new participant's discovery burst (RustDDS answers each participant it
+/// discovers with its announcement again: see `docs/upstream-discovery.md`). Measured by
+/// `scripts/tools-first`: 3 of 9 launches whole with the endpoints made at once, 12 of 12
+/// after a 2 s wait; settling on a quiet second is that wait, shorter where nothing new
+/// appears.
+pub const DISCOVERY_QUIET: Duration = Duration::from_secs(1);
+/// See [`DISCOVERY_QUIET`]: a participant amid a steady stream of new ones goes on after this.
+pub const DISCOVERY_SETTLE_MAX: Duration = Duration::from_secs(5);
+
+/// When a new participant's discovery has settled: [`DISCOVERY_QUIET`] after the later of
+/// its start and the last participant it discovered, and at most [`DISCOVERY_SETTLE_MAX`]
+/// after its start.
+#[derive(Debug, Clone, Copy)]
+pub struct DiscoverySettling {
+    started: std::time::Instant,
+    last_discovery: std::time::Instant,
+    /// Participants discovered so far.
+    pub discovered: usize,
+}
+
+impl DiscoverySettling {
+    /// Settling that began at `now`.
+    pub fn new(now: std::time::Instant) -> Self {
+        Self {
+            started: now,
+            last_discovery: now,
+            discovered: 0,
+        }
+    }
+
+    /// A participant was discovered at `now`.
+    pub fn discovered_at(&mut self, now: std::time::Instant) {
+        self.discovered += 1;
+        self.last_discovery = self.last_discovery.max(now);
+    }
+
+    /// How long from `now` until settled (zero: settled).
+    pub fn remaining(&self, now: std::time::Instant) -> Duration {
+        let end = (self.last_discovery + DISCOVERY_QUIET).min(self.started + DISCOVERY_SETTLE_MAX);
+        end.saturating_duration_since(now)
+    }
+}
+
+/// Waits until `participant` has gone [`DISCOVERY_QUIET`] without discovering another
+/// (see there for why). The events it takes from the participant's status channel are
+/// only discoveries of remote participants and endpoints: this runs before any of our
+/// endpoints exist, so no match event (what ros2-client's spinner reads) is lost.
+fn settle_discovery(participant: &rustdds::DomainParticipant) {
+    use rustdds::{DomainParticipantStatusEvent, StatusEvented};
+    let listener = participant.status_listener();
+    let mut settling = DiscoverySettling::new(std::time::Instant::now());
+    loop {
+        while let Some(event) = listener.try_recv_status() {
+            if let DomainParticipantStatusEvent::ParticipantDiscovered { .. } = event {
+                settling.discovered_at(std::time::Instant::now());
+            }
+        }
+        let left = settling.remaining(std::time::Instant::now());
+        if left.is_zero() {
+            break;
+        }
+        std::thread::sleep(left.min(Duration::from_millis(20)));
+    }
+    log::info!(
+        "discovery settled: {} participants discovered",
+        settling.discovered
+    );
+}
+
 impl RosNode {
-    /// Opens the participant (domain and discovery range from the environment), creates
-    /// the node under its final name and namespace, declares its parameters and starts
-    /// the parameter services.
+    /// Opens the participant (domain and discovery range from the environment), lets its
+    /// discovery settle ([`DISCOVERY_QUIET`]), creates the node under its final name and
+    /// namespace, declares its parameters and starts the parameter services.
     pub fn open(startup: NodeStartup) -> Result<Self, NodeError> {
         start_dds_log();
         let dds = startup.dds_settings();
@@ -237,37 +320,17 @@ impl RosNode {
         let participant = builder
             .build()
             .map_err(|e| NodeError::dds("opening the DDS participant", e))?;
+        settle_discovery(&participant);
         let context = Context::from_domain_participant(participant)
             .map_err(|e| NodeError::dds("creating the ROS 2 context", e))?;
         let params = Arc::new(Mutex::new(startup.params.clone()));
         // Our own /rosout writer (below) instead of ros2-client's, which keeps only the last
-        // line for late joiners where rcl keeps 1000.
-        let mut options = NodeOptions::new().enable_rosout(false);
-        for (name, value) in startup.params.values() {
-            options = options.declare_parameter(name, to_ros(value));
-        }
-        let check = Arc::clone(&params);
-        let set = Arc::clone(&params);
+        // line for late joiners where rcl keeps 1000; our own parameter services
+        // (`param_services`), which describe each parameter where ros2-client's cannot.
+        let options = NodeOptions::new()
+            .enable_rosout(false)
+            .start_parameter_services(false);
         let params_changed = Arc::new(AtomicU64::new(0));
-        let changed = Arc::clone(&params_changed);
-        options = options
-            .parameter_validator(Box::new(move |name, value| {
-                let table = lock(&check);
-                // Declaration re-checks the start-up values, read-only ones included.
-                if table.get(name) == Some(&from_ros(value)) {
-                    return Ok(());
-                }
-                table.check(name, &from_ros(value))
-            }))
-            .parameter_set_action(Box::new(move |name, value| {
-                let mut table = lock(&set);
-                if table.get(name) == Some(&from_ros(value)) {
-                    return Ok(());
-                }
-                table.set(name, from_ros(value))?;
-                changed.fetch_add(1, Ordering::Release);
-                Ok(())
-            }));
         let identity = &startup.identity;
         let name = NodeName::new(&identity.namespace, &identity.name)
             .map_err(|e| NodeError::dds("naming the node", format!("{e:?}")))?;
@@ -282,6 +345,14 @@ impl RosNode {
         } else {
             None
         };
+        let stop = Arc::new(AtomicBool::new(false));
+        let services = ParamServices::create(
+            &mut node,
+            &identity.fully_qualified_name(),
+            Arc::clone(&params),
+            Arc::clone(&params_changed),
+        )?
+        .spawn(Arc::clone(&stop))?;
         let spinner = node
             .spinner()
             .map_err(|e| NodeError::dds("starting the node's services", e))?;
@@ -301,6 +372,8 @@ impl RosNode {
             params_changed,
             rosout,
             log,
+            stop,
+            _services: services,
             _spinner: spinner,
             _context: context,
         })
@@ -486,4 +559,45 @@ pub fn publish<M: RosMessage>(
     publisher
         .publish(message)
         .map_err(|e| NodeError::dds(&format!("publishing on {topic}"), format!("{e:?}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Instant;
+
+    #[test]
+    fn settling_alone_takes_one_quiet_period() {
+        let t0 = Instant::now();
+        let s = DiscoverySettling::new(t0);
+        assert_eq!(s.remaining(t0), DISCOVERY_QUIET);
+        assert!(s.remaining(t0 + DISCOVERY_QUIET).is_zero());
+    }
+
+    #[test]
+    fn each_discovery_restarts_the_quiet_period() {
+        let t0 = Instant::now();
+        let mut s = DiscoverySettling::new(t0);
+        let later = t0 + DISCOVERY_QUIET / 2;
+        s.discovered_at(later);
+        assert_eq!(s.remaining(t0 + DISCOVERY_QUIET), DISCOVERY_QUIET / 2);
+        assert!(s.remaining(later + DISCOVERY_QUIET).is_zero());
+        // An event seen late (taken from the channel after a newer one) moves nothing back.
+        s.discovered_at(t0);
+        assert!(s.remaining(later + DISCOVERY_QUIET).is_zero());
+        assert_eq!(s.discovered, 2);
+    }
+
+    #[test]
+    fn a_steady_stream_of_new_participants_ends_at_the_limit() {
+        let t0 = Instant::now();
+        let mut s = DiscoverySettling::new(t0);
+        let mut t = t0;
+        while t < t0 + DISCOVERY_SETTLE_MAX * 2 {
+            s.discovered_at(t);
+            t += DISCOVERY_QUIET / 4;
+        }
+        assert!(s.remaining(t0 + DISCOVERY_SETTLE_MAX).is_zero());
+        assert!(!s.remaining(t0 + DISCOVERY_SETTLE_MAX / 2).is_zero());
+    }
 }

@@ -14,6 +14,7 @@ pub mod env;
 pub mod intake;
 pub mod launch;
 pub mod names;
+pub mod param_services;
 pub mod params;
 pub mod policy;
 pub mod record;

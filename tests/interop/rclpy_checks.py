@@ -22,7 +22,7 @@ import rclpy
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Log, Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -157,10 +157,11 @@ class Params:
         self.list = node.create_client(ListParameters, f"{target}/list_parameters")
         self.get_ = node.create_client(GetParameters, f"{target}/get_parameters")
         self.set_ = node.create_client(SetParameters, f"{target}/set_parameters")
+        self.describe_ = node.create_client(DescribeParameters, f"{target}/describe_parameters")
 
     def wait(self):
         print(f"waiting for {self.target}'s parameter services", file=sys.stderr, flush=True)
-        return all(wait_for_service(self.node, c) for c in (self.list, self.get_, self.set_))
+        return all(wait_for_service(self.node, c) for c in (self.list, self.get_, self.set_, self.describe_))
 
     def names(self):
         r = call(self.node, self.list, ListParameters.Request())
@@ -169,6 +170,23 @@ class Params:
     def get(self, names):
         r = call(self.node, self.get_, GetParameters.Request(names=names))
         return None if r is None else [value_of(v) for v in r.values]
+
+    def describe(self, names):
+        """Each name's descriptor as the Rust side states it (see interop.rs)."""
+        r = call(self.node, self.describe_, DescribeParameters.Request(names=names))
+        if r is None:
+            return None
+        return {
+            d.name: {
+                "type": d.type,
+                "description": d.description,
+                "read_only": d.read_only,
+                "float_range": [[x.from_value, x.to_value, x.step] for x in d.floating_point_range],
+                "int_range": [[x.from_value, x.to_value, x.step] for x in d.integer_range],
+                "additional_constraints": d.additional_constraints,
+            }
+            for d in r.descriptors
+        }
 
     def set(self, name, value):
         r = call(self.node, self.set_, SetParameters.Request(parameters=[parameter(name, value)]))
@@ -406,6 +424,10 @@ def params(args, rep, node):
         ok = c.wait()
         names = c.names() if ok else None
         rep.add(f"{n}: parameters listed", names and all(k in names for k in args["expect"][n]), f"{names}")
+        want = args["describe"][n]
+        got = c.describe(sorted(want)) if ok else None
+        wrong = {k: (got or {}).get(k) for k, v in want.items() if (got or {}).get(k) != v}
+        rep.add(f"{n}: every parameter described (description, range, read-only)", got is not None and not wrong, f"{wrong}")
     sim = clients["/simulator"]
     got = sim.get(["mode", "rate", "scenario"])
     rep.add("/simulator: parameters read", got == ["realtime", 20.0, "ranger_poacher_uav"], got)

@@ -1,0 +1,385 @@
+//! The node's six parameter services, served from its [`ParamTable`]: what `ros2 param`
+//! and rclpy read and set. ros2-client's own services describe every parameter as
+//! "(description missing, not implemented)" and writable, so a node serves these
+//! instead, with each parameter's description, range and read-only flag, and publishes
+//! each accepted change on `/parameter_events` as rclcpp does.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use ros2_client::builtin_interfaces::Time;
+use ros2_client::parameters::raw;
+use ros2_client::rcl_interfaces as srv;
+use ros2_client::{
+    MessageTypeName, Name, Node, Publisher, QosProfile, Server, ServiceMapping, ServiceTypeName,
+};
+
+use crate::dds::{NodeError, from_ros, lock, to_ros};
+use crate::{ParamTable, ParameterDescriptor, ParameterValue};
+
+type ServerOf<Req, Resp> = Server<Req, Resp>;
+
+/// The six servers and the parameter event writer of one node.
+pub struct ParamServices {
+    list: ServerOf<srv::ListParametersRequest, srv::ListParametersResponse>,
+    get: ServerOf<srv::GetParametersRequest, srv::GetParametersResponse>,
+    get_types: ServerOf<srv::GetParameterTypesRequest, srv::GetParameterTypesResponse>,
+    set: ServerOf<srv::SetParametersRequest, srv::SetParametersResponse>,
+    set_atomically: ServerOf<srv::SetParametersRequest, srv::SetParametersAtomicallyResponse>,
+    describe: ServerOf<srv::DescribeParametersRequest, srv::DescribeParametersResponse>,
+    events: Publisher<raw::ParameterEvent>,
+    table: Arc<Mutex<ParamTable>>,
+    changed: Arc<AtomicU64>,
+    fqn: String,
+}
+
+/// rmw's default for services: reliable, volatile, the last 10 requests (a burst of
+/// calls from several tools is answered, not cut to the newest).
+fn service_qos() -> QosProfile {
+    crate::dds::qos::reliable(10)
+}
+
+fn server<Req, Resp>(
+    node: &mut Node,
+    fqn: &str,
+    service: &str,
+    type_name: &str,
+) -> Result<Server<Req, Resp>, NodeError>
+where
+    Req: ros2_client::Message + Clone + 'static,
+    Resp: ros2_client::Message + 'static,
+{
+    let name = Name::new(fqn, service)
+        .map_err(|e| NodeError::dds(&format!("naming {fqn}/{service}"), format!("{e:?}")))?;
+    node.create_server(
+        ServiceMapping::Enhanced,
+        &name,
+        &ServiceTypeName::new("rcl_interfaces", type_name),
+        service_qos(),
+        service_qos(),
+    )
+    .map_err(|e| NodeError::dds(&format!("serving {fqn}/{service}"), e))
+}
+
+fn raw_value(v: &ParameterValue) -> raw::ParameterValue {
+    raw::ParameterValue::from(to_ros(v))
+}
+
+fn ours(v: &raw::ParameterValue) -> ParameterValue {
+    from_ros(&ros2_client::ParameterValue::from(v.clone()))
+}
+
+/// `rcl_interfaces/msg/ParameterDescriptor` of `d`.
+fn raw_descriptor(d: ParameterDescriptor) -> raw::ParameterDescriptor {
+    raw::ParameterDescriptor {
+        name: d.name,
+        r#type: d.parameter_type.code(),
+        description: d.description,
+        additional_constraints: d.additional_constraints,
+        read_only: d.read_only,
+        dynamic_typing: d.dynamic_typing,
+        floating_point_range: d
+            .floating_point_range
+            .map(|r| raw::FloatingPointRange {
+                from_value: r.from_value,
+                to_value: r.to_value,
+                step: r.step,
+            })
+            .into_iter()
+            .collect(),
+        integer_range: d
+            .integer_range
+            .map(|r| raw::IntegerRange {
+                from_value: r.from_value,
+                to_value: r.to_value,
+                step: i64::try_from(r.step).unwrap_or(i64::MAX),
+            })
+            .into_iter()
+            .collect(),
+    }
+}
+
+/// What `describe_parameters` answers for a name that is not declared: its name and
+/// type "not set", as ros2-client did.
+fn undeclared(name: &str) -> raw::ParameterDescriptor {
+    raw::ParameterDescriptor {
+        name: name.to_string(),
+        r#type: crate::ParameterType::NotSet.code(),
+        description: String::new(),
+        additional_constraints: String::new(),
+        read_only: false,
+        dynamic_typing: false,
+        floating_point_range: Vec::new(),
+        integer_range: Vec::new(),
+    }
+}
+
+fn result(r: Result<(), String>) -> raw::SetParametersResult {
+    match r {
+        Ok(()) => raw::SetParametersResult {
+            successful: true,
+            reason: String::new(),
+        },
+        Err(reason) => raw::SetParametersResult {
+            successful: false,
+            reason,
+        },
+    }
+}
+
+impl ParamServices {
+    /// Creates the services of the node `fqn` on `node`, answering from `table`;
+    /// `changed` counts the sets that took effect.
+    pub fn create(
+        node: &mut Node,
+        fqn: &str,
+        table: Arc<Mutex<ParamTable>>,
+        changed: Arc<AtomicU64>,
+    ) -> Result<Self, NodeError> {
+        let events_name = Name::new("/", "parameter_events")
+            .map_err(|e| NodeError::dds("naming /parameter_events", format!("{e:?}")))?;
+        // rclcpp's parameter event QoS: reliable, volatile, the last 1000.
+        let events_qos = crate::dds::qos::reliable(1000);
+        let topic = node
+            .create_topic(
+                &events_name,
+                MessageTypeName::new("rcl_interfaces", "ParameterEvent"),
+                &events_qos,
+            )
+            .map_err(|e| NodeError::dds("creating /parameter_events", e))?;
+        let events = node
+            .create_publisher(&topic, Some(events_qos))
+            .map_err(|e| NodeError::dds("publishing on /parameter_events", e))?;
+        Ok(Self {
+            list: server(node, fqn, "list_parameters", "ListParameters")?,
+            get: server(node, fqn, "get_parameters", "GetParameters")?,
+            get_types: server(node, fqn, "get_parameter_types", "GetParameterTypes")?,
+            set: server(node, fqn, "set_parameters", "SetParameters")?,
+            set_atomically: server(
+                node,
+                fqn,
+                "set_parameters_atomically",
+                "SetParametersAtomically",
+            )?,
+            describe: server(node, fqn, "describe_parameters", "DescribeParameters")?,
+            events,
+            table,
+            changed,
+            fqn: fqn.to_string(),
+        })
+    }
+
+    /// Serves requests on a thread of its own until `stop` is set.
+    pub fn spawn(self, stop: Arc<AtomicBool>) -> Result<std::thread::JoinHandle<()>, NodeError> {
+        std::thread::Builder::new()
+            .name("param-services".into())
+            .spawn(move || self.serve(&stop))
+            .map_err(|e| NodeError::Run(format!("starting the parameter services: {e}")))
+    }
+
+    fn serve(mut self, stop: &AtomicBool) {
+        let Ok(mut poll) = mio::Poll::new() else {
+            crate::dds::log_line(&format!("[{}] parameter services: no poller", self.fqn));
+            return;
+        };
+        let registry = poll.registry();
+        let interest = mio::Interest::READABLE;
+        let registered = [
+            registry.register(&mut self.list, mio::Token(0), interest),
+            registry.register(&mut self.get, mio::Token(1), interest),
+            registry.register(&mut self.get_types, mio::Token(2), interest),
+            registry.register(&mut self.set, mio::Token(3), interest),
+            registry.register(&mut self.set_atomically, mio::Token(4), interest),
+            registry.register(&mut self.describe, mio::Token(5), interest),
+        ];
+        // Without wake-ups the loop still answers, at its poll interval.
+        let woken = registered.iter().all(Result::is_ok);
+        let interval = Duration::from_millis(if woken { 250 } else { 20 });
+        let mut events = mio::Events::with_capacity(16);
+        while !stop.load(Ordering::Acquire) {
+            let _ = poll.poll(&mut events, Some(interval));
+            // Every server is looked at on every wake-up: cheap, and no request waits
+            // on a lost notification.
+            self.answer_all();
+        }
+    }
+
+    fn answer_all(&self) {
+        while let Ok(Some((id, req))) = self.list.receive_request() {
+            let r = lock(&self.table).list(&req.prefixes, req.depth);
+            let result = srv::ListParametersResult {
+                names: r.names,
+                prefixes: r.prefixes,
+            };
+            let _ = self
+                .list
+                .send_response(id, srv::ListParametersResponse { result });
+        }
+        while let Ok(Some((id, req))) = self.get.receive_request() {
+            let table = lock(&self.table);
+            let values = req
+                .names
+                .iter()
+                .map(|n| raw_value(table.get(n).unwrap_or(&ParameterValue::NotSet)))
+                .collect();
+            drop(table);
+            let _ = self
+                .get
+                .send_response(id, srv::GetParametersResponse { values });
+        }
+        while let Ok(Some((id, req))) = self.get_types.receive_request() {
+            let table = lock(&self.table);
+            let values = req
+                .names
+                .iter()
+                .map(|n| {
+                    table
+                        .get(n)
+                        .map_or(crate::ParameterType::NotSet, ParameterValue::parameter_type)
+                        .code()
+                })
+                .collect();
+            drop(table);
+            let _ = self
+                .get_types
+                .send_response(id, srv::GetParameterTypesResponse { values });
+        }
+        while let Ok(Some((id, req))) = self.set.receive_request() {
+            let mut changed = Vec::new();
+            let results = {
+                let mut table = lock(&self.table);
+                req.parameter
+                    .iter()
+                    .map(|p| {
+                        let r = table.set(&p.name, ours(&p.value));
+                        if r.is_ok() {
+                            changed.push(p.clone());
+                        }
+                        result(r)
+                    })
+                    .collect()
+            };
+            self.changed_now(changed);
+            let _ = self
+                .set
+                .send_response(id, srv::SetParametersResponse { results });
+        }
+        while let Ok(Some((id, req))) = self.set_atomically.receive_request() {
+            let values: Vec<(String, ParameterValue)> = req
+                .parameter
+                .iter()
+                .map(|p| (p.name.clone(), ours(&p.value)))
+                .collect();
+            let r = lock(&self.table).set_atomically(&values);
+            if r.is_ok() {
+                self.changed_now(req.parameter.clone());
+            }
+            let _ = self.set_atomically.send_response(
+                id,
+                srv::SetParametersAtomicallyResponse { result: result(r) },
+            );
+        }
+        while let Ok(Some((id, req))) = self.describe.receive_request() {
+            let table = lock(&self.table);
+            let values = req
+                .names
+                .iter()
+                .map(|n| {
+                    table
+                        .describe(n)
+                        .map_or_else(|| undeclared(n), raw_descriptor)
+                })
+                .collect();
+            drop(table);
+            let _ = self
+                .describe
+                .send_response(id, srv::DescribeParametersResponse { values });
+        }
+    }
+
+    /// Counts the accepted sets and tells `/parameter_events`, as rclcpp does.
+    fn changed_now(&self, changed: Vec<raw::Parameter>) {
+        if changed.is_empty() {
+            return;
+        }
+        self.changed.fetch_add(1, Ordering::Release);
+        // A lost event must not stop the node; the set itself has taken effect.
+        let _ = self.events.publish(raw::ParameterEvent {
+            stamp: Time::now(),
+            node: self.fqn.clone(),
+            new_parameters: Vec::new(),
+            changed_parameters: changed,
+            deleted_parameters: Vec::new(),
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ParamDecl;
+
+    #[test]
+    fn a_descriptor_carries_description_range_and_read_only() {
+        let mut t = ParamTable::empty();
+        t.declare(
+            ParamDecl::new("rate", ParameterValue::Double(10.0))
+                .description("Steps per second")
+                .double_range(0.1, 100.0, 0.0),
+        )
+        .unwrap();
+        t.declare(
+            ParamDecl::new("episodes", ParameterValue::Integer(0))
+                .integer_range(0, 10, 2)
+                .read_only(true),
+        )
+        .unwrap();
+        let rate = raw_descriptor(t.describe("rate").unwrap());
+        assert_eq!(rate.description, "Steps per second");
+        assert_eq!(rate.r#type, crate::ParameterType::Double.code());
+        assert!(!rate.read_only);
+        assert_eq!(rate.floating_point_range.len(), 1);
+        assert_eq!(rate.floating_point_range[0].from_value, 0.1);
+        assert_eq!(rate.floating_point_range[0].to_value, 100.0);
+        assert!(rate.integer_range.is_empty());
+        let episodes = raw_descriptor(t.describe("episodes").unwrap());
+        assert!(episodes.read_only);
+        assert_eq!(episodes.integer_range.len(), 1);
+        assert_eq!(
+            (
+                episodes.integer_range[0].from_value,
+                episodes.integer_range[0].to_value,
+                episodes.integer_range[0].step
+            ),
+            (0, 10, 2)
+        );
+        assert_eq!(
+            undeclared("nope").r#type,
+            crate::ParameterType::NotSet.code()
+        );
+    }
+
+    #[test]
+    fn values_survive_the_wire_form() {
+        for v in [
+            ParameterValue::Bool(true),
+            ParameterValue::Integer(-3),
+            ParameterValue::Double(0.25),
+            ParameterValue::String("lockstep".into()),
+            ParameterValue::StringArray(vec!["a".into(), "b".into()]),
+            ParameterValue::DoubleArray(vec![1.0, 2.5]),
+            ParameterValue::NotSet,
+        ] {
+            assert_eq!(ours(&raw_value(&v)), v);
+        }
+    }
+
+    #[test]
+    fn a_set_result_says_why_it_was_refused() {
+        let r = result(Err("parameter 'scenario' is read-only".into()));
+        assert!(!r.successful);
+        assert_eq!(r.reason, "parameter 'scenario' is read-only");
+        assert!(result(Ok(())).successful);
+    }
+}
