@@ -271,9 +271,9 @@ fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
     let venv = venv();
     let _g = lock();
     let dir = scratch("interop-watch");
-    // The graph starts paused and rclpy joins it, as `ros2 topic echo` joins a running
-    // graph (see the intruder test for why), then sets `paused` false: rclpy sees the
-    // run from its first step.
+    // rclpy is up first, as a user's monitor is, and the graph starts paused: rclpy
+    // sets `paused` false once it sees every node, so it sees the run from its first step
+    // however slowly the machine starts the nodes.
     let params = realtime_graph(&dir, true);
     let nodes = [
         "/simulator",
@@ -282,7 +282,6 @@ fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
         "/ranger/policy",
         "/uav/policy",
     ];
-    let launch = start_short_training(71, &params, &dir);
     let rclpy = Rclpy::start(
         &venv,
         71,
@@ -290,6 +289,7 @@ fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
         json!({"nodes": nodes, "episodes": 40, "timeout": 120}),
         &dir,
     );
+    let launch = start_short_training(71, &params, &dir);
     let (status, log) = launch.wait();
     assert!(status.success(), "{log}");
     rclpy.assert_all(Duration::from_secs(30), &log);
@@ -515,11 +515,10 @@ fn foreign_nan_and_too_fast_commands_and_replayed_transitions_do_not_corrupt_tra
     let venv = venv();
     let _g = lock();
     let dir = scratch("interop-hostile");
-    // Rust endpoints made while a just-started Fast DDS participant's announcements come
-    // in are sometimes never matched to it (README, "Known gap"): the intruder joins a
-    // graph that is up, as a foreign publisher on a robot's domain would. The graph starts
-    // paused and the intruder lets it go once its endpoints are matched, so the whole run
-    // is exposed to it however slowly the machine runs.
+    // The intruder joins a graph that is up, as a foreign publisher on a robot's domain
+    // would (the watch and tools-first tests start rclpy first). The graph starts paused
+    // and the intruder lets it go once its endpoints are matched, so the whole run is
+    // exposed to it however slowly the machine runs.
     let params = realtime_graph(&dir, true);
     let launch = start_short_training(76, &params, &dir);
     let status_out = dir.join("simulator_status.json");

@@ -348,6 +348,7 @@ impl RosNode {
         let stop = Arc::new(AtomicBool::new(false));
         let services = ParamServices::create(
             &mut node,
+            context.domain_participant().clone(),
             &identity.fully_qualified_name(),
             Arc::clone(&params),
             Arc::clone(&params_changed),

@@ -3,6 +3,13 @@
 //! "(description missing, not implemented)" and writable, so a node serves these
 //! instead, with each parameter's description, range and read-only flag, and publishes
 //! each accepted change on `/parameter_events` as rclcpp does.
+//!
+//! A reply is sent only once this participant knows the caller's reply reader: a reply
+//! written before that reaches no one (the reply topic is volatile), and `ros2 param`
+//! waits for it without asking again. A tool that calls right after starting can be
+//! there first (RustDDS learns Fast DDS's endpoints up to its 3 s heartbeat late:
+//! `docs/upstream-discovery.md`), so its request is held until then, as rmw_fastrtps's
+//! own servers hold theirs, for at most [`HOLD_MAX`].
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -12,8 +19,10 @@ use ros2_client::builtin_interfaces::Time;
 use ros2_client::parameters::raw;
 use ros2_client::rcl_interfaces as srv;
 use ros2_client::{
-    MessageTypeName, Name, Node, Publisher, QosProfile, Server, ServiceMapping, ServiceTypeName,
+    MessageTypeName, Name, Node, Publisher, QosProfile, RmwRequestId, Server, ServiceMapping,
+    ServiceTypeName,
 };
+use std::time::Instant;
 
 use crate::dds::{NodeError, from_ros, lock, to_ros};
 use crate::{ParamTable, ParameterDescriptor, ParameterValue};
@@ -32,6 +41,50 @@ pub struct ParamServices {
     table: Arc<Mutex<ParamTable>>,
     changed: Arc<AtomicU64>,
     fqn: String,
+    participant: rustdds::DomainParticipant,
+    /// Requests whose caller's reply reader is not known yet, oldest first.
+    held: Vec<Held>,
+}
+
+/// The longest a request is held for its caller's reply reader to be discovered; then it
+/// is answered anyway (a caller that retries gets the next answer).
+pub const HOLD_MAX: Duration = Duration::from_secs(10);
+
+/// One request to one of the six services.
+enum Request {
+    List(srv::ListParametersRequest),
+    Get(srv::GetParametersRequest),
+    GetTypes(srv::GetParameterTypesRequest),
+    Set(srv::SetParametersRequest),
+    SetAtomically(srv::SetParametersRequest),
+    Describe(srv::DescribeParametersRequest),
+}
+
+impl Request {
+    /// The service's name under the node.
+    fn service(&self) -> &'static str {
+        match self {
+            Request::List(_) => "list_parameters",
+            Request::Get(_) => "get_parameters",
+            Request::GetTypes(_) => "get_parameter_types",
+            Request::Set(_) => "set_parameters",
+            Request::SetAtomically(_) => "set_parameters_atomically",
+            Request::Describe(_) => "describe_parameters",
+        }
+    }
+}
+
+/// A request waiting for its caller's reply reader.
+struct Held {
+    id: RmwRequestId,
+    request: Request,
+    since: Instant,
+}
+
+/// The DDS topic of `service`'s replies on node `fqn`: `rr/<fqn without the first
+/// slash>/<service>Reply`.
+fn reply_topic(fqn: &str, service: &str) -> String {
+    format!("rr{fqn}/{service}Reply")
 }
 
 /// rmw's default for services: reliable, volatile, the last 10 requests (a burst of
@@ -133,6 +186,7 @@ impl ParamServices {
     /// `changed` counts the sets that took effect.
     pub fn create(
         node: &mut Node,
+        participant: rustdds::DomainParticipant,
         fqn: &str,
         table: Arc<Mutex<ParamTable>>,
         changed: Arc<AtomicU64>,
@@ -167,6 +221,8 @@ impl ParamServices {
             table,
             changed,
             fqn: fqn.to_string(),
+            participant,
+            held: Vec::new(),
         })
     }
 
@@ -198,103 +254,171 @@ impl ParamServices {
         let interval = Duration::from_millis(if woken { 250 } else { 20 });
         let mut events = mio::Events::with_capacity(16);
         while !stop.load(Ordering::Acquire) {
-            let _ = poll.poll(&mut events, Some(interval));
+            let wait = if self.held.is_empty() {
+                interval
+            } else {
+                Duration::from_millis(20)
+            };
+            let _ = poll.poll(&mut events, Some(wait));
             // Every server is looked at on every wake-up: cheap, and no request waits
             // on a lost notification.
-            self.answer_all();
+            self.take_requests();
+            self.answer_ready();
         }
     }
 
-    fn answer_all(&self) {
-        while let Ok(Some((id, req))) = self.list.receive_request() {
-            let r = lock(&self.table).list(&req.prefixes, req.depth);
-            let result = srv::ListParametersResult {
-                names: r.names,
-                prefixes: r.prefixes,
-            };
-            let _ = self
-                .list
-                .send_response(id, srv::ListParametersResponse { result });
+    fn take_requests(&mut self) {
+        let now = Instant::now();
+        let mut new = Vec::new();
+        while let Ok(Some((id, r))) = self.list.receive_request() {
+            new.push((id, Request::List(r)));
         }
-        while let Ok(Some((id, req))) = self.get.receive_request() {
-            let table = lock(&self.table);
-            let values = req
-                .names
-                .iter()
-                .map(|n| raw_value(table.get(n).unwrap_or(&ParameterValue::NotSet)))
-                .collect();
-            drop(table);
-            let _ = self
-                .get
-                .send_response(id, srv::GetParametersResponse { values });
+        while let Ok(Some((id, r))) = self.get.receive_request() {
+            new.push((id, Request::Get(r)));
         }
-        while let Ok(Some((id, req))) = self.get_types.receive_request() {
-            let table = lock(&self.table);
-            let values = req
-                .names
-                .iter()
-                .map(|n| {
-                    table
-                        .get(n)
-                        .map_or(crate::ParameterType::NotSet, ParameterValue::parameter_type)
-                        .code()
-                })
-                .collect();
-            drop(table);
-            let _ = self
-                .get_types
-                .send_response(id, srv::GetParameterTypesResponse { values });
+        while let Ok(Some((id, r))) = self.get_types.receive_request() {
+            new.push((id, Request::GetTypes(r)));
         }
-        while let Ok(Some((id, req))) = self.set.receive_request() {
-            let mut changed = Vec::new();
-            let results = {
-                let mut table = lock(&self.table);
-                req.parameter
-                    .iter()
-                    .map(|p| {
-                        let r = table.set(&p.name, ours(&p.value));
-                        if r.is_ok() {
-                            changed.push(p.clone());
-                        }
-                        result(r)
-                    })
-                    .collect()
-            };
-            self.changed_now(changed);
-            let _ = self
-                .set
-                .send_response(id, srv::SetParametersResponse { results });
+        while let Ok(Some((id, r))) = self.set.receive_request() {
+            new.push((id, Request::Set(r)));
         }
-        while let Ok(Some((id, req))) = self.set_atomically.receive_request() {
-            let values: Vec<(String, ParameterValue)> = req
-                .parameter
-                .iter()
-                .map(|p| (p.name.clone(), ours(&p.value)))
-                .collect();
-            let r = lock(&self.table).set_atomically(&values);
-            if r.is_ok() {
-                self.changed_now(req.parameter.clone());
+        while let Ok(Some((id, r))) = self.set_atomically.receive_request() {
+            new.push((id, Request::SetAtomically(r)));
+        }
+        while let Ok(Some((id, r))) = self.describe.receive_request() {
+            new.push((id, Request::Describe(r)));
+        }
+        self.held.extend(new.into_iter().map(|(id, request)| Held {
+            id,
+            request,
+            since: now,
+        }));
+    }
+
+    /// Answers, in arrival order, every held request whose caller's reply reader is
+    /// known (or that has waited [`HOLD_MAX`]).
+    fn answer_ready(&mut self) {
+        if self.held.is_empty() {
+            return;
+        }
+        let known: Vec<_> = self
+            .participant
+            .discovered_readers()
+            .into_iter()
+            .map(|r| {
+                (
+                    r.reader_proxy.remote_reader_guid.prefix,
+                    r.subscription_topic_data.topic_name().clone(),
+                )
+            })
+            .collect();
+        let now = Instant::now();
+        let held = std::mem::take(&mut self.held);
+        for h in held {
+            let caller = rustdds::GUID::from(h.id.writer_gid).prefix;
+            let topic = reply_topic(&self.fqn, h.request.service());
+            let reader_known = known.iter().any(|(p, t)| *p == caller && *t == topic);
+            if reader_known || now.duration_since(h.since) >= HOLD_MAX {
+                self.answer(h.id, h.request);
+            } else {
+                self.held.push(h);
             }
-            let _ = self.set_atomically.send_response(
-                id,
-                srv::SetParametersAtomicallyResponse { result: result(r) },
-            );
         }
-        while let Ok(Some((id, req))) = self.describe.receive_request() {
-            let table = lock(&self.table);
-            let values = req
-                .names
-                .iter()
-                .map(|n| {
-                    table
-                        .describe(n)
-                        .map_or_else(|| undeclared(n), raw_descriptor)
-                })
-                .collect();
-            drop(table);
-            let _ = self
-                .describe
-                .send_response(id, srv::DescribeParametersResponse { values });
+    }
+
+    fn answer(&self, id: RmwRequestId, request: Request) {
+        // A reply that cannot be sent is the caller's loss only; the node goes on.
+        match request {
+            Request::List(req) => {
+                let r = lock(&self.table).list(&req.prefixes, req.depth);
+                let result = srv::ListParametersResult {
+                    names: r.names,
+                    prefixes: r.prefixes,
+                };
+                let _ = self
+                    .list
+                    .send_response(id, srv::ListParametersResponse { result });
+            }
+            Request::Get(req) => {
+                let table = lock(&self.table);
+                let values = req
+                    .names
+                    .iter()
+                    .map(|n| raw_value(table.get(n).unwrap_or(&ParameterValue::NotSet)))
+                    .collect();
+                drop(table);
+                let _ = self
+                    .get
+                    .send_response(id, srv::GetParametersResponse { values });
+            }
+            Request::GetTypes(req) => {
+                let table = lock(&self.table);
+                let values = req
+                    .names
+                    .iter()
+                    .map(|n| {
+                        table
+                            .get(n)
+                            .map_or(crate::ParameterType::NotSet, ParameterValue::parameter_type)
+                            .code()
+                    })
+                    .collect();
+                drop(table);
+                let _ = self
+                    .get_types
+                    .send_response(id, srv::GetParameterTypesResponse { values });
+            }
+            Request::Set(req) => {
+                let mut changed = Vec::new();
+                let results = {
+                    let mut table = lock(&self.table);
+                    req.parameter
+                        .iter()
+                        .map(|p| {
+                            let r = table.set(&p.name, ours(&p.value));
+                            if r.is_ok() {
+                                changed.push(p.clone());
+                            }
+                            result(r)
+                        })
+                        .collect()
+                };
+                self.changed_now(changed);
+                let _ = self
+                    .set
+                    .send_response(id, srv::SetParametersResponse { results });
+            }
+            Request::SetAtomically(req) => {
+                let values: Vec<(String, ParameterValue)> = req
+                    .parameter
+                    .iter()
+                    .map(|p| (p.name.clone(), ours(&p.value)))
+                    .collect();
+                let r = lock(&self.table).set_atomically(&values);
+                if r.is_ok() {
+                    self.changed_now(req.parameter.clone());
+                }
+                let _ = self.set_atomically.send_response(
+                    id,
+                    srv::SetParametersAtomicallyResponse { result: result(r) },
+                );
+            }
+            Request::Describe(req) => {
+                let table = lock(&self.table);
+                let values = req
+                    .names
+                    .iter()
+                    .map(|n| {
+                        table
+                            .describe(n)
+                            .map_or_else(|| undeclared(n), raw_descriptor)
+                    })
+                    .collect();
+                drop(table);
+                let _ = self
+                    .describe
+                    .send_response(id, srv::DescribeParametersResponse { values });
+            }
         }
     }
 
@@ -373,6 +497,18 @@ mod tests {
         ] {
             assert_eq!(ours(&raw_value(&v)), v);
         }
+    }
+
+    #[test]
+    fn replies_go_on_the_topic_rmw_names() {
+        assert_eq!(
+            reply_topic("/simulator", "list_parameters"),
+            "rr/simulator/list_parametersReply"
+        );
+        assert_eq!(
+            reply_topic("/poacher/policy", "get_parameters"),
+            "rr/poacher/policy/get_parametersReply"
+        );
     }
 
     #[test]

@@ -205,6 +205,11 @@ def watch(args, rep, node):
     got = {k: [] for k in ["clock", "markers", "rosout", "transitions", "episodes", "status"]}
     per = {a: {"obs": [], "cmd": [], "odom": [], "weights": []} for a in AGENTS}
     node.create_subscription(Clock, "/clock", lambda m: got["clock"].append(ns(m.clock)), qos(100, reliable=False))
+    # The README's one line for /clock: the QoS of rclpy's own TimeSource reader.
+    got["clock_as_readme"] = []
+    node.create_subscription(
+        Clock, "/clock", lambda m: got["clock_as_readme"].append(1), QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+    )
     node.create_subscription(MarkerArray, "/world/markers", lambda m: got["markers"].append(m), qos(100))
     node.create_subscription(Log, "/rosout", lambda m: got["rosout"].append((m.name, m.msg, m.level)), qos(latched=True))
     node.create_subscription(TransitionBatch, "/maddpg/transitions", lambda m: got["transitions"].append(m), qos())
@@ -226,7 +231,7 @@ def watch(args, rep, node):
             node.count_publishers(f"/{a}/observation") > 0 for a in AGENTS
         )
 
-    rep.add("the paused graph's nodes and publishers are seen", spin_until(node, graph_seen, 60))
+    rep.add("the paused graph's nodes and publishers are seen", spin_until(node, graph_seen, 120))
     spin_until(node, lambda: False, 0.5)
     sim = Params(node, "/simulator")
     went = sim.wait() and sim.set("paused", False)
@@ -277,6 +282,7 @@ def watch(args, rep, node):
         len(c) > 0 and all(t % STEP_NS == 0 for t in c) and all(b >= a for a, b in zip(c, c[1:])),
         f"{len(c)} ticks, first {c[:3]}",
     )
+    rep.add("/clock received with the README's QoS line", len(got["clock_as_readme"]) > 0, len(got["clock_as_readme"]))
 
     for a in AGENTS:
         obs = {ns(m.header.stamp): m for m in per[a]["obs"]}

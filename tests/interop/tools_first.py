@@ -12,7 +12,8 @@ usage (inside ../shared/tools/isolated-net, with the Jazzy venv's python):
   launch says its agents are connected.
 A launch passes when, within 5 s of the graph being up (the simulator's "agents
 connected" line), the probe has had a message on every cmd_vel and odom topic, a /rosout
-line from every node and an answer to list_parameters from every node. Times are
+line from every node and an answer to list_parameters from every node (called once, as
+soon as the service is ready, never again: as `ros2 param list` does). Times are
 CLOCK_MONOTONIC, which the probe and the harness share.
 """
 
@@ -69,6 +70,19 @@ def probe(mode):
     wanted = [f"topic /{a}/{t}" for a in AGENTS for t in ("cmd_vel", "odom")]
     wanted += [f"rosout {n}" for n in nodes(mode)] + [f"params {n}" for n in nodes(mode)]
     print("ready", flush=True)
+    try:
+        watch(node, clients, seen, wanted, mark)
+    finally:
+        # Whatever happened, the harness gets what was seen.
+        print(json.dumps({"seen": seen, "wanted": wanted}), flush=True)
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def watch(node, clients, seen, wanted, mark):
+    import rclpy
+    from rcl_interfaces.srv import ListParameters
+
     pending = {}
     deadline = time.monotonic() + float(os.environ.get("PROBE_SECONDS", "25"))
     while time.monotonic() < deadline and not all(k in seen for k in wanted):
@@ -76,27 +90,21 @@ def probe(mode):
             key = f"params {n}"
             if key in seen:
                 continue
+            # One call per node once its service is ready, never repeated: what
+            # `ros2 param list` does, so a reply that is lost is never answered.
             f = pending.get(n)
             if f is not None and f.done():
                 if f.result() is not None and len(f.result().result.names) > 0:
                     mark(key)
-                    continue
-                f = None
-            if f is None or time.monotonic() - f.sent > 1.0:
-                if c.service_is_ready():
-                    f = c.call_async(ListParameters.Request())
-                    f.sent = time.monotonic()
-                    pending[n] = f
+            elif f is None and c.service_is_ready():
+                pending[n] = c.call_async(ListParameters.Request())
         rclpy.spin_once(node, timeout_sec=0.05)
-    print(json.dumps({"seen": seen, "wanted": wanted}), flush=True)
-    node.destroy_node()
-    rclpy.shutdown()
 
 
-def start_probe(mode):
+def start_probe(mode, stderr_path):
     p = subprocess.Popen(
         [sys.executable, __file__, "probe", mode],
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        stdout=subprocess.PIPE, stderr=open(stderr_path, "w"), text=True)
     line = p.stdout.readline()
     assert line.strip() == "ready", f"probe said {line!r}"
     return p
@@ -141,24 +149,31 @@ def stop(launch):
 
 def one(binary, work, kind, mode, k):
     if kind == "tools_first":
-        probe_p = start_probe(mode)
+        probe_p = start_probe(mode, work / f"probe-{k}.log")
         launch, log = start_launch(binary, work, mode, k)
         up = wait_up(log, launch)
         start = up
     else:
         launch, log = start_launch(binary, work, mode, k)
         up = wait_up(log, launch)
-        probe_p = start_probe(mode)
+        probe_p = start_probe(mode, work / f"probe-{k}.log")
         start = time.monotonic()
     out, _ = probe_p.communicate(timeout=120)
     stop(launch)
-    report = json.loads(out.strip().splitlines()[-1])
+    lines = out.strip().splitlines()
+    if probe_p.returncode != 0 or not lines:
+        tail = (work / f"probe-{k}.log").read_text(errors="replace")[-2000:]
+        return {"kind": kind, "mode": mode, "launch": k, "ok": False,
+                "missing_or_late": [f"the probe failed ({probe_p.returncode}): {tail}"],
+                "worst_s": None, "slow": {}, "log": str(log)}
+    report = json.loads(lines[-1])
     late = {w: (round(report["seen"][w] - start, 3) if w in report["seen"] else None)
             for w in report["wanted"]}
     missing = [w for w, t in late.items() if t is None or t > LIMIT]
     worst = max((t for t in late.values() if t is not None), default=None)
+    slow = {w: t for w, t in late.items() if t is not None and t > 1.0}
     return {"kind": kind, "mode": mode, "launch": k, "ok": not missing,
-            "missing_or_late": missing, "worst_s": worst, "log": str(log)}
+            "missing_or_late": missing, "worst_s": worst, "slow": slow, "log": str(log)}
 
 
 def run(binary, work, n_train, n_deploy, n_graph_first):
