@@ -609,3 +609,52 @@ fn a_graph_started_beside_a_running_rclpy_tool_reaches_it_every_time() {
     assert!(out.status.success(), "{report}");
     assert!(report.contains("\"summary\""), "{report}");
 }
+
+#[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
+fn a_tool_that_stops_acknowledging_does_not_stop_the_graph() {
+    // A reliable rclpy subscriber of every agent's cmd_vel, odom and observation that
+    // hangs (SIGSTOP: Ctrl-Z on `ros2 topic echo`, or a reader whose DDS never matched
+    // ours). RustDDS refuses a reliable writer's samples once 8192 wait for one reader's
+    // acknowledgement, which used to end the policy nodes ("WouldBlock") after that many
+    // steps; the publishers are made again instead and training finishes.
+    let venv = venv();
+    let _g = lock();
+    let dir = scratch("interop-hung");
+    let rclpy = Rclpy::start(
+        &venv,
+        70,
+        "hung",
+        json!({"timeout": 120, "linger": 5}),
+        &dir,
+    );
+    // 800 episodes of 25 steps: 20 000 commands and observations per agent, most of them
+    // after the tool hangs.
+    let mut launch = Watched::spawn(
+        maddpg_cmd(70)
+            .args([
+                "launch",
+                "--episodes",
+                "800",
+                "--out",
+                path(&dir.join("run")),
+            ])
+            .args(["--set", "max_episode_len:=25", "--set", "batch_size:=16"])
+            .args(["--set", "update_every:=100", "--set", "save_rate:=100"]),
+    );
+    launch.wait_for("agents connected", STARTUP);
+    let seen = rclpy.lines.recv_timeout(STARTUP);
+    assert_eq!(seen.as_deref(), Ok("seen"), "{}", rclpy.stderr_text());
+    let pid = rclpy.child.id().to_string();
+    let signal = |s: &str| Command::new("kill").args([s, &pid]).status().unwrap();
+    assert!(signal("-STOP").success());
+    let (status, log) = launch.wait_within(Duration::from_secs(600));
+    assert!(signal("-CONT").success());
+    assert!(status.success(), "{log}");
+    assert!(log.contains("after 800 episodes"), "{log}");
+    assert!(log.contains("made the publisher again"), "{log}");
+    rclpy.assert_all(Duration::from_secs(30), &log);
+}

@@ -125,7 +125,8 @@ pub mod qos {
 /// A node on DDS: ros2-client's node, its participant, its live parameters and a thread
 /// spinning ros2-client's services (parameters, discovery).
 pub struct RosNode {
-    node: Node,
+    /// Behind a lock so that a [`Writer`] can be made again while the node is shared.
+    node: Mutex<Node>,
     startup: NodeStartup,
     params: Arc<Mutex<ParamTable>>,
     params_changed: Arc<AtomicU64>,
@@ -306,6 +307,12 @@ impl RosNode {
     pub fn open(startup: NodeStartup) -> Result<Self, NodeError> {
         start_dds_log();
         let dds = startup.dds_settings();
+        if startup.env.static_peers_unsupported {
+            eprintln!(
+                "[{}] ROS_STATIC_PEERS is set, but RustDDS 0.15.1 cannot announce to unicast peers: discovery stays multicast (and same-host loopback) only; see docs/upstream-discovery.md",
+                startup.identity.fully_qualified_name()
+            );
+        }
         if startup.env.localhost_only_deprecated {
             eprintln!(
                 "[{}] ROS_LOCALHOST_ONLY is deprecated; use ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST",
@@ -367,7 +374,7 @@ impl RosNode {
             })
             .map_err(|e| NodeError::Run(format!("starting the spinner thread: {e}")))?;
         Ok(Self {
-            node,
+            node: Mutex::new(node),
             startup,
             params,
             params_changed,
@@ -402,8 +409,9 @@ impl RosNode {
     }
 
     /// The ros2-client node.
-    pub fn node(&self) -> &Node {
-        &self.node
+    pub fn node(&self) -> MutexGuard<'_, Node> {
+        // Every use makes or counts endpoints whole; a panic elsewhere leaves it usable.
+        self.node.lock().unwrap_or_else(|p| p.into_inner())
     }
 
     /// The absolute name `name` resolves to on this node, remaps applied.
@@ -423,33 +431,79 @@ impl RosNode {
         let ns = if ns.is_empty() { "/" } else { ns };
         let ros_name = Name::new(ns, base)
             .map_err(|e| NodeError::dds(&format!("topic name {full}"), format!("{e:?}")))?;
-        self.node
+        self.node()
             .create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), qos)
             .map_err(|e| NodeError::dds(&format!("creating topic {full}"), e))
     }
 
     /// A publisher of `M` on `name` (relative names are in the node's namespace).
     pub fn publisher<M: RosMessage>(
-        &mut self,
+        &self,
         name: &str,
         qos: QosProfile,
     ) -> Result<Publisher<M>, NodeError> {
         let topic = self.topic::<M>(name, &qos)?;
-        self.node
+        self.node()
             .create_publisher(&topic, Some(qos))
             .map_err(|e| NodeError::dds(&format!("publishing on {}", self.resolve(name)), e))
     }
 
     /// A subscription to `M` on `name`.
     pub fn subscription<M: RosMessage>(
-        &mut self,
+        &self,
         name: &str,
         qos: QosProfile,
     ) -> Result<Subscription<M>, NodeError> {
         let topic = self.topic::<M>(name, &qos)?;
-        self.node
+        self.node()
             .create_subscription(&topic, Some(qos))
             .map_err(|e| NodeError::dds(&format!("subscribing to {}", self.resolve(name)), e))
+    }
+
+    /// A [`Writer`] of `M` on `name`: a publisher that is made again when a subscriber
+    /// stops acknowledging it.
+    pub fn writer<M: RosMessage>(
+        &self,
+        name: &str,
+        qos: QosProfile,
+    ) -> Result<Writer<M>, NodeError> {
+        Ok(Writer {
+            publisher: self.publisher(name, qos.clone())?,
+            name: name.to_string(),
+            qos,
+            remade: 0,
+        })
+    }
+
+    /// Publishes `message` on `w`. A write that finds the reliable send window full (a
+    /// matched subscriber has not acknowledged the last 8192 samples: a hung tool, or one
+    /// whose DDS never matched us, docs/upstream-discovery.md) makes the publisher again,
+    /// with a new identity the subscribers match afresh, and sends `message` on it; a
+    /// second full window drops `message`. Other DDS errors are errors.
+    pub fn write<M: RosMessage>(&self, w: &mut Writer<M>, message: M) -> Result<(), NodeError> {
+        let topic = |w: &Writer<M>| self.resolve(&w.name);
+        match w.publisher.publish(message) {
+            Ok(()) => Ok(()),
+            Err(ros2_client::WriteError::WouldBlock { data }) => {
+                let what = format!(
+                    "publishing on {} was held back by a subscriber that does not acknowledge (a hung tool, or one that never matched this publisher): made the publisher again",
+                    topic(w)
+                );
+                self.warn_refusal(&mut w.remade, &what);
+                w.publisher = self.publisher(&w.name, w.qos.clone())?;
+                match w.publisher.publish(data) {
+                    Ok(()) | Err(ros2_client::WriteError::WouldBlock { .. }) => Ok(()),
+                    Err(e) => Err(NodeError::dds(
+                        &format!("publishing on {}", topic(w)),
+                        format!("{e:?}"),
+                    )),
+                }
+            }
+            Err(e) => Err(NodeError::dds(
+                &format!("publishing on {}", topic(w)),
+                format!("{e:?}"),
+            )),
+        }
     }
 
     /// Logs `text` at info level: to stderr under the node's name, and on `/rosout`.
@@ -491,6 +545,27 @@ impl RosNode {
                 line: line!(),
             });
         }
+    }
+}
+
+/// A publisher that [`RosNode::write`] makes again when a subscriber stops acknowledging
+/// it: RustDDS holds a reliable writer's samples for every matched reader until it
+/// acknowledges them, and refuses new ones once 8192 wait, so one hung reader would
+/// otherwise stop the topic for every reader. For topics where a slow reader may miss
+/// samples (observations, commands, odometry, markers); not for transitions, which the
+/// trainer must all get.
+pub struct Writer<M: RosMessage> {
+    publisher: Publisher<M>,
+    name: String,
+    qos: QosProfile,
+    /// How many times it was made again.
+    pub remade: u64,
+}
+
+impl<M: RosMessage> Writer<M> {
+    /// Subscribers matched now, as [`Publisher::get_subscription_count`].
+    pub fn get_subscription_count(&self, node: &RosNode) -> usize {
+        self.publisher.get_subscription_count(&node.node())
     }
 }
 

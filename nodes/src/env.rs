@@ -32,6 +32,8 @@ pub const DOMAIN_ID_VAR: &str = "ROS_DOMAIN_ID";
 pub const DISCOVERY_RANGE_VAR: &str = "ROS_AUTOMATIC_DISCOVERY_RANGE";
 /// `ROS_LOCALHOST_ONLY` (deprecated since Jazzy; `1` still means localhost only).
 pub const LOCALHOST_ONLY_VAR: &str = "ROS_LOCALHOST_ONLY";
+/// `ROS_STATIC_PEERS` (Jazzy): unicast discovery peers, which RustDDS 0.15.1 cannot take.
+pub const STATIC_PEERS_VAR: &str = "ROS_STATIC_PEERS";
 /// The largest domain id whose RTPS ports fit in 16 bits.
 pub const DOMAIN_ID_MAX: u16 = 232;
 
@@ -107,6 +109,10 @@ pub struct RosEnv {
     /// `ROS_LOCALHOST_ONLY=1` was set (it wins over `ROS_AUTOMATIC_DISCOVERY_RANGE`, as
     /// in rcl); the node should warn that it is deprecated.
     pub localhost_only_deprecated: bool,
+    /// `ROS_STATIC_PEERS` names peers. RustDDS 0.15.1 has no way to announce to unicast
+    /// peers (docs/upstream-discovery.md), so the node warns that discovery stays
+    /// multicast (and same-host loopback) only.
+    pub static_peers_unsupported: bool,
 }
 
 /// What a node gives RustDDS: the domain and which interfaces to use.
@@ -164,10 +170,12 @@ impl RosEnv {
         if localhost_only_deprecated {
             discovery_range = DiscoveryRange::Localhost;
         }
+        let static_peers_unsupported = !get(STATIC_PEERS_VAR)?.trim().is_empty();
         Ok(Self {
             domain_id,
             discovery_range,
             localhost_only_deprecated,
+            static_peers_unsupported,
         })
     }
 
@@ -190,6 +198,18 @@ impl RosEnv {
 mod tests {
     use super::*;
     use std::collections::HashMap;
+
+    #[test]
+    fn static_peers_are_noticed_so_the_node_can_say_they_are_not_used() {
+        assert!(!env(&[]).unwrap().static_peers_unsupported);
+        assert!(
+            !env(&[("ROS_STATIC_PEERS", " ")])
+                .unwrap()
+                .static_peers_unsupported
+        );
+        let e = env(&[("ROS_STATIC_PEERS", "10.77.0.1;10.77.0.3")]).unwrap();
+        assert!(e.static_peers_unsupported);
+    }
 
     fn env(vars: &[(&str, &str)]) -> Result<RosEnv, EnvError> {
         let map: HashMap<String, String> = vars

@@ -471,6 +471,7 @@ mod tests {
             domain_id: 0,
             discovery_range: crate::DiscoveryRange::Localhost,
             localhost_only_deprecated: false,
+            static_peers_unsupported: false,
         };
         let training = |overrides: &[&str]| LaunchSpec {
             params_file: preset_file("ranger_poacher_uav", &repo_params()).unwrap(),

@@ -213,6 +213,7 @@ mod tests {
             domain_id: 0,
             discovery_range: DiscoveryRange::Localhost,
             localhost_only_deprecated: false,
+            static_peers_unsupported: false,
         };
         let args =
             ["--typo", "--list-params", "--ros-args", "-p", "rate:=50.0"].map(OsString::from);
@@ -252,6 +253,7 @@ mod tests {
             domain_id: 7,
             discovery_range: DiscoveryRange::Localhost,
             localhost_only_deprecated: false,
+            static_peers_unsupported: false,
         };
         let s = NodeStartup::new(args, env, "simulator", "/", table).unwrap();
         assert_eq!(s.identity.fully_qualified_name(), "/arena/simulator");

@@ -15,9 +15,9 @@ use maddpg_params::Params;
 use maddpg_world::{Control, GameName, Vec2};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use ros2_client::{Publisher, Subscription};
+use ros2_client::Subscription;
 
-use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
+use crate::dds::{NodeError, RosNode, Waiter, Writer, qos};
 use crate::{NodeStartup, ParamTable};
 
 maddpg_params::params! {
@@ -218,7 +218,7 @@ pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
 }
 
 /// Runs the policy node until `stop` is set.
-pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
+pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
     let p = node.params().read::<PolicyParams>()?;
     let Setup {
         game,
@@ -246,7 +246,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
     let mut weights: Subscription<PolicyWeights> =
         node.subscription(&format!("/{ns}/policy_weights"), qos::latched())?;
     let cmd_topic = node.resolve(&format!("{base}cmd_vel"));
-    let cmd_vel: Publisher<TwistStamped> = node.publisher(&cmd_topic, qos::reliable(10))?;
+    let mut cmd_vel: Writer<TwistStamped> = node.writer(&cmd_topic, qos::reliable(10))?;
     let mut waiter = Waiter::new()?;
     waiter.register(&mut observations, 0)?;
     waiter.register(&mut weights, 1)?;
@@ -314,7 +314,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
             // The lock-step simulator sends an observation again when our command was
             // lost: answer it with the same command.
             if let Some((stamp, linear)) = last_command.filter(|(s, _)| *s == obs.header.stamp) {
-                publish(&cmd_vel, command(stamp, linear), &cmd_topic)?;
+                node.write(&mut cmd_vel, command(stamp, linear))?;
                 stats.repeated += 1;
                 answered = true;
                 continue;
@@ -329,7 +329,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeErro
             let v = Control(Vec2::new(f64::from(u[0]), f64::from(u[1]))).to_velocity(command_speed);
             let linear = Vector3::planar(v.x, v.y);
             last_command = Some((obs.header.stamp, linear));
-            publish(&cmd_vel, command(obs.header.stamp, linear), &cmd_topic)?;
+            node.write(&mut cmd_vel, command(obs.header.stamp, linear))?;
             stats.commands += 1;
             answered = true;
         }

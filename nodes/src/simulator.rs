@@ -23,7 +23,7 @@ use maddpg_params::Params;
 use maddpg_world::{AgentId, Control, EndingCounts, Env, EpisodeOutcome, GameName, Vec2};
 use ros2_client::{Publisher, Subscription};
 
-use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
+use crate::dds::{NodeError, RosNode, Waiter, Writer, publish, qos};
 use crate::record::{RecordError, RecordQos, RecordedTopic, Recorder};
 use crate::{NodeStartup, ParamTable};
 
@@ -151,9 +151,9 @@ struct AgentLink {
     namespace: String,
     /// Resolved names of its observation, cmd_vel and odom topics.
     topics: [String; 3],
-    observation: Publisher<AgentObservation>,
+    observation: Writer<AgentObservation>,
     cmd_vel: Subscription<TwistStamped>,
-    odom: Publisher<Odometry>,
+    odom: Writer<Odometry>,
     commands: AgentCommands,
 }
 
@@ -457,7 +457,7 @@ pub struct SimulatorStats {
 }
 
 /// Runs the simulator until `episodes` are done or `stop` is set.
-pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError> {
+pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError> {
     let p = node.params().read::<SimulatorParams>()?;
     let env = build_env(&p)?;
     let game = env.game().name();
@@ -472,10 +472,10 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
     // original's (`agent 0`).
     for (i, (ns, name)) in spec.agent_names.iter().zip(spec.original_names).enumerate() {
         let obs_topic = format!("{ns}/observation");
-        let observation = node.publisher(&obs_topic, qos::reliable(10))?;
+        let observation = node.writer(&obs_topic, qos::reliable(10))?;
         let mut cmd_vel = node.subscription(&format!("{ns}/cmd_vel"), qos::best_effort(10))?;
         waiter.register(&mut cmd_vel, i)?;
-        let odom = node.publisher(&format!("{ns}/odom"), qos::reliable(10))?;
+        let odom = node.writer(&format!("{ns}/odom"), qos::reliable(10))?;
         agents.push(AgentLink {
             name: name.to_string(),
             namespace: ns.to_string(),
@@ -491,7 +491,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         });
     }
     let clock: Publisher<Clock> = node.publisher("clock", qos::best_effort(1))?;
-    let markers: Publisher<MarkerArray> = node.publisher("world/markers", qos::reliable(1))?;
+    let mut markers: Writer<MarkerArray> = node.writer("world/markers", qos::reliable(1))?;
     let transitions: Publisher<TransitionBatch> =
         node.publisher("/maddpg/transitions", qos::keep_all())?;
     let episodes_pub: Publisher<Episode> =
@@ -562,7 +562,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         let (realtime, timeout) = (live.realtime, live.command_timeout);
         if realtime {
             let period = live.period;
-            publish_observations(env, &agents, &meta, &mut tape)?;
+            publish_observations(&node, env, &mut agents, &meta, &mut tape)?;
             // From the previous step's time, so a new rate applies at once; a simulator
             // far behind (stopped in a debugger, say) starts afresh instead of racing.
             let now = Instant::now();
@@ -599,6 +599,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         } else {
             let patience = if first { startup_timeout } else { timeout };
             lockstep_commands(
+                &node,
                 env,
                 &mut agents,
                 &mut waiter,
@@ -627,7 +628,14 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
         let (env, sim_step) = (game_stream.env(), game_stream.sim_step());
         let every = live.visualization_every;
         if every > 0 && sim_step.is_multiple_of(every) {
-            publish_visualization(env, &agents, &markers, stamp_of(sim_step), &mut tape)?;
+            publish_visualization(
+                &node,
+                env,
+                &mut agents,
+                &mut markers,
+                stamp_of(sim_step),
+                &mut tape,
+            )?;
         }
         // Every ros2-client node's spinner subscribes to /clock, so a tick per lock-step
         // step costs each node a message: past a few hundred steps per second, tools get a
@@ -679,7 +687,7 @@ pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeE
                     break 'linger;
                 }
             }
-            if transitions.get_subscription_count(node.node()) == 0 {
+            if transitions.get_subscription_count(&node.node()) == 0 {
                 break;
             }
             std::thread::sleep(Duration::from_millis(20));
@@ -873,12 +881,12 @@ fn wait_for_graph(
         let missing: Vec<String> = agents
             .iter()
             .filter(|a| {
-                a.observation.get_subscription_count(node.node()) == 0
-                    || a.cmd_vel.get_publisher_count(node.node()) == 0
+                a.observation.get_subscription_count(node) == 0
+                    || a.cmd_vel.get_publisher_count(&node.node()) == 0
             })
             .map(|a| a.name.clone())
             .chain(
-                (wait_for_trainer && transitions.get_subscription_count(node.node()) == 0)
+                (wait_for_trainer && transitions.get_subscription_count(&node.node()) == 0)
                     .then(|| "trainer".to_string()),
             )
             .collect();
@@ -908,21 +916,22 @@ fn wait_for_graph(
 
 /// Publishes the observation of every agent that has not answered this step yet.
 fn publish_observations(
+    node: &RosNode,
     env: &Env,
-    agents: &[AgentLink],
+    agents: &mut [AgentLink],
     meta: &StepMeta,
     tape: &mut Tape,
 ) -> Result<(), NodeError> {
     for (i, a) in agents
-        .iter()
+        .iter_mut()
         .enumerate()
         .filter(|(_, a)| !a.commands.answered())
     {
         let msg = AgentObservation::from_observation(&env.game().observation(AgentId(i)), meta);
         tape.put(|t| t.observations[i], &msg);
-        // A full send window means a subscriber that stopped answering acknowledgements
-        // (a killed policy node, until its lease runs out): the step goes on without it.
-        let _ = a.observation.publish(msg);
+        // A subscriber that stopped acknowledging (a killed policy node, until its lease
+        // runs out; a hung tool) costs a remade publisher, and the step goes on.
+        node.write(&mut a.observation, msg)?;
     }
     Ok(())
 }
@@ -1001,6 +1010,7 @@ fn judge_command(cmd: &TwistStamped, stamp: Option<Time>, command_speed: f64) ->
 
 #[allow(clippy::too_many_arguments)]
 fn lockstep_commands(
+    node: &RosNode,
     env: &Env,
     agents: &mut [AgentLink],
     waiter: &mut Waiter,
@@ -1014,7 +1024,7 @@ fn lockstep_commands(
     for a in agents.iter_mut() {
         a.commands.await_answer();
     }
-    publish_observations(env, agents, meta, tape)?;
+    publish_observations(node, env, agents, meta, tape)?;
     let start = Instant::now();
     let mut last_publish = start;
     loop {
@@ -1042,7 +1052,7 @@ fn lockstep_commands(
         // Our policies read observations best effort (no acknowledgement per step), and at
         // start a policy may still be waiting for its weights: ask the silent ones again.
         if last_publish.elapsed() > RESEND_AFTER {
-            publish_observations(env, agents, meta, tape)?;
+            publish_observations(node, env, agents, meta, tape)?;
             last_publish = Instant::now();
         }
         waiter.wait((patience - waited).min(RESEND_AFTER));
@@ -1050,9 +1060,10 @@ fn lockstep_commands(
 }
 
 fn publish_visualization(
+    node: &RosNode,
     env: &Env,
-    agents: &[AgentLink],
-    markers: &Publisher<MarkerArray>,
+    agents: &mut [AgentLink],
+    markers: &mut Writer<MarkerArray>,
     stamp: Time,
     tape: &mut Tape,
 ) -> Result<(), NodeError> {
@@ -1061,7 +1072,7 @@ fn publish_visualization(
         frame_id: maddpg_msgs::convert::WORLD_FRAME.to_string(),
     };
     let world = env.game().world();
-    for (i, a) in agents.iter().enumerate() {
+    for (i, a) in agents.iter_mut().enumerate() {
         let body = &world.bodies[i];
         let mut odom = Odometry {
             header: header(),
@@ -1071,7 +1082,7 @@ fn publish_visualization(
         odom.pose.pose.position = maddpg_msgs::geometry_msgs::Point::planar(body.pos.x, body.pos.y);
         odom.twist.twist.linear = Vector3::planar(body.vel.x, body.vel.y);
         tape.put(|t| t.odometry[i], &odom);
-        let _ = a.odom.publish(odom);
+        node.write(&mut a.odom, odom)?;
     }
     let scene = env.game().scene();
     let array = MarkerArray {
@@ -1105,8 +1116,7 @@ fn publish_visualization(
             .collect(),
     };
     tape.put(|t| t.markers, &array);
-    let _ = markers.publish(array);
-    Ok(())
+    node.write(markers, array)
 }
 
 #[cfg(test)]

@@ -153,7 +153,7 @@ pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
 }
 
 /// Runs the trainer until its `episodes` are learned from or `stop` is set.
-pub fn run(mut node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeError> {
+pub fn run(node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeError> {
     let t = node.params();
     let params = train_params(&t)?;
     let own = t.read::<TrainerParams>()?;

@@ -669,10 +669,29 @@ def hostile(args, rep, node):
         Path(args["status_out"]).write_text(json.dumps({f: getattr(last, f) for f in fields}))
 
 
+# ---------------------------------------------------------------------------------------
+# hung: a tool that subscribes reliably, then stops answering (the harness SIGSTOPs it)
+
+
+@check("hung_tool")
+def hung(args, rep, node):
+    seen = set()
+    for a in AGENTS:
+        for kind, msg in (("cmd_vel", TwistStamped), ("odom", Odometry), ("observation", AgentObservation)):
+            topic = f"/{a}/{kind}"
+            node.create_subscription(msg, topic, lambda m, t=topic: seen.add(t), qos(10))
+    ready()
+    want = {f"/{a}/{k}" for a in AGENTS for k in ("cmd_vel", "odom", "observation")}
+    rep.add("every high-rate topic reached the tool before it hung", spin_until(node, lambda: want <= seen, args["timeout"]), sorted(want - seen))
+    print("seen", flush=True)
+    # Stopped here by the harness; once it is let go again it has nothing more to check.
+    spin_until(node, lambda: False, args["linger"])
+
+
 def main():
     check = sys.argv[1]
     args = json.loads(sys.argv[2]) if len(sys.argv) > 2 else {}
-    {"watch": watch, "params": params, "policy": policy, "world": world, "hostile": hostile}[check](args)
+    {"watch": watch, "params": params, "policy": policy, "world": world, "hostile": hostile, "hung": hung}[check](args)
 
 
 if __name__ == "__main__":
