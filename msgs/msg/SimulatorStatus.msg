@@ -27,3 +27,8 @@ uint64 clamped_commands
 
 # Agents with no fresh command (realtime mode, past command_timeout), driven with zero.
 string[] silent_agents
+
+# Transitions published that the trainer has not yet said it took (its
+# /maddpg/training_status per-stream count); 0 with no trainer heard. Large and growing: the
+# link to the trainer is slow or down.
+uint64 transitions_unconfirmed

@@ -30,3 +30,9 @@ uint64 rejected_messages
 # What the trainer is doing: "waiting" (no transitions yet), "warming_up" (filling the
 # buffer), "training", "finished" (every episode learned from) or "stopped" (before that).
 string state
+
+# Per simulator stream, in the same order: its stream_id and the transitions taken from
+# it so far. A simulator stays (and holds back when far ahead) until its count reaches
+# its steps, so none is lost with its process.
+string[] stream_ids
+uint64[] stream_transitions

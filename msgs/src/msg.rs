@@ -163,6 +163,10 @@ ros_message! {
         /// What the trainer is doing ([`crate::NodeState`]: `waiting`, `warming_up`,
         /// `training`, `finished`, `stopped`).
         pub state: String => "string",
+        /// Per stream: its `stream_id`.
+        pub stream_ids: Vec<String> => "string[]",
+        /// Per stream, as `stream_ids`: transitions taken from it so far.
+        pub stream_transitions: Vec<u64> => "uint64[]",
     }
 }
 
@@ -188,5 +192,7 @@ ros_message! {
         pub clamped_commands: u64 => "uint64",
         /// Agents driven with zero for want of a fresh command (realtime mode).
         pub silent_agents: Vec<String> => "string[]",
+        /// Transitions published that the trainer has not yet said it took.
+        pub transitions_unconfirmed: u64 => "uint64",
     }
 }

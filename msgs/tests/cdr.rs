@@ -247,6 +247,8 @@ fn cases() -> Vec<Case> {
             p_loss: vec![],
             rejected_messages: 2,
             state: "training".to_string(),
+            stream_ids: vec!["/s1/simulator".to_string(), "/s2/simulator".to_string()],
+            stream_transitions: vec![30_000, 29_975],
         }),
         case(SimulatorStatus {
             stream_id: "/s1/simulator".to_string(),
@@ -258,6 +260,7 @@ fn cases() -> Vec<Case> {
             refused_commands: 382,
             clamped_commands: 7,
             silent_agents: vec!["ranger".to_string(), "uav".to_string()],
+            transitions_unconfirmed: 25,
         }),
         case(Time {
             sec: -2,

@@ -95,6 +95,9 @@ maddpg_params::params! {
         /// Most /clock messages per wall-clock second (every step when stepping slower); 0: every step
         #[param(range(0.0, 1.0e6))]
         clock_rate_limit: f64 = 200.0,
+        /// Hold the game while this many transitions are published but not yet taken by the trainer (its /maddpg/training_status): keeps a slow link to the trainer from flooding; 0: never hold
+        #[param(range(0, 1_000_000_000))]
+        max_steps_ahead: u64 = 0,
     }
 }
 
@@ -312,6 +315,7 @@ struct Live {
     status_period: Duration,
     paused: bool,
     progress: bool,
+    max_steps_ahead: u64,
 }
 
 impl From<&SimulatorParams> for Live {
@@ -328,6 +332,7 @@ impl From<&SimulatorParams> for Live {
             status_period: Duration::from_secs_f64(p.status_period),
             paused: p.paused,
             progress: p.progress,
+            max_steps_ahead: p.max_steps_ahead,
         }
     }
 }
@@ -532,6 +537,8 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
     let mut params_seen = node.params_generation();
     let mut next_due: Option<Instant> = None;
     let mut last_status = Instant::now();
+    let mut intake = TrainerIntake::default();
+    let mut holds = 0u64;
     while !stop.load(Ordering::Relaxed) {
         // A parameter set from outside (rclpy, say) takes effect from the next step on.
         if node.params_generation() != params_seen {
@@ -551,9 +558,32 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             }
             if last_status.elapsed() >= live.status_period {
                 last_status = Instant::now();
-                let report = status_message(&stream_id, NodeState::Paused, &stats, &agents);
+                let report = status_message(
+                    &stream_id,
+                    NodeState::Paused,
+                    &stats,
+                    &agents,
+                    intake.unconfirmed(stats.steps),
+                );
                 publish(&own_status, report, "/maddpg/simulator_status")?;
             }
+            std::thread::sleep(Duration::from_millis(10));
+            continue;
+        }
+        hear_trainer(&status, &mut intake, &stream_id, stats.steps);
+        if intake.hold(
+            stats.steps,
+            live.max_steps_ahead,
+            startup_timeout,
+            Instant::now(),
+        ) {
+            if holds == 0 || holds.is_power_of_two() {
+                node.warn(&format!(
+                    "{} transitions published and not yet taken by the trainer (max_steps_ahead): holding the game until it catches up",
+                    intake.unconfirmed(stats.steps)
+                ));
+            }
+            holds += 1;
             std::thread::sleep(Duration::from_millis(10));
             continue;
         }
@@ -654,7 +684,13 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         }
         if last_status.elapsed() >= live.status_period {
             last_status = Instant::now();
-            let report = status_message(&stream_id, NodeState::Running, &stats, &agents);
+            let report = status_message(
+                &stream_id,
+                NodeState::Running,
+                &stats,
+                &agents,
+                intake.unconfirmed(stats.steps),
+            );
             publish(&own_status, report, "/maddpg/simulator_status")?;
         }
         if let Some((episode, line)) = stepped.episode {
@@ -672,27 +708,46 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         publish(&transitions, batch, "/maddpg/transitions")?;
     }
     tape.finish(&node);
-    let finished = live.episodes > 0 && stats.episodes >= live.episodes;
-    let state = NodeState::last(finished);
-    let report = status_message(&stream_id, state, &stats, &agents);
-    publish(&own_status, report, "/maddpg/simulator_status")?;
     // ros2-client does not expose RustDDS's wait for acknowledgements, and a trainer busy
-    // with an update round may be behind: when training, stay until the trainer says it
-    // has finished (or is gone), so no transition is lost with this participant.
+    // with an update round, or behind a slow link, may be far behind: when training, stay
+    // until the trainer says it took every transition of this stream (or has finished, or
+    // is gone, or has taken nothing more for startup_timeout), so none dies with this
+    // participant.
     if p.wait_for_trainer && !stop.load(Ordering::Relaxed) {
-        let deadline = Instant::now() + startup_timeout;
-        'linger: while Instant::now() < deadline && !stop.load(Ordering::Relaxed) {
-            while let Ok(Some((s, _))) = status.take() {
-                if NodeState::parse(&s.state).is_some_and(NodeState::is_over) {
-                    break 'linger;
-                }
+        let lingering = Instant::now();
+        while !stop.load(Ordering::Relaxed) {
+            hear_trainer(&status, &mut intake, &stream_id, stats.steps);
+            if intake.over || intake.all_taken(stats.steps) {
+                break;
             }
             if transitions.get_subscription_count(&node.node()) == 0 {
                 break;
             }
+            let moved = intake.moved().map_or(lingering, |m| m.max(lingering));
+            if moved.elapsed() >= startup_timeout {
+                break;
+            }
             std::thread::sleep(Duration::from_millis(20));
         }
+        let left = intake.unconfirmed(stats.steps);
+        if !intake.over && left > 0 {
+            node.warn(&format!(
+                "stopping with {left} of this stream's {} transitions not confirmed taken by the trainer (nothing more taken for startup_timeout = {:.0} s, or the trainer is gone): they may be lost",
+                stats.steps,
+                startup_timeout.as_secs_f64()
+            ));
+        }
     }
+    let finished = live.episodes > 0 && stats.episodes >= live.episodes;
+    let state = NodeState::last(finished);
+    let report = status_message(
+        &stream_id,
+        state,
+        &stats,
+        &agents,
+        intake.unconfirmed(stats.steps),
+    );
+    publish(&own_status, report, "/maddpg/simulator_status")?;
     std::thread::sleep(crate::dds::FINAL_LINGER);
     node.log(&format!(
         "stopped after {} steps, {} episodes in {:.1} s ({:.0} steps/s); {} commands missed, {} stale, {} refused (NaN/inf), {} clamped",
@@ -833,12 +888,117 @@ impl GameStream {
     }
 }
 
+/// What the simulator knows of the trainer's intake of its stream, from
+/// `/maddpg/training_status`: how many of its published transitions the trainer has
+/// taken, so that it neither stops before they are all taken (they would die with its
+/// participant) nor runs far ahead of a slow link. Without DDS, unit-tested.
+#[derive(Debug, Clone, Default)]
+pub struct TrainerIntake {
+    /// The status publisher heard last (a new one is a restarted trainer).
+    trainer: Option<[u8; 16]>,
+    /// The trainer's count for this stream in its last status.
+    taken: Option<u64>,
+    /// Transitions published before a restarted trainer began counting: gone for good.
+    written_off: u64,
+    /// Transitions the hold no longer waits for: the count stood still for the stall
+    /// time while they were out (the end of a run still waits for them).
+    given_up: u64,
+    /// When the count last changed.
+    moved: Option<Instant>,
+    /// The trainer said it has finished or stopped.
+    pub over: bool,
+}
+
+impl TrainerIntake {
+    /// Takes in one training status, heard when `published` transitions were out.
+    pub fn heard(
+        &mut self,
+        status: &TrainingStatus,
+        from: [u8; 16],
+        stream_id: &str,
+        published: u64,
+        now: Instant,
+    ) {
+        let count = status
+            .stream_ids
+            .iter()
+            .position(|id| id == stream_id)
+            .and_then(|i| status.stream_transitions.get(i).copied())
+            .unwrap_or(0);
+        if self.trainer.is_some_and(|t| t != from) {
+            // A restarted trainer counts from zero what it gets; what was on its way to
+            // the old one is gone.
+            self.written_off = published.saturating_sub(count);
+        }
+        if self.trainer != Some(from) || self.taken != Some(count) {
+            self.moved = Some(now);
+        }
+        self.trainer = Some(from);
+        self.taken = Some(count);
+        self.over = NodeState::parse(&status.state).is_some_and(NodeState::is_over);
+    }
+
+    /// Published transitions the hold waits for: [`Self::unconfirmed`] less those given
+    /// up on.
+    fn ahead(&self, published: u64) -> u64 {
+        self.unconfirmed(published).saturating_sub(self.given_up)
+    }
+
+    /// Published transitions the trainer has not said it took (0 before it is heard).
+    pub fn unconfirmed(&self, published: u64) -> u64 {
+        self.taken.map_or(0, |t| {
+            published.saturating_sub(self.written_off.saturating_add(t))
+        })
+    }
+
+    /// Whether to hold the game at `now` with `published` transitions out and at most
+    /// `max_ahead` allowed unconfirmed (0: no limit). A count that has not moved for
+    /// `stall` while held lets the game go on, so a miscount (a trainer restarted before
+    /// it was first heard) cannot hold it forever; the end of the run still waits for
+    /// every transition.
+    pub fn hold(&mut self, published: u64, max_ahead: u64, stall: Duration, now: Instant) -> bool {
+        if max_ahead == 0 || self.over || self.ahead(published) < max_ahead {
+            return false;
+        }
+        if self.moved.is_some_and(|m| now.duration_since(m) >= stall) {
+            self.given_up = self.unconfirmed(published);
+            self.moved = Some(now);
+            return false;
+        }
+        true
+    }
+
+    /// When the count last moved.
+    pub fn moved(&self) -> Option<Instant> {
+        self.moved
+    }
+
+    /// Whether the trainer has said it took every one of `published` transitions.
+    pub fn all_taken(&self, published: u64) -> bool {
+        self.taken.is_some() && self.unconfirmed(published) == 0
+    }
+}
+
+/// Takes in every training status waiting on `status`.
+fn hear_trainer(
+    status: &Subscription<TrainingStatus>,
+    intake: &mut TrainerIntake,
+    stream_id: &str,
+    published: u64,
+) {
+    while let Ok(Some((s, info))) = status.take() {
+        let from = info.publisher_gid().to_bytes16();
+        intake.heard(&s, from, stream_id, published, Instant::now());
+    }
+}
+
 /// The status report of a simulator: its counts so far and its silent agents.
 fn status_message(
     stream_id: &str,
     state: NodeState,
     stats: &SimulatorStats,
     agents: &[AgentLink],
+    unconfirmed: u64,
 ) -> SimulatorStatus {
     SimulatorStatus {
         stream_id: stream_id.to_string(),
@@ -854,6 +1014,7 @@ fn status_message(
             .filter(|a| a.commands.silent())
             .map(|a| a.name.clone())
             .collect(),
+        transitions_unconfirmed: unconfirmed,
     }
 }
 
@@ -1253,6 +1414,111 @@ mod tests {
         assert_eq!((meta.episode, meta.step), (1, 0));
         g.step(&[Control::ZERO], 25);
         assert_eq!(g.flush().map(|b| b.transitions.len()), Some(1));
+    }
+
+    fn training_status(stream: &str, taken: u64, state: &str) -> TrainingStatus {
+        TrainingStatus {
+            stream_ids: vec!["other".into(), stream.into()],
+            stream_transitions: vec![7, taken],
+            state: state.into(),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn the_intake_counts_what_the_trainer_has_not_taken_yet() {
+        let t0 = Instant::now();
+        let mut intake = TrainerIntake::default();
+        assert_eq!(
+            intake.unconfirmed(100),
+            0,
+            "no trainer heard: nothing to wait for"
+        );
+        assert!(!intake.all_taken(100));
+        intake.heard(
+            &training_status("/s1", 60, "training"),
+            [1; 16],
+            "/s1",
+            100,
+            t0,
+        );
+        assert_eq!(intake.unconfirmed(100), 40);
+        assert!(!intake.all_taken(100));
+        intake.heard(
+            &training_status("/s1", 100, "training"),
+            [1; 16],
+            "/s1",
+            100,
+            t0,
+        );
+        assert!(intake.all_taken(100));
+        // A stream the trainer has not seen yet counts as none taken.
+        let mut fresh = TrainerIntake::default();
+        fresh.heard(
+            &training_status("/s9", 5, "training"),
+            [1; 16],
+            "/s2",
+            30,
+            t0,
+        );
+        assert_eq!(fresh.unconfirmed(30), 30);
+    }
+
+    #[test]
+    fn a_restarted_trainer_counts_from_zero_and_what_was_on_its_way_is_written_off() {
+        let t0 = Instant::now();
+        let mut intake = TrainerIntake::default();
+        intake.heard(
+            &training_status("/s1", 900, "training"),
+            [1; 16],
+            "/s1",
+            1000,
+            t0,
+        );
+        intake.heard(
+            &training_status("/s1", 10, "training"),
+            [2; 16],
+            "/s1",
+            1200,
+            t0,
+        );
+        assert_eq!(intake.unconfirmed(1200), 0);
+        assert_eq!(intake.unconfirmed(1300), 100);
+    }
+
+    #[test]
+    fn the_game_is_held_only_far_ahead_and_never_for_good() {
+        let t0 = Instant::now();
+        let stall = Duration::from_secs(60);
+        let heard = |intake: &mut TrainerIntake, taken, state, published, at| {
+            intake.heard(
+                &training_status("/s1", taken, state),
+                [1; 16],
+                "/s1",
+                published,
+                at,
+            )
+        };
+        let mut intake = TrainerIntake::default();
+        heard(&mut intake, 0, "training", 500, t0);
+        assert!(!intake.hold(500, 0, stall, t0), "0: never hold");
+        assert!(!intake.hold(499, 500, stall, t0));
+        assert!(intake.hold(500, 500, stall, t0));
+        // The count moves: still held while far ahead.
+        let t1 = t0 + stall / 2;
+        heard(&mut intake, 10, "training", 600, t1);
+        assert!(intake.hold(600, 500, stall, t1));
+        // The count stands still for the stall time: the game goes on...
+        assert!(!intake.hold(600, 500, stall, t1 + stall));
+        assert!(!intake.hold(700, 500, stall, t1 + stall));
+        assert!(intake.hold(1100, 500, stall, t1 + stall));
+        // ...but the end of the run still waits for every one of them.
+        assert_eq!(intake.unconfirmed(600), 590);
+        assert!(!intake.all_taken(600));
+        // A trainer that has finished holds nothing.
+        heard(&mut intake, 10, "finished", 5000, t1);
+        assert!(intake.over);
+        assert!(!intake.hold(5000, 500, stall, t1));
     }
 
     #[test]

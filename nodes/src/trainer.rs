@@ -466,13 +466,18 @@ impl<W: PartialEq + Clone> TrainerCore<W> {
 
     /// The status message now, in `state` (default: the trainer's own).
     pub fn status(&self, state: Option<NodeState>) -> TrainingStatus {
-        status_message(
+        let mut status = status_message(
             &self.learning,
             self.updates,
             self.rejected(),
             &self.last_loss,
             state.unwrap_or(self.state),
-        )
+        );
+        for (id, s) in &self.streams {
+            status.stream_ids.push(id.clone());
+            status.stream_transitions.push(s.transitions);
+        }
+        status
     }
 
     /// Every actor's weights as messages of `version`.
@@ -586,6 +591,7 @@ fn status_message(
         p_loss: loss.as_ref().map(|l| l.1.clone()).unwrap_or_default(),
         rejected_messages: rejected,
         state: state.to_string(),
+        ..Default::default()
     }
 }
 
