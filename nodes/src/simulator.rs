@@ -571,6 +571,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             continue;
         }
         hear_trainer(&status, &mut intake, &stream_id, stats.steps);
+        tell_intake(&node, &mut intake, stats.steps);
         if intake.hold(
             stats.steps,
             live.max_steps_ahead,
@@ -717,6 +718,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         let lingering = Instant::now();
         while !stop.load(Ordering::Relaxed) {
             hear_trainer(&status, &mut intake, &stream_id, stats.steps);
+            tell_intake(&node, &mut intake, stats.steps);
             if intake.over || intake.all_taken(stats.steps) {
                 break;
             }
@@ -907,6 +909,21 @@ pub struct TrainerIntake {
     moved: Option<Instant>,
     /// The trainer said it has finished or stopped.
     pub over: bool,
+    /// Since when the trainer has been quiet (told once by [`Self::notice`]).
+    quiet_since: Option<Instant>,
+}
+
+/// How long the trainer's count of a stream may stand still, with transitions out,
+/// before the simulator says so: its status period is a second.
+pub const TRAINER_QUIET: Duration = Duration::from_secs(3);
+
+/// A change in the trainer's intake worth a line on `/rosout`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum IntakeNotice {
+    /// It has taken nothing for [`TRAINER_QUIET`] with this many transitions out.
+    Quiet(u64),
+    /// It takes transitions again, after being quiet this long.
+    Back(Duration),
 }
 
 impl TrainerIntake {
@@ -973,9 +990,44 @@ impl TrainerIntake {
         self.moved
     }
 
+    /// What to tell about the trainer's intake at `now`, once per quiet spell: it went
+    /// quiet (a link down, a trainer stuck) or came back.
+    pub fn notice(&mut self, published: u64, now: Instant) -> Option<IntakeNotice> {
+        let moved = self.moved?;
+        match self.quiet_since {
+            None if !self.over
+                && self.unconfirmed(published) > 0
+                && now.duration_since(moved) >= TRAINER_QUIET =>
+            {
+                self.quiet_since = Some(moved);
+                Some(IntakeNotice::Quiet(self.unconfirmed(published)))
+            }
+            Some(since) if moved > since => {
+                self.quiet_since = None;
+                Some(IntakeNotice::Back(moved.duration_since(since)))
+            }
+            _ => None,
+        }
+    }
+
     /// Whether the trainer has said it took every one of `published` transitions.
     pub fn all_taken(&self, published: u64) -> bool {
         self.taken.is_some() && self.unconfirmed(published) == 0
+    }
+}
+
+/// Says on `/rosout` when the trainer goes quiet on this stream and when it is back.
+fn tell_intake(node: &RosNode, intake: &mut TrainerIntake, published: u64) {
+    match intake.notice(published, Instant::now()) {
+        Some(IntakeNotice::Quiet(out)) => node.warn(&format!(
+            "the trainer has taken none of this stream's transitions for {:.0} s, with {out} not yet taken (a slow or broken link, or a busy trainer); its status says transitions_unconfirmed",
+            TRAINER_QUIET.as_secs_f64()
+        )),
+        Some(IntakeNotice::Back(after)) => node.log(&format!(
+            "the trainer is taking this stream's transitions again, after {:.1} s",
+            after.as_secs_f64()
+        )),
+        None => {}
     }
 }
 
@@ -1519,6 +1571,31 @@ mod tests {
         heard(&mut intake, 10, "finished", 5000, t1);
         assert!(intake.over);
         assert!(!intake.hold(5000, 500, stall, t1));
+    }
+
+    #[test]
+    fn a_quiet_trainer_is_told_about_once_and_when_it_is_back() {
+        let t0 = Instant::now();
+        let mut intake = TrainerIntake::default();
+        let status = |n| training_status("/s1", n, "training");
+        assert_eq!(intake.notice(0, t0), None, "no trainer heard");
+        intake.heard(&status(100), [1; 16], "/s1", 100, t0);
+        assert_eq!(
+            intake.notice(100, t0 + TRAINER_QUIET * 2),
+            None,
+            "all taken"
+        );
+        assert_eq!(intake.notice(150, t0 + TRAINER_QUIET / 2), None);
+        let quiet = t0 + TRAINER_QUIET;
+        assert_eq!(intake.notice(150, quiet), Some(IntakeNotice::Quiet(50)));
+        assert_eq!(intake.notice(200, quiet + TRAINER_QUIET), None, "said once");
+        let back = t0 + TRAINER_QUIET * 3;
+        intake.heard(&status(120), [1; 16], "/s1", 200, back);
+        assert_eq!(
+            intake.notice(200, back),
+            Some(IntakeNotice::Back(TRAINER_QUIET * 3))
+        );
+        assert_eq!(intake.notice(200, back), None);
     }
 
     #[test]
