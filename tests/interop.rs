@@ -174,8 +174,7 @@ fn path(p: &Path) -> &str {
 const STARTUP: Duration = Duration::from_secs(120);
 
 /// A 40-episode training launch of the graph in `params` on `domain`, writing `dir/run`,
-/// once it is up: the simulator has matched every policy node and the trainer, so rclpy
-/// joins a graph that is up (what always matched: README, "Known gap").
+/// once it is up: the simulator has matched every policy node and the trainer.
 fn start_short_training(domain: u16, params: &Path, dir: &Path) -> Watched {
     let mut launch = Watched::spawn(
         maddpg_cmd(domain)
