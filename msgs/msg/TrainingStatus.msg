@@ -32,7 +32,8 @@ uint64 rejected_messages
 string state
 
 # Per simulator stream, in the same order: its stream_id and the transitions taken from
-# it so far. A simulator stays (and holds back when far ahead) until its count reaches
-# its steps, so none is lost with its process.
+# its current publisher so far (a restarted simulator counts from 0 again). A training
+# simulator stays until its count reaches what it published, so none is lost with its
+# process (and, with max_steps_ahead, holds its game while far ahead).
 string[] stream_ids
 uint64[] stream_transitions

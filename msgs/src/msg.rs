@@ -165,7 +165,7 @@ ros_message! {
         pub state: String => "string",
         /// Per stream: its `stream_id`.
         pub stream_ids: Vec<String> => "string[]",
-        /// Per stream, as `stream_ids`: transitions taken from it so far.
+        /// Per stream, as `stream_ids`: transitions taken from its current publisher.
         pub stream_transitions: Vec<u64> => "uint64[]",
     }
 }

@@ -170,7 +170,9 @@ impl RosEnv {
         if localhost_only_deprecated {
             discovery_range = DiscoveryRange::Localhost;
         }
-        let static_peers_unsupported = !get(STATIC_PEERS_VAR)?.trim().is_empty();
+        // Only whether it is set matters (nothing reads it), so any value counts.
+        let static_peers_unsupported = !matches!(lookup(STATIC_PEERS_VAR), Ok(None))
+            && !matches!(lookup(STATIC_PEERS_VAR), Ok(Some(v)) if v.trim().is_empty());
         Ok(Self {
             domain_id,
             discovery_range,

@@ -8,8 +8,8 @@
 //! written before that reaches no one (the reply topic is volatile), and `ros2 param`
 //! waits for it without asking again. A tool that calls right after starting can be
 //! there first (RustDDS learns Fast DDS's endpoints up to its 3 s heartbeat late:
-//! `docs/upstream-discovery.md`), so its request is held until then, as rmw_fastrtps's
-//! own servers hold theirs, for at most [`HOLD_MAX`].
+//! `docs/upstream-discovery.md`), so its request is held until then, for at most
+//! [`HOLD_MAX`]; rmw_fastrtps guards the same race on its side.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};

@@ -549,6 +549,8 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         if max_episodes > 0 && stats.episodes >= max_episodes {
             break;
         }
+        // Transitions sent: the open batch's steps are not out yet.
+        let published = stats.steps - game_stream.unsent();
         if live.paused {
             // The real-time schedule and the agents' commands start afresh when the game
             // goes on, as at the first step.
@@ -563,28 +565,40 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                     NodeState::Paused,
                     &stats,
                     &agents,
-                    intake.unconfirmed(stats.steps),
+                    intake.unconfirmed(published),
                 );
                 publish(&own_status, report, "/maddpg/simulator_status")?;
             }
             std::thread::sleep(Duration::from_millis(10));
             continue;
         }
-        hear_trainer(&status, &mut intake, &stream_id, stats.steps);
-        tell_intake(&node, &mut intake, stats.steps);
-        if intake.hold(
-            stats.steps,
+        hear_trainer(&status, &mut intake, &stream_id, published);
+        tell_intake(&node, &mut intake, published);
+        let holding = intake.hold(
+            published,
             live.max_steps_ahead,
             startup_timeout,
             Instant::now(),
-        ) {
+        );
+        if holding {
             if holds == 0 || holds.is_power_of_two() {
                 node.warn(&format!(
                     "{} transitions published and not yet taken by the trainer (max_steps_ahead): holding the game until it catches up",
-                    intake.unconfirmed(stats.steps)
+                    intake.unconfirmed(published)
                 ));
             }
             holds += 1;
+            if last_status.elapsed() >= live.status_period {
+                last_status = Instant::now();
+                let report = status_message(
+                    &stream_id,
+                    NodeState::Running,
+                    &stats,
+                    &agents,
+                    intake.unconfirmed(published),
+                );
+                publish(&own_status, report, "/maddpg/simulator_status")?;
+            }
             std::thread::sleep(Duration::from_millis(10));
             continue;
         }
@@ -690,7 +704,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                 NodeState::Running,
                 &stats,
                 &agents,
-                intake.unconfirmed(stats.steps),
+                intake.unconfirmed(stats.steps - game_stream.unsent()),
             );
             publish(&own_status, report, "/maddpg/simulator_status")?;
         }
@@ -732,7 +746,13 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             std::thread::sleep(Duration::from_millis(20));
         }
         let left = intake.unconfirmed(stats.steps);
-        if !intake.over && left > 0 {
+        if !intake.heard_any() && !stop.load(Ordering::Relaxed) {
+            node.warn(&format!(
+                "stopping without a training status heard in {:.0} s: the trainer may not have all of this stream's {} transitions",
+                startup_timeout.as_secs_f64(),
+                stats.steps
+            ));
+        } else if !intake.over && left > 0 {
             node.warn(&format!(
                 "stopping with {left} of this stream's {} transitions not confirmed taken by the trainer (nothing more taken for startup_timeout = {:.0} s, or the trainer is gone): they may be lost",
                 stats.steps,
@@ -884,6 +904,11 @@ impl GameStream {
         Stepped { batch, episode }
     }
 
+    /// Steps batched but not sent yet.
+    pub fn unsent(&self) -> u64 {
+        self.batch.transitions.len() as u64
+    }
+
     /// The transitions not yet sent, if any (at the end of a run).
     pub fn flush(&mut self) -> Option<TransitionBatch> {
         (!self.batch.transitions.is_empty()).then(|| std::mem::take(&mut self.batch))
@@ -911,6 +936,11 @@ pub struct TrainerIntake {
     pub over: bool,
     /// Since when the trainer has been quiet (told once by [`Self::notice`]).
     quiet_since: Option<Instant>,
+    /// When its last status came.
+    heard: Option<Instant>,
+    /// When the hold last gave up (its stall is counted from the later of this and the
+    /// count's last move).
+    gave_up: Option<Instant>,
 }
 
 /// How long the trainer's count of a stream may stand still, with transitions out,
@@ -942,17 +972,37 @@ impl TrainerIntake {
             .position(|id| id == stream_id)
             .and_then(|i| status.stream_transitions.get(i).copied())
             .unwrap_or(0);
-        if self.trainer.is_some_and(|t| t != from) {
+        if let Some(t) = self.trainer
+            && t != from
+        {
+            // Another publisher of training status: a restarted trainer once the one heard
+            // has been quiet for TRAINER_QUIET (it reports every second), else a tool or
+            // a replay, which is not listened to.
+            if self
+                .heard
+                .is_some_and(|h| now.duration_since(h) < TRAINER_QUIET)
+            {
+                return;
+            }
             // A restarted trainer counts from zero what it gets; what was on its way to
             // the old one is gone.
             self.written_off = published.saturating_sub(count);
+            self.given_up = 0;
         }
         if self.trainer != Some(from) || self.taken != Some(count) {
             self.moved = Some(now);
         }
         self.trainer = Some(from);
+        self.heard = Some(now);
         self.taken = Some(count);
+        // Given up on and taken after all: no longer to be subtracted.
+        self.given_up = self.given_up.min(self.unconfirmed(published));
         self.over = NodeState::parse(&status.state).is_some_and(NodeState::is_over);
+    }
+
+    /// Whether any training status has been heard.
+    pub fn heard_any(&self) -> bool {
+        self.heard.is_some()
     }
 
     /// Published transitions the hold waits for: [`Self::unconfirmed`] less those given
@@ -977,9 +1027,10 @@ impl TrainerIntake {
         if max_ahead == 0 || self.over || self.ahead(published) < max_ahead {
             return false;
         }
-        if self.moved.is_some_and(|m| now.duration_since(m) >= stall) {
+        let still = self.moved.max(self.gave_up);
+        if still.is_some_and(|m| now.duration_since(m) >= stall) {
             self.given_up = self.unconfirmed(published);
-            self.moved = Some(now);
+            self.gave_up = Some(now);
             return false;
         }
         true
@@ -1520,22 +1571,47 @@ mod tests {
     fn a_restarted_trainer_counts_from_zero_and_what_was_on_its_way_is_written_off() {
         let t0 = Instant::now();
         let mut intake = TrainerIntake::default();
+        let status = |n, state| training_status("/s1", n, state);
+        intake.heard(&status(900, "training"), [1; 16], "/s1", 1000, t0);
+        // Another publisher while the trainer reports: a tool or a replay, not listened to.
         intake.heard(
-            &training_status("/s1", 900, "training"),
-            [1; 16],
+            &status(0, "finished"),
+            [9; 16],
             "/s1",
             1000,
-            t0,
+            t0 + TRAINER_QUIET / 2,
         );
-        intake.heard(
-            &training_status("/s1", 10, "training"),
-            [2; 16],
-            "/s1",
-            1200,
-            t0,
-        );
+        assert!(!intake.over);
+        assert_eq!(intake.unconfirmed(1000), 100);
+        // The trainer quiet, then a new one: a restart.
+        let later = t0 + TRAINER_QUIET * 2;
+        intake.heard(&status(10, "training"), [2; 16], "/s1", 1200, later);
         assert_eq!(intake.unconfirmed(1200), 0);
         assert_eq!(intake.unconfirmed(1300), 100);
+    }
+
+    #[test]
+    fn giving_up_on_a_stalled_count_is_not_the_trainer_coming_back() {
+        let t0 = Instant::now();
+        let stall = Duration::from_secs(10);
+        let mut intake = TrainerIntake::default();
+        intake.heard(
+            &training_status("/s1", 0, "training"),
+            [1; 16],
+            "/s1",
+            100,
+            t0,
+        );
+        assert_eq!(
+            intake.notice(100, t0 + TRAINER_QUIET),
+            Some(IntakeNotice::Quiet(100))
+        );
+        assert!(intake.hold(100, 50, stall, t0 + TRAINER_QUIET));
+        assert!(!intake.hold(100, 50, stall, t0 + stall));
+        assert_eq!(intake.notice(100, t0 + stall), None, "still quiet");
+        // Held again only after a further stall time, not at once.
+        assert!(intake.hold(150, 50, stall, t0 + stall + stall / 2));
+        assert!(!intake.hold(150, 50, stall, t0 + stall * 2));
     }
 
     #[test]

@@ -101,6 +101,9 @@ pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
 /// its open episode (streams interleave, so each sums its own).
 struct Stream {
     transitions: u64,
+    /// Transitions from its current publisher (what `TrainingStatus` reports, so that a
+    /// restarted simulator counts against its own).
+    from_publisher: u64,
     original: Vec<f64>,
     shaped: Vec<f64>,
 }
@@ -221,6 +224,11 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeError
                 if let Some(line) = &taken.block_line {
                     crate::dds::log_line(line);
                 }
+            }
+            // Draining a backlog can take long: the simulators wait on these counts.
+            if last_status.elapsed() >= status_period {
+                last_status = Instant::now();
+                publish(&status_pub, core.status(None), "/maddpg/training_status")?;
             }
         }
         if last_status.elapsed() >= status_period {
@@ -370,6 +378,7 @@ impl<W: PartialEq + Clone> TrainerCore<W> {
         if !self.streams.contains_key(&tr.stream_id) {
             let fresh = Stream {
                 transitions: 0,
+                from_publisher: 0,
                 original: vec![0.0; n],
                 shaped: vec![0.0; n],
             };
@@ -385,6 +394,7 @@ impl<W: PartialEq + Clone> TrainerCore<W> {
             ));
             stream.original.fill(0.0);
             stream.shaped.fill(0.0);
+            stream.from_publisher = 0;
         }
         self.actions.clear();
         self.actions.extend(
@@ -409,6 +419,7 @@ impl<W: PartialEq + Clone> TrainerCore<W> {
             &mut (),
         )?;
         stream.transitions += 1;
+        stream.from_publisher += 1;
         for i in 0..n {
             stream.original[i] += f64::from(tr.original_rewards[i]);
             stream.shaped[i] += f64::from(tr.rewards[i]);
@@ -475,7 +486,7 @@ impl<W: PartialEq + Clone> TrainerCore<W> {
         );
         for (id, s) in &self.streams {
             status.stream_ids.push(id.clone());
-            status.stream_transitions.push(s.transitions);
+            status.stream_transitions.push(s.from_publisher);
         }
         status
     }

@@ -13,7 +13,8 @@ usage (inside ../shared/tools/isolated-net, with the Jazzy venv's python):
 A launch passes when, within 5 s of the graph being up (the simulator's "agents
 connected" line), the probe has had a message on every cmd_vel and odom topic, a /rosout
 line from every node and an answer to list_parameters from every node (called once, as
-soon as the service is ready, never again: as `ros2 param list` does). Times are
+soon as the service is ready, never again: as `ros2 param list` does). Graph first,
+the 5 s count from the probe being ready instead. Times are
 CLOCK_MONOTONIC, which the probe and the harness share.
 """
 
