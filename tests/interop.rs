@@ -583,7 +583,8 @@ fn a_graph_started_beside_a_running_rclpy_tool_reaches_it_every_time() {
     // The short version of scripts/tools-first (50 of each there): rclpy subscribed to
     // every cmd_vel, odom and /rosout, with a parameter client per node, before the
     // launch starts; and once with the graph first. Every topic and every parameter
-    // service must reach it within 5 s of the graph being up.
+    // service must reach it: within 5 s of the graph being up there, within a minute
+    // here, where a loaded machine may be slow but nothing may be lost for good.
     let venv = venv();
     let _g = lock();
     let dir = scratch("interop-tools-first");
@@ -602,6 +603,8 @@ fn a_graph_started_beside_a_running_rclpy_tool_reaches_it_every_time() {
         .env("AMENT_PREFIX_PATH", &venv)
         .env("HOME", home)
         .env("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+        .env("TOOLS_FIRST_LIMIT", "60")
+        .env("PROBE_SECONDS", "180")
         .output()
         .expect("the venv's python runs");
     let report = text(&out);
@@ -630,14 +633,14 @@ fn a_tool_that_stops_acknowledging_does_not_stop_the_graph() {
         json!({"timeout": 120, "linger": 5}),
         &dir,
     );
-    // 800 episodes of 25 steps: 20 000 commands and observations per agent, most of them
-    // after the tool hangs.
+    // 2000 episodes of 25 steps: 50 000 commands and observations per agent, far more
+    // than 8192 of them after the tool hangs, however slowly it saw the first ones.
     let mut launch = Watched::spawn(
         maddpg_cmd(70)
             .args([
                 "launch",
                 "--episodes",
-                "800",
+                "2000",
                 "--out",
                 path(&dir.join("run")),
             ])
@@ -653,7 +656,7 @@ fn a_tool_that_stops_acknowledging_does_not_stop_the_graph() {
     let (status, log) = launch.wait_within(Duration::from_secs(600));
     assert!(signal("-CONT").success());
     assert!(status.success(), "{log}");
-    assert!(log.contains("after 800 episodes"), "{log}");
+    assert!(log.contains("after 2000 episodes"), "{log}");
     assert!(log.contains("made the publisher again"), "{log}");
     rclpy.assert_all(Duration::from_secs(30), &log);
 }

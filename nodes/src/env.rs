@@ -171,8 +171,11 @@ impl RosEnv {
             discovery_range = DiscoveryRange::Localhost;
         }
         // Only whether it is set matters (nothing reads it), so any value counts.
-        let static_peers_unsupported = !matches!(lookup(STATIC_PEERS_VAR), Ok(None))
-            && !matches!(lookup(STATIC_PEERS_VAR), Ok(Some(v)) if v.trim().is_empty());
+        let static_peers_unsupported = match lookup(STATIC_PEERS_VAR) {
+            Ok(Some(v)) => !v.trim().is_empty(),
+            Ok(None) => false,
+            Err(()) => true,
+        };
         Ok(Self {
             domain_id,
             discovery_range,

@@ -503,8 +503,10 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         node.publisher("/maddpg/episodes", qos::reliable(100))?;
     let status: Subscription<TrainingStatus> =
         node.subscription("/maddpg/training_status", qos::reliable(10))?;
-    let own_status: Publisher<SimulatorStatus> =
-        node.publisher("/maddpg/simulator_status", qos::reliable(10))?;
+    let mut reports = StatusReports {
+        publisher: node.publisher("/maddpg/simulator_status", qos::reliable(10))?,
+        last: Instant::now(),
+    };
 
     let mut tape = Tape::open(&node, &p.record, &agents)?;
     let startup_timeout = Duration::from_secs_f64(p.startup_timeout);
@@ -536,7 +538,6 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
     let mut live = Live::from(&p);
     let mut params_seen = node.params_generation();
     let mut next_due: Option<Instant> = None;
-    let mut last_status = Instant::now();
     let mut intake = TrainerIntake::default();
     let mut holds = 0u64;
     while !stop.load(Ordering::Relaxed) {
@@ -558,17 +559,14 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             for a in agents.iter_mut() {
                 a.commands.forget();
             }
-            if last_status.elapsed() >= live.status_period {
-                last_status = Instant::now();
-                let report = status_message(
-                    &stream_id,
-                    NodeState::Paused,
-                    &stats,
-                    &agents,
-                    intake.unconfirmed(published),
-                );
-                publish(&own_status, report, "/maddpg/simulator_status")?;
-            }
+            reports.send_if_due(
+                live.status_period,
+                &stream_id,
+                NodeState::Paused,
+                &stats,
+                &agents,
+                intake.unconfirmed(published),
+            )?;
             std::thread::sleep(Duration::from_millis(10));
             continue;
         }
@@ -588,17 +586,14 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                 ));
             }
             holds += 1;
-            if last_status.elapsed() >= live.status_period {
-                last_status = Instant::now();
-                let report = status_message(
-                    &stream_id,
-                    NodeState::Running,
-                    &stats,
-                    &agents,
-                    intake.unconfirmed(published),
-                );
-                publish(&own_status, report, "/maddpg/simulator_status")?;
-            }
+            reports.send_if_due(
+                live.status_period,
+                &stream_id,
+                NodeState::Running,
+                &stats,
+                &agents,
+                intake.unconfirmed(published),
+            )?;
             std::thread::sleep(Duration::from_millis(10));
             continue;
         }
@@ -697,17 +692,14 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             // Best effort: a lost tick is replaced by the next one.
             let _ = clock.publish(tick);
         }
-        if last_status.elapsed() >= live.status_period {
-            last_status = Instant::now();
-            let report = status_message(
-                &stream_id,
-                NodeState::Running,
-                &stats,
-                &agents,
-                intake.unconfirmed(stats.steps - game_stream.unsent()),
-            );
-            publish(&own_status, report, "/maddpg/simulator_status")?;
-        }
+        reports.send_if_due(
+            live.status_period,
+            &stream_id,
+            NodeState::Running,
+            &stats,
+            &agents,
+            intake.unconfirmed(stats.steps - game_stream.unsent()),
+        )?;
         if let Some((episode, line)) = stepped.episode {
             if live.progress {
                 node.log(&line);
@@ -762,14 +754,13 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
     }
     let finished = live.episodes > 0 && stats.episodes >= live.episodes;
     let state = NodeState::last(finished);
-    let report = status_message(
+    reports.send(
         &stream_id,
         state,
         &stats,
         &agents,
         intake.unconfirmed(stats.steps),
-    );
-    publish(&own_status, report, "/maddpg/simulator_status")?;
+    )?;
     std::thread::sleep(crate::dds::FINAL_LINGER);
     node.log(&format!(
         "stopped after {} steps, {} episodes in {:.1} s ({:.0} steps/s); {} commands missed, {} stale, {} refused (NaN/inf), {} clamped",
@@ -1092,6 +1083,45 @@ fn hear_trainer(
     while let Ok(Some((s, info))) = status.take() {
         let from = info.publisher_gid().to_bytes16();
         intake.heard(&s, from, stream_id, published, Instant::now());
+    }
+}
+
+/// `/maddpg/simulator_status`, every `status_period` and when the simulator stops.
+struct StatusReports {
+    publisher: Publisher<SimulatorStatus>,
+    /// When the last report went out.
+    last: Instant,
+}
+
+impl StatusReports {
+    /// Publishes the report now.
+    fn send(
+        &mut self,
+        stream_id: &str,
+        state: NodeState,
+        stats: &SimulatorStats,
+        agents: &[AgentLink],
+        unconfirmed: u64,
+    ) -> Result<(), NodeError> {
+        self.last = Instant::now();
+        let report = status_message(stream_id, state, stats, agents, unconfirmed);
+        publish(&self.publisher, report, "/maddpg/simulator_status")
+    }
+
+    /// Publishes the report if `period` has passed since the last one.
+    fn send_if_due(
+        &mut self,
+        period: Duration,
+        stream_id: &str,
+        state: NodeState,
+        stats: &SimulatorStats,
+        agents: &[AgentLink],
+        unconfirmed: u64,
+    ) -> Result<(), NodeError> {
+        if self.last.elapsed() < period {
+            return Ok(());
+        }
+        self.send(stream_id, state, stats, agents, unconfirmed)
     }
 }
 

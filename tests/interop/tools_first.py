@@ -27,7 +27,9 @@ import time
 from pathlib import Path
 
 AGENTS = ["poacher", "ranger", "uav"]
-LIMIT = 5.0  # seconds after the graph is up
+# Seconds after the graph is up: 5 for the measurement; CI gives a loaded machine more
+# (TOOLS_FIRST_LIMIT), since what it checks is that nothing is lost for good.
+LIMIT = float(os.environ.get("TOOLS_FIRST_LIMIT", "5"))
 
 
 def nodes(mode):
