@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PolicyWeights.msg"
   "msg/TrainingStatus.msg"
   "msg/SimulatorStatus.msg"
+  "srv/Step.srv"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

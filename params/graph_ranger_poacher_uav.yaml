@@ -2,6 +2,10 @@
 # with the original reward. The trainer's parameters are those of `maddpg train`
 # (params/trainer.yaml lists them all with their defaults); the launcher gives every
 # simulator the trainer's game, seed, episode length, reward and share of the episodes.
+# Every node runs on the simulator's clock (/clock), as the nodes of a simulation do.
+/**:
+  ros__parameters:
+    use_sim_time: true
 trainer:
   ros__parameters:
     scenario: ranger_poacher_uav

@@ -1,4 +1,8 @@
 # maddpg launch simple: the one-agent `simple` game trained through the ROS 2 graph.
+# Every node runs on the simulator's clock (/clock), as the nodes of a simulation do.
+/**:
+  ros__parameters:
+    use_sim_time: true
 trainer:
   ros__parameters:
     scenario: simple

@@ -3,6 +3,10 @@
 #   maddpg launch --params-file params/graph_speed.yaml --weights runs/<run>
 # The simulator prints "stopped after N steps, E episodes in S s (R steps/s)"; about 4000
 # steps/s on the 2-core development machine, inside ../shared/tools/isolated-net.
+# Every node runs on the simulator's clock (/clock), as the nodes of a simulation do.
+/**:
+  ros__parameters:
+    use_sim_time: true
 /**/simulator:
   ros__parameters:
     scenario: ranger_poacher_uav

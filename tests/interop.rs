@@ -660,3 +660,101 @@ fn a_tool_that_stops_acknowledging_does_not_stop_the_graph() {
     assert!(log.contains("made the publisher again"), "{log}");
     rclpy.assert_all(Duration::from_secs(30), &log);
 }
+
+/// A real-time training graph whose every node runs on the simulator's clock.
+fn sim_time_graph(dir: &Path) -> PathBuf {
+    let params = realtime_graph(dir, false);
+    let text = std::fs::read_to_string(&params).unwrap();
+    std::fs::write(
+        &params,
+        format!("/**:\n  ros__parameters:\n    use_sim_time: true\n{text}"),
+    )
+    .unwrap();
+    params
+}
+
+#[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
+fn a_training_graph_speaks_tf_diagnostics_and_sim_time_to_rclpy() {
+    let venv = venv();
+    let _g = lock();
+    let dir = scratch("interop-conventions");
+    let params = sim_time_graph(&dir);
+    let rclpy = Rclpy::start(&venv, 63, "conventions", json!({"timeout": 300}), &dir);
+    let launch = start_short_training(63, &params, &dir);
+    let results = rclpy.assert_all(Duration::from_secs(400), "");
+    let log = stop(launch);
+    assert!(results.len() >= 20, "{log}");
+}
+
+#[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
+fn rclpy_drives_simulators_with_twists_in_each_frame_and_with_its_services() {
+    let venv = venv();
+    let _g = lock();
+    let dir = scratch("interop-control");
+    let world = GameName::RangerPoacherUav.build();
+    let speed = |i: usize| world.world().command_speed(i);
+    // The root simulator reads TwistStamped; each command's frame_id says its frame.
+    let stamped = json!({
+        "sim": "", "plain": false, "default_frame": "world", "sim_time": true,
+        "services": true, "timeout": 240, "idle_policy": "/spare/policy",
+        "commands": {
+            "poacher": ["poacher/base_link", 0.6 * speed(0), 0.0],
+            "ranger": ["", 0.5 * speed(1), -0.3 * speed(1)],
+            "uav": ["world", -0.4 * speed(2), 0.4 * speed(2)],
+        },
+    });
+    // The one in /s2 reads plain Twist in base_link, stamped with the system clock.
+    let plain = json!({
+        "sim": "/s2", "plain": true, "default_frame": "base_link", "sim_time": false,
+        "services": false, "timeout": 240,
+        "commands": {
+            "poacher": ["", 0.5 * speed(0), 0.0],
+            "ranger": ["", 0.7 * speed(1), 0.0],
+            "uav": ["", 0.4 * speed(2), 0.0],
+        },
+    });
+    let first = Rclpy::start(&venv, 64, "control", stamped, &dir);
+    let second = Rclpy::start(&venv, 64, "control", plain, &dir);
+    let sim = |extra: &[&str]| {
+        spawn(
+            maddpg_cmd(64)
+                .args(["node", "simulator", "--ros-args"])
+                .args(["-p", "mode:=lockstep", "-p", "command_timeout:=2.0"])
+                .args(["-p", "visualization_every:=1"])
+                .args(extra),
+        )
+    };
+    let root = sim(&["-p", "paused:=true"]);
+    let s2 = sim(&[
+        "-r",
+        "__ns:=/s2",
+        "-p",
+        "command_type:=twist",
+        "-p",
+        "command_frame:=base_link",
+        "-p",
+        "use_sim_time:=false",
+    ]);
+    // A policy node with no trainer and no weights file: it cannot act.
+    let idle = spawn(maddpg_cmd(64).args([
+        "node",
+        "policy",
+        "--ros-args",
+        "-r",
+        "__ns:=/spare",
+        "-p",
+        "agent:=uav",
+    ]));
+    let a = first.assert_all(Duration::from_secs(300), "");
+    let b = second.assert_all(Duration::from_secs(300), "");
+    let logs = format!("{}\n{}\n{}", stop(root), stop(s2), stop(idle));
+    assert!(a.len() >= 15 && b.len() >= 8, "{logs}");
+}

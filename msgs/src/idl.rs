@@ -224,7 +224,9 @@ pub fn compare_rust_types(
         ));
     }
     for (&(name, ty), (rust_name, rust_ty)) in fields.iter().zip(rust) {
-        if name != *rust_name || ty != rust_ty {
+        // `byte` is an octet on the wire, as `uint8` is, and both are `u8` in Rust.
+        let same_type = ty == rust_ty || (ty == "byte" && rust_ty == "uint8");
+        if name != *rust_name || !same_type {
             problems.push(format!(
                 "{type_name}: the schema says `{ty} {name}`, the Rust type is `{rust_ty} {rust_name}`"
             ));

@@ -28,8 +28,8 @@ pub use convert::{ObservationError, StepMeta, TransitionError, WeightsError};
 pub use msg::*;
 pub use ros2msg::ros2msg_schema;
 pub use standard::{
-    builtin_interfaces, geometry_msgs, nav_msgs, rosgraph_msgs, sensor_msgs, std_msgs,
-    visualization_msgs,
+    builtin_interfaces, diagnostic_msgs, geometry_msgs, nav_msgs, rosgraph_msgs, sensor_msgs,
+    std_msgs, std_srvs, tf2_msgs, visualization_msgs,
 };
 pub use state::NodeState;
 
@@ -176,6 +176,47 @@ pub fn all_messages() -> Vec<MessageInfo> {
         MessageInfo::of::<MeshFile>(),
         MessageInfo::of::<Marker>(),
         MessageInfo::of::<MarkerArray>(),
+        MessageInfo::of::<Transform>(),
+        MessageInfo::of::<TransformStamped>(),
+        MessageInfo::of::<tf2_msgs::TFMessage>(),
+        MessageInfo::of::<diagnostic_msgs::KeyValue>(),
+        MessageInfo::of::<diagnostic_msgs::DiagnosticStatus>(),
+        MessageInfo::of::<diagnostic_msgs::DiagnosticArray>(),
+    ]
+}
+
+/// A ROS 2 service type: its name and the schemas of its request and response.
+#[derive(Clone, Copy, Debug)]
+pub struct ServiceInfo {
+    /// The ROS package, e.g. `std_srvs`.
+    pub package: &'static str,
+    /// The service's name in its package, e.g. `Trigger`.
+    pub name: &'static str,
+    /// The request (`package/srv/Name_Request`).
+    pub request: MessageInfo,
+    /// The response (`package/srv/Name_Response`).
+    pub response: MessageInfo,
+}
+
+impl ServiceInfo {
+    /// The information of the service whose request is `Req` and response `Resp`.
+    pub fn of<Req: RosMessage, Resp: RosMessage>(name: &'static str) -> Self {
+        Self {
+            package: Req::PACKAGE,
+            name,
+            request: MessageInfo::of::<Req>(),
+            response: MessageInfo::of::<Resp>(),
+        }
+    }
+}
+
+/// Every service type of this crate: this package's and the standard ones.
+pub fn all_services() -> Vec<ServiceInfo> {
+    use std_srvs::*;
+    vec![
+        ServiceInfo::of::<StepRequest, StepResponse>("Step"),
+        ServiceInfo::of::<TriggerRequest, TriggerResponse>("Trigger"),
+        ServiceInfo::of::<SetBoolRequest, SetBoolResponse>("SetBool"),
     ]
 }
 

@@ -20,9 +20,35 @@
 ///
 /// Field order is the wire order. Field types of nested messages are written in
 /// [`idl::normalize_type`](crate::idl::normalize_type) form (`std_msgs/Header`,
-/// `geometry_msgs/Point[]`); the `constants` block is optional.
+/// `geometry_msgs/Point[]`); the `constants` block is optional. A service's request and
+/// response are written `"std_srvs" / srv / "Trigger_Request"` (type `std_srvs/srv/Trigger_Request`).
 macro_rules! ros_message {
+    // A message (`package/msg/Name`).
     (
+        $(#[$meta:meta])*
+        pub struct $name:ident : $pkg:literal / $ros_name:literal { $($body:tt)* }
+        $(constants { $($consts:tt)* })?
+    ) => {
+        ros_message! {
+            @interface "msg"
+            $(#[$meta])*
+            pub struct $name : $pkg / $ros_name { $($body)* }
+            $(constants { $($consts)* })?
+        }
+    };
+    // A service's request or response (`package/srv/Name_Request`).
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident : $pkg:literal / srv / $ros_name:literal { $($body:tt)* }
+    ) => {
+        ros_message! {
+            @interface "srv"
+            $(#[$meta])*
+            pub struct $name : $pkg / $ros_name { $($body)* }
+        }
+    };
+    (
+        @interface $sub:literal
         $(#[$meta:meta])*
         pub struct $name:ident : $pkg:literal / $ros_name:literal {
             $(
@@ -60,7 +86,7 @@ macro_rules! ros_message {
         impl $crate::RosMessage for $name {
             const PACKAGE: &'static str = $pkg;
             const NAME: &'static str = $ros_name;
-            const TYPE_NAME: &'static str = concat!($pkg, "/msg/", $ros_name);
+            const TYPE_NAME: &'static str = concat!($pkg, "/", $sub, "/", $ros_name);
             const FIELDS: &'static [$crate::FieldSchema] = &[
                 $(($crate::idl::unraw(stringify!($field)), $ros),)*
             ];

@@ -196,3 +196,25 @@ ros_message! {
         pub transitions_unconfirmed: u64 => "uint64",
     }
 }
+
+ros_message! {
+    /// `maddpg_msgs/srv/Step`'s request: advance a paused lock-step simulator.
+    #[derive(Copy, Default)]
+    pub struct StepRequest: "maddpg_msgs" / srv / "Step_Request" {
+        /// How many steps to take; at least 1.
+        pub steps: u32 => "uint32",
+    }
+}
+
+ros_message! {
+    /// `maddpg_msgs/srv/Step`'s response.
+    #[derive(Default)]
+    pub struct StepResponse: "maddpg_msgs" / srv / "Step_Response" {
+        /// Whether the steps were taken.
+        pub success: bool => "bool",
+        /// What was done, or why it was refused.
+        pub message: String => "string",
+        /// The simulator's step count (its /clock tick) after them.
+        pub sim_step: u64 => "uint64",
+    }
+}

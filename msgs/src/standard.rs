@@ -237,6 +237,166 @@ pub mod geometry_msgs {
             }
         }
     }
+    ros_message! {
+        /// A rigid transform: a translation, then a rotation.
+        #[derive(Copy, Default)]
+        pub struct Transform: "geometry_msgs" / "Transform" {
+            /// Where the child frame's origin is in the parent frame.
+            pub translation: Vector3 => "geometry_msgs/Vector3",
+            /// How the child frame is turned in the parent frame.
+            pub rotation: Quaternion => "geometry_msgs/Quaternion",
+        }
+    }
+
+    ros_message! {
+        /// A transform from `header.frame_id` (parent) to `child_frame_id` at `header.stamp`.
+        #[derive(Default)]
+        pub struct TransformStamped: "geometry_msgs" / "TransformStamped" {
+            /// Stamp and the parent frame.
+            pub header: Header => "std_msgs/Header",
+            /// The child frame.
+            pub child_frame_id: String => "string",
+            /// The child frame in the parent frame.
+            pub transform: Transform => "geometry_msgs/Transform",
+        }
+    }
+
+    impl Quaternion {
+        /// The rotation by `yaw` radians about z.
+        pub fn from_yaw(yaw: f64) -> Self {
+            let (s, c) = (yaw / 2.0).sin_cos();
+            Self {
+                x: 0.0,
+                y: 0.0,
+                z: s,
+                w: c,
+            }
+        }
+
+        /// The rotation about z of a quaternion that turns only about z, radians in (-pi, pi].
+        pub fn yaw(&self) -> f64 {
+            let yaw = 2.0 * self.z.atan2(self.w);
+            // q and -q are the same rotation; atan2 of the negated one lands a turn away.
+            if yaw > std::f64::consts::PI {
+                yaw - std::f64::consts::TAU
+            } else if yaw <= -std::f64::consts::PI {
+                yaw + std::f64::consts::TAU
+            } else {
+                yaw
+            }
+        }
+    }
+}
+
+/// `tf2_msgs`: the transform tree on `/tf` and `/tf_static`.
+pub mod tf2_msgs {
+    use super::geometry_msgs::TransformStamped;
+
+    ros_message! {
+        /// Transforms between frames (this project's `/tf` and `/tf_static`).
+        #[derive(Default)]
+        pub struct TFMessage: "tf2_msgs" / "TFMessage" {
+            /// The transforms.
+            pub transforms: Vec<TransformStamped> => "geometry_msgs/TransformStamped[]",
+        }
+    }
+}
+
+/// `diagnostic_msgs`: node health on `/diagnostics`.
+pub mod diagnostic_msgs {
+    use super::std_msgs::Header;
+
+    ros_message! {
+        /// A named value of a diagnostic status.
+        #[derive(Default)]
+        pub struct KeyValue: "diagnostic_msgs" / "KeyValue" {
+            /// What is measured.
+            pub key: String => "string",
+            /// Its value, as text.
+            pub value: String => "string",
+        }
+    }
+
+    ros_message! {
+        /// The health of one component (here: one node).
+        #[derive(Default)]
+        pub struct DiagnosticStatus: "diagnostic_msgs" / "DiagnosticStatus" {
+            /// `OK`, `WARN`, `ERROR` or `STALE`.
+            pub level: u8 => "byte",
+            /// The component, e.g. `simulator: status`.
+            pub name: String => "string",
+            /// What is wrong, or that all is well.
+            pub message: String => "string",
+            /// The hardware it runs on (here: the node's full name).
+            pub hardware_id: String => "string",
+            /// Key figures.
+            pub values: Vec<KeyValue> => "diagnostic_msgs/KeyValue[]",
+        }
+        constants {
+            /// All is well.
+            OK: u8 => "byte" = 0;
+            /// Working, with something to look at.
+            WARN: u8 => "byte" = 1;
+            /// Not doing its job.
+            ERROR: u8 => "byte" = 2;
+            /// No recent report.
+            STALE: u8 => "byte" = 3;
+        }
+    }
+
+    ros_message! {
+        /// The statuses of one report (this project's `/diagnostics`).
+        #[derive(Default)]
+        pub struct DiagnosticArray: "diagnostic_msgs" / "DiagnosticArray" {
+            /// When the report was made.
+            pub header: Header => "std_msgs/Header",
+            /// One status per component.
+            pub status: Vec<DiagnosticStatus> => "diagnostic_msgs/DiagnosticStatus[]",
+        }
+    }
+}
+
+/// `std_srvs`: the standard services the simulator answers.
+pub mod std_srvs {
+    ros_message! {
+        /// `std_srvs/srv/Trigger`'s request: nothing (rosidl gives an empty structure one byte).
+        #[derive(Copy, Default)]
+        pub struct TriggerRequest: "std_srvs" / srv / "Trigger_Request" {
+            /// rosidl's placeholder member of an empty structure.
+            pub structure_needs_at_least_one_member: u8 => "uint8",
+        }
+    }
+
+    ros_message! {
+        /// `std_srvs/srv/Trigger`'s response.
+        #[derive(Default)]
+        pub struct TriggerResponse: "std_srvs" / srv / "Trigger_Response" {
+            /// Whether it was done.
+            pub success: bool => "bool",
+            /// What was done, or why not.
+            pub message: String => "string",
+        }
+    }
+
+    ros_message! {
+        /// `std_srvs/srv/SetBool`'s request.
+        #[derive(Copy, Default)]
+        pub struct SetBoolRequest: "std_srvs" / srv / "SetBool_Request" {
+            /// The value to set.
+            pub data: bool => "bool",
+        }
+    }
+
+    ros_message! {
+        /// `std_srvs/srv/SetBool`'s response.
+        #[derive(Default)]
+        pub struct SetBoolResponse: "std_srvs" / srv / "SetBool_Response" {
+            /// Whether it was done.
+            pub success: bool => "bool",
+            /// What was done, or why not.
+            pub message: String => "string",
+        }
+    }
 }
 
 /// `nav_msgs`: odometry.

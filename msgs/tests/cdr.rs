@@ -11,8 +11,10 @@ use std::process::Command;
 
 use cdr_encoding::{from_bytes, to_vec};
 use maddpg_msgs::builtin_interfaces::{Duration, Time};
+use maddpg_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use maddpg_msgs::geometry_msgs::{
-    Point, Pose, PoseWithCovariance, Quaternion, Twist, TwistStamped, TwistWithCovariance, Vector3,
+    Point, Pose, PoseWithCovariance, Quaternion, Transform, TransformStamped, Twist, TwistStamped,
+    TwistWithCovariance, Vector3,
 };
 use maddpg_msgs::nav_msgs::Odometry;
 use maddpg_msgs::rosgraph_msgs::Clock;
@@ -179,6 +181,30 @@ fn marker() -> Marker {
 
 /// One sample of every message type of the crate, with odd string lengths, empty and
 /// filled sequences and mixed alignments.
+fn transform(parent: &str, child: &str) -> TransformStamped {
+    TransformStamped {
+        header: header(3, parent),
+        child_frame_id: child.to_string(),
+        transform: Transform {
+            translation: Vector3::planar(0.25, 0.125),
+            rotation: Quaternion::from_yaw(-2.0),
+        },
+    }
+}
+
+fn diagnostic_status() -> DiagnosticStatus {
+    DiagnosticStatus {
+        level: DiagnosticStatus::WARN,
+        name: "simulator: health".to_string(),
+        message: "uav silent".to_string(),
+        hardware_id: "/simulator".to_string(),
+        values: vec![KeyValue {
+            key: "steps".to_string(),
+            value: "12".to_string(),
+        }],
+    }
+}
+
 fn cases() -> Vec<Case> {
     let simple = Env::new(GameName::Simple, 0, 25);
     let simple_obs = AgentObservation::from_observation(
@@ -344,8 +370,53 @@ fn cases() -> Vec<Case> {
                 },
             ],
         }),
+        case(Transform {
+            translation: Vector3::planar(1.5, -0.5),
+            rotation: Quaternion::from_yaw(0.75),
+        }),
+        case(transform("uav/odom", "uav/base_link")),
+        case(maddpg_msgs::tf2_msgs::TFMessage {
+            transforms: vec![
+                transform("world", "uav/odom"),
+                transform("s2/uav/odom", "s2/uav/base_link"),
+            ],
+        }),
+        case(KeyValue {
+            key: "steps per second".to_string(),
+            value: "3701.5".to_string(),
+        }),
+        case(diagnostic_status()),
+        case(DiagnosticArray {
+            header: header(12, ""),
+            status: vec![diagnostic_status(), DiagnosticStatus::default()],
+        }),
+        // Services' requests and responses (Trigger's request is rosidl's placeholder
+        // byte, which rclpy does not show as a field: the interop suite calls it instead).
+        case(maddpg_msgs::std_srvs::SetBoolRequest { data: true }),
+        case(maddpg_msgs::std_srvs::SetBoolResponse {
+            success: false,
+            message: "refused: the simulation is running".to_string(),
+        }),
+        case(maddpg_msgs::std_srvs::TriggerResponse {
+            success: true,
+            message: "episode 3 reset".to_string(),
+        }),
+        case(StepRequest { steps: 7 }),
+        case(StepResponse {
+            success: true,
+            message: "took 7 steps".to_string(),
+            sim_step: 1 << 40,
+        }),
     ];
-    let mut covered: Vec<&str> = cases.iter().map(|c| c.type_name).collect();
+    let services: Vec<&str> = all_services()
+        .iter()
+        .flat_map(|s| [s.request.type_name, s.response.type_name])
+        .collect();
+    let mut covered: Vec<&str> = cases
+        .iter()
+        .map(|c| c.type_name)
+        .filter(|t| !services.contains(t))
+        .collect();
     covered.sort_unstable();
     covered.dedup();
     let mut all: Vec<&str> = all_messages().iter().map(|m| m.type_name).collect();

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use maddpg_msgs::{MessageInfo, PACKAGE, all_messages, idl};
+use maddpg_msgs::{MessageInfo, PACKAGE, ServiceInfo, all_messages, all_services, idl};
 
 fn check(info: &MessageInfo, path: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(path)
@@ -153,4 +153,83 @@ fn a_drifted_definition_is_reported() {
             .iter()
             .any(|p| p.contains("uint16[] capture_steps"))
     );
+}
+
+/// The problems of `service` against its `.srv` text: the request above `---`, the
+/// response below; an empty half is rosidl's one-byte placeholder structure.
+fn check_service(service: &ServiceInfo, path: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let (request, response) = text
+        .split_once("\n---")
+        .unwrap_or_else(|| panic!("{}: no `---` line", path.display()));
+    let mut problems = Vec::new();
+    for (info, half) in [(&service.request, request), (&service.response, response)] {
+        let mut def = idl::parse_msg(service.package, half)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        if def.fields.is_empty() {
+            def.fields.push(idl::MsgField {
+                name: "structure_needs_at_least_one_member".into(),
+                ros_type: "uint8".into(),
+                default: None,
+            });
+        }
+        problems.extend(idl::compare_schema(
+            info.type_name,
+            info.fields,
+            info.constants,
+            &def,
+        ));
+    }
+    problems
+}
+
+#[test]
+fn own_services_match_their_srv_files_and_cmake_generates_them() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let cmake = std::fs::read_to_string(dir.join("CMakeLists.txt")).unwrap();
+    let own: Vec<ServiceInfo> = all_services()
+        .into_iter()
+        .filter(|s| s.package == PACKAGE)
+        .collect();
+    assert!(!own.is_empty());
+    let mut problems = Vec::new();
+    for s in &own {
+        assert_eq!(
+            s.request.type_name,
+            format!("{PACKAGE}/srv/{}_Request", s.name)
+        );
+        assert_eq!(
+            s.response.type_name,
+            format!("{PACKAGE}/srv/{}_Response", s.name)
+        );
+        let entry = format!("\"srv/{}.srv\"", s.name);
+        assert!(
+            cmake.contains(&entry),
+            "CMakeLists.txt does not list {entry}"
+        );
+        problems.extend(check_service(s, &dir.join(format!("srv/{}.srv", s.name))));
+    }
+    assert!(problems.is_empty(), "{problems:#?}");
+}
+
+#[test]
+fn standard_services_match_jazzy() {
+    let Some(shares) = ros_share_dirs() else {
+        println!(
+            "NOTICE: no ROS 2 installation (JAZZY_VENV or AMENT_PREFIX_PATH): standard service schemas not checked"
+        );
+        return;
+    };
+    let mut problems = Vec::new();
+    for s in all_services().iter().filter(|s| s.package != PACKAGE) {
+        let rel = Path::new(s.package)
+            .join("srv")
+            .join(format!("{}.srv", s.name));
+        match shares.iter().map(|d| d.join(&rel)).find(|p| p.is_file()) {
+            Some(path) => problems.extend(check_service(s, &path)),
+            None => problems.push(format!("{}: no {} under {shares:?}", s.name, rel.display())),
+        }
+    }
+    assert!(problems.is_empty(), "{problems:#?}");
 }

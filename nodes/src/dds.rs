@@ -334,9 +334,15 @@ impl RosNode {
         // Our own /rosout writer (below) instead of ros2-client's, which keeps only the last
         // line for late joiners where rcl keeps 1000; our own parameter services
         // (`param_services`), which describe each parameter where ros2-client's cannot.
+        // ros2-client's clock always follows /clock (its spinner reads it); whether the
+        // node runs on it is our `use_sim_time`, read in `RosNode::now`.
         let options = NodeOptions::new()
             .enable_rosout(false)
-            .start_parameter_services(false);
+            .start_parameter_services(false)
+            .declare_parameter(
+                crate::params::USE_SIM_TIME,
+                ros2_client::ParameterValue::Boolean(true),
+            );
         let params_changed = Arc::new(AtomicU64::new(0));
         let identity = &startup.identity;
         let name = NodeName::new(&identity.namespace, &identity.name)
@@ -406,6 +412,35 @@ impl RosNode {
     /// message, so a node re-reads [`RosNode::params`] only when this moves.
     pub fn params_generation(&self) -> u64 {
         self.params_changed.load(Ordering::Acquire)
+    }
+
+    /// Whether the node runs on the simulated clock (`use_sim_time`).
+    pub fn uses_sim_time(&self) -> bool {
+        lock(&self.params).get_bool(crate::params::USE_SIM_TIME) == Some(true)
+    }
+
+    /// Now on the clock the node runs on: the latest `/clock` with `use_sim_time` (zero
+    /// before the first tick, as in rclpy), else the system clock.
+    pub fn now(&self) -> maddpg_msgs::builtin_interfaces::Time {
+        let nanos = if self.uses_sim_time() {
+            self.node().time_now().to_nanos()
+        } else {
+            Time::now().to_nanos()
+        };
+        maddpg_msgs::builtin_interfaces::Time::from_nanos(nanos)
+    }
+
+    /// Sets parameter `name` from inside the node (a service did what the parameter says),
+    /// as a set from rclpy would, so that both read the same value.
+    pub fn set_param(&self, name: &str, value: ParameterValue) -> Result<(), String> {
+        lock(&self.params).set(name, value)?;
+        self.params_changed.fetch_add(1, Ordering::Release);
+        Ok(())
+    }
+
+    /// The node's DDS participant (what it has discovered).
+    pub fn participant(&self) -> rustdds::DomainParticipant {
+        self._context.domain_participant().clone()
     }
 
     /// The ros2-client node.
@@ -536,7 +571,7 @@ impl RosNode {
         if let Some(w) = &self.rosout {
             // A log line that cannot be sent must not stop the node.
             let _ = w.publish(ros2_client::Log {
-                stamp: Time::now(),
+                stamp: Time::from_nanos(self.now().as_nanos()),
                 level: level as u8,
                 name: logger,
                 msg: text.to_string(),

@@ -10,7 +10,9 @@
 //! ```
 
 pub mod dds;
+pub mod diagnostics;
 pub mod env;
+pub mod frames;
 pub mod intake;
 pub mod launch;
 pub mod names;
@@ -20,6 +22,7 @@ pub mod policy;
 pub mod record;
 pub mod reference;
 pub mod ros_args;
+pub mod sim_control;
 pub mod simulator;
 pub mod trainer;
 pub mod untrusted;

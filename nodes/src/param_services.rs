@@ -83,8 +83,36 @@ struct Held {
 
 /// The DDS topic of `service`'s replies on node `fqn`: `rr/<fqn without the first
 /// slash>/<service>Reply`.
-fn reply_topic(fqn: &str, service: &str) -> String {
+pub(crate) fn reply_topic(fqn: &str, service: &str) -> String {
     format!("rr{fqn}/{service}Reply")
+}
+
+/// The reply readers `participant` knows now: each one's participant and topic.
+pub(crate) struct ReplyReaders(Vec<(rustdds::GUID, String)>);
+
+impl ReplyReaders {
+    /// What `participant` has discovered so far.
+    pub(crate) fn of(participant: &rustdds::DomainParticipant) -> Self {
+        Self(
+            participant
+                .discovered_readers()
+                .into_iter()
+                .map(|r| {
+                    (
+                        r.reader_proxy.remote_reader_guid,
+                        r.subscription_topic_data.topic_name().clone(),
+                    )
+                })
+                .collect(),
+        )
+    }
+
+    /// Whether the caller of request `id` has its reader of `topic` known: a reply sent
+    /// now reaches it.
+    pub(crate) fn knows(&self, id: &RmwRequestId, topic: &str) -> bool {
+        let caller = rustdds::GUID::from(id.writer_gid).prefix;
+        self.0.iter().any(|(g, t)| g.prefix == caller && t == topic)
+    }
 }
 
 /// rmw's default for services: reliable, volatile, the last 10 requests (a burst of
@@ -301,24 +329,12 @@ impl ParamServices {
         if self.held.is_empty() {
             return;
         }
-        let known: Vec<_> = self
-            .participant
-            .discovered_readers()
-            .into_iter()
-            .map(|r| {
-                (
-                    r.reader_proxy.remote_reader_guid.prefix,
-                    r.subscription_topic_data.topic_name().clone(),
-                )
-            })
-            .collect();
+        let known = ReplyReaders::of(&self.participant);
         let now = Instant::now();
         let held = std::mem::take(&mut self.held);
         for h in held {
-            let caller = rustdds::GUID::from(h.id.writer_gid).prefix;
             let topic = reply_topic(&self.fqn, h.request.service());
-            let reader_known = known.iter().any(|(p, t)| *p == caller && *t == topic);
-            if reader_known || now.duration_since(h.since) >= HOLD_MAX {
+            if known.knows(&h.id, &topic) || now.duration_since(h.since) >= HOLD_MAX {
                 self.answer(h.id, h.request);
             } else {
                 self.held.push(h);

@@ -671,13 +671,19 @@ impl ParamTable {
     /// A table holding `use_sim_time` (bool, default false), which every ROS 2 node
     /// has and ros2-client declares by itself.
     pub fn new() -> Self {
+        Self::with_use_sim_time(false, "Use the /clock topic as the time source")
+    }
+
+    /// A table holding `use_sim_time` with this default and description: the simulator,
+    /// which is the /clock source, runs on it unless told otherwise.
+    pub fn with_use_sim_time(default: bool, description: &str) -> Self {
         let mut t = Self::empty();
         t.entries.insert(
             USE_SIM_TIME.into(),
             (
-                ParamDecl::new(USE_SIM_TIME, ParameterValue::Bool(false))
-                    .description("Use the /clock topic as the time source"),
-                ParameterValue::Bool(false),
+                ParamDecl::new(USE_SIM_TIME, ParameterValue::Bool(default))
+                    .description(description),
+                ParameterValue::Bool(default),
             ),
         );
         t

@@ -18,6 +18,7 @@ use rand_chacha::ChaCha8Rng;
 use ros2_client::Subscription;
 
 use crate::dds::{NodeError, RosNode, Waiter, Writer, qos};
+use crate::diagnostics::{Diagnostics, Health, Since};
 use crate::{NodeStartup, ParamTable};
 
 maddpg_params::params! {
@@ -266,7 +267,14 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
     ));
     let mut explore = p.explore;
     let mut params_seen = node.params_generation();
+    let mut diagnostics = Diagnostics::new(&node)?;
+    let mut refusals = Since::default();
     while !stop.load(Ordering::Relaxed) {
+        if diagnostics.due() {
+            let (refused, _) = refusals.grew(stats.rejected, std::time::Instant::now());
+            let health = policy_health(&stats, version, policy.is_some(), refused, &file, &ns);
+            diagnostics.send(node.now(), &health, &format!("driving {name}"));
+        }
         while let Ok(Some((w, _))) = weights.take() {
             if !file.is_empty() {
                 continue;
@@ -348,6 +356,41 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
     Ok(stats)
 }
 
+/// A policy node's health: its weights and what it refused; `refused` since the last report.
+fn policy_health(
+    stats: &PolicyStats,
+    version: Option<u64>,
+    has_policy: bool,
+    refused: u64,
+    file: &str,
+    ns: &str,
+) -> Health {
+    let mut h = Health::new();
+    let source = if file.is_empty() {
+        format!("/{ns}/policy_weights")
+    } else {
+        file.to_string()
+    };
+    h.value("weights from", &source)
+        .value(
+            "weights version",
+            version.map_or("none".to_string(), |v| v.to_string()),
+        )
+        .value("weights messages", stats.weights)
+        .value("commands", stats.commands)
+        .value("repeated commands", stats.repeated)
+        .value("refused messages", stats.rejected);
+    if !has_policy {
+        h.error(format!("no weights yet: cannot act (waiting for {source})"));
+    }
+    if refused > 0 {
+        h.warn(format!(
+            "{refused} messages refused (bad weights or observations) in the last report period"
+        ));
+    }
+    h
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -363,6 +406,31 @@ mod tests {
             stream_id: "/simulator".into(),
         };
         AgentObservation::from_observation(&env.game().observation(AgentId(2)), &meta)
+    }
+
+    #[test]
+    fn health_is_an_error_without_weights_and_a_warning_on_refusals() {
+        let stats = PolicyStats {
+            rejected: 3,
+            ..PolicyStats::default()
+        };
+        let h = policy_health(&stats, None, false, 0, "", "uav");
+        assert_eq!(h.level(), crate::diagnostics::Level::Error);
+        let s = h.status("/uav/policy", "driving");
+        assert!(s.message.contains("/uav/policy_weights"), "{}", s.message);
+        let h = policy_health(&stats, Some(4), true, 1, "", "uav");
+        assert_eq!(h.level(), crate::diagnostics::Level::Warn);
+        let s = h.status("/uav/policy", "driving");
+        let value = |k: &str| {
+            s.values
+                .iter()
+                .find(|v| v.key == k)
+                .map(|v| v.value.clone())
+        };
+        assert_eq!(value("weights version").as_deref(), Some("4"));
+        assert_eq!(value("refused messages").as_deref(), Some("3"));
+        let h = policy_health(&stats, Some(4), true, 0, "", "uav");
+        assert_eq!(h.level(), crate::diagnostics::Level::Ok);
     }
 
     #[test]

@@ -10,10 +10,11 @@ use std::time::{Duration, Instant};
 use maddpg_learn::settings::{RewardChoice, TrainParams};
 use maddpg_learn::train::game_stream;
 use maddpg_msgs::builtin_interfaces::Time;
-use maddpg_msgs::geometry_msgs::{Pose, TwistStamped, Vector3};
+use maddpg_msgs::geometry_msgs::{Pose, Twist, TwistStamped, Vector3};
 use maddpg_msgs::nav_msgs::Odometry;
 use maddpg_msgs::rosgraph_msgs::Clock;
 use maddpg_msgs::std_msgs::{ColorRGBA, Header};
+use maddpg_msgs::tf2_msgs::TFMessage;
 use maddpg_msgs::visualization_msgs::{Marker, MarkerArray};
 use maddpg_msgs::{
     AgentObservation, Episode, NodeState, RosMessage, SimulatorStatus, StepMeta, TrainingStatus,
@@ -24,8 +25,11 @@ use maddpg_world::{AgentId, Control, EndingCounts, Env, EpisodeOutcome, GameName
 use ros2_client::{Publisher, Subscription};
 
 use crate::dds::{NodeError, RosNode, Waiter, Writer, publish, qos};
+use crate::diagnostics::{Diagnostics, Health, Since};
+use crate::frames::{Frames, Heading};
 use crate::record::{RecordError, RecordQos, RecordedTopic, Recorder};
-use crate::{NodeStartup, ParamTable};
+use crate::sim_control::{ControlReply, ControlRequest, Pending, SimControl};
+use crate::{NodeStartup, ParamTable, ParameterValue};
 
 /// How long lock-step waits for an agent's command before sending its observation again.
 const RESEND_AFTER: Duration = Duration::from_millis(50);
@@ -98,12 +102,31 @@ maddpg_params::params! {
         /// Hold the game while this many transitions are published but not yet taken by the trainer (its /maddpg/training_status): keeps a slow link to the trainer from flooding; 0: never hold
         #[param(range(0, 1_000_000_000))]
         max_steps_ahead: u64 = 0,
+        /// The fixed frame of /tf, odometry's parent and the markers (REP 105's `map`/`world`)
+        #[param(read_only)]
+        world_frame: String = "world".into(),
+        /// Each agent's odometry frame, under its namespace: `<ns>/<agent>/odom`
+        #[param(read_only)]
+        odom_frame: String = "odom".into(),
+        /// Each agent's body frame, under its namespace: `<ns>/<agent>/base_link` (x along its velocity)
+        #[param(read_only)]
+        base_frame: String = "base_link".into(),
+        /// The type each agent's cmd_vel is read as: geometry_msgs/msg/TwistStamped (what the policy nodes send; lock-step matches its stamp) or plain geometry_msgs/msg/Twist (teleop tools, many stacks; answers the step waited for)
+        #[param(choices("twist_stamped", "twist"), read_only)]
+        command_type: String = "twist_stamped".into(),
+        /// The frame of a command's velocity when it names none (every Twist, a TwistStamped with an empty frame_id): world, or the agent's base_link (x along its velocity, angular z turns it)
+        #[param(choices("world", "base_link"))]
+        command_frame: String = "world".into(),
     }
 }
 
 /// The simulator's parameters.
 pub fn params() -> ParamTable {
-    let mut t = ParamTable::new();
+    // The simulator is the /clock source: it runs on the time it publishes unless told not to.
+    let mut t = ParamTable::with_use_sim_time(
+        true,
+        "Stamp what it publishes (odometry, /tf, markers, /diagnostics, /rosout) with the simulated time it publishes on /clock; false: with the system clock (observations and the commands answering them keep the simulated stamp, lock-step's key)",
+    );
     // A fixed declaration with distinct names: always declarable.
     t.declare_specs(&SimulatorParams::specs(()))
         .expect("simulator parameters are well-formed");
@@ -150,14 +173,89 @@ pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
 
 struct AgentLink {
     name: String,
-    /// Its ROS name: the namespace of its topics and its frame.
+    /// Its ROS name: the namespace of its topics and its frames.
     namespace: String,
     /// Resolved names of its observation, cmd_vel and odom topics.
     topics: [String; 3],
     observation: Writer<AgentObservation>,
-    cmd_vel: Subscription<TwistStamped>,
+    cmd_vel: CommandReader,
     odom: Writer<Odometry>,
     commands: AgentCommands,
+    /// Where its base_link points.
+    heading: Heading,
+}
+
+/// An agent's cmd_vel subscription, of the type `command_type` names.
+enum CommandReader {
+    Stamped(Subscription<TwistStamped>),
+    Plain(Subscription<Twist>),
+}
+
+impl CommandReader {
+    fn open(node: &RosNode, topic: &str, plain: bool) -> Result<Self, NodeError> {
+        let qos = qos::best_effort(10);
+        Ok(if plain {
+            Self::Plain(node.subscription(topic, qos)?)
+        } else {
+            Self::Stamped(node.subscription(topic, qos)?)
+        })
+    }
+
+    fn register(&mut self, waiter: &Waiter, token: usize) -> Result<(), NodeError> {
+        match self {
+            Self::Stamped(s) => waiter.register(s, token),
+            Self::Plain(s) => waiter.register(s, token),
+        }
+    }
+
+    fn publisher_count(&self, node: &RosNode) -> usize {
+        match self {
+            Self::Stamped(s) => s.get_publisher_count(&node.node()),
+            Self::Plain(s) => s.get_publisher_count(&node.node()),
+        }
+    }
+
+    /// The next command waiting, as a `TwistStamped`, with the `Twist` itself when it was
+    /// one: a plain `Twist` carries no stamp or frame, so it is given the stamp of the step
+    /// waited for (`answering`: it answers whatever step is open) and an empty frame
+    /// (`command_frame` decides).
+    fn take(&mut self, answering: Option<Time>) -> Option<(TwistStamped, Option<Twist>)> {
+        match self {
+            Self::Stamped(s) => s.take().ok().flatten().map(|(cmd, _)| (cmd, None)),
+            Self::Plain(s) => s.take().ok().flatten().map(|(twist, _)| {
+                let stamped = TwistStamped {
+                    header: Header {
+                        stamp: answering.unwrap_or_default(),
+                        frame_id: String::new(),
+                    },
+                    twist,
+                };
+                (stamped, Some(twist))
+            }),
+        }
+    }
+}
+
+/// The frame a command's velocity is in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CommandFrame {
+    /// The world frame (`world_frame`), as the policy nodes send.
+    World,
+    /// The agent's `base_link`: x along its heading, angular z turns it.
+    BaseLink,
+}
+
+impl CommandFrame {
+    /// The frame of a command whose header names `frame_id`: the world or the agent's
+    /// base_link by name, `default` when empty, `None` (refused) for any other frame.
+    pub fn of(frame_id: &str, default: CommandFrame, world: &str, base_link: &str) -> Option<Self> {
+        match frame_id {
+            "" => Some(default),
+            f if f == world => Some(Self::World),
+            f if f == base_link => Some(Self::BaseLink),
+            _ => None,
+        }
+    }
 }
 
 /// What an agent's commands have been, without DDS: the latest good one, whether it
@@ -197,16 +295,19 @@ impl AgentCommands {
         }
     }
 
-    /// Takes a received command heard at `now`, counting what is wrong with it; with
-    /// `stamp` (lock-step) only one answering that step counts, and marks it answered.
+    /// Takes a received command heard at `now` in `frame` (`None`: a frame it cannot be
+    /// in), with the agent's `heading` now, counting what is wrong with it; with `stamp`
+    /// (lock-step) only one answering that step counts, and marks it answered.
     pub fn receive(
         &mut self,
         cmd: &TwistStamped,
         stamp: Option<Time>,
+        frame: Option<CommandFrame>,
+        heading: &Heading,
         now: Instant,
         stats: &mut SimulatorStats,
     ) {
-        let control = match judge_command(cmd, stamp, self.command_speed) {
+        let control = match judge_command(cmd, stamp, frame, heading, self.command_speed) {
             Command::Refused => {
                 stats.refused_commands += 1;
                 return;
@@ -316,11 +417,19 @@ struct Live {
     paused: bool,
     progress: bool,
     max_steps_ahead: u64,
+    command_frame: CommandFrame,
+    use_sim_time: bool,
 }
 
-impl From<&SimulatorParams> for Live {
-    fn from(p: &SimulatorParams) -> Self {
+impl Live {
+    fn new(p: &SimulatorParams, use_sim_time: bool) -> Self {
         Self {
+            command_frame: if p.command_frame == "base_link" {
+                CommandFrame::BaseLink
+            } else {
+                CommandFrame::World
+            },
+            use_sim_time,
             episodes: p.episodes,
             realtime: p.mode == "realtime",
             command_timeout: Duration::from_secs_f64(p.command_timeout),
@@ -334,6 +443,141 @@ impl From<&SimulatorParams> for Live {
             progress: p.progress,
             max_steps_ahead: p.max_steps_ahead,
         }
+    }
+
+    /// The stamp of what is published at `sim_step` on the clock the simulator runs on:
+    /// the step's simulated time, or the system clock without `use_sim_time`.
+    fn stamp(&self, node: &RosNode, sim_step: u64) -> Time {
+        if self.use_sim_time {
+            stamp_of(sim_step)
+        } else {
+            node.now()
+        }
+    }
+}
+
+/// A `~/step` under way: its caller waits for the last of its steps.
+struct Stepping {
+    pending: Pending,
+    asked: u32,
+    left: u32,
+}
+
+/// Answers every world-control request with `why` (the simulator no longer plays), and
+/// sends the replies still held.
+fn refuse_controls(control: &mut SimControl, why: &str, at: u64) {
+    for (pending, _) in control.take() {
+        control.reply(pending, ControlReply::refused(why, at));
+    }
+    control.send_ready();
+}
+
+/// The simulator's `/diagnostics`: its counts (those of its status), the rates over the
+/// last second, and what is wrong.
+struct SimulatorHealth {
+    out: Diagnostics,
+    wait_for_trainer: bool,
+    steps: Since,
+    missed: Since,
+    bad: Since,
+}
+
+impl SimulatorHealth {
+    fn new(out: Diagnostics, wait_for_trainer: bool) -> Self {
+        Self {
+            out,
+            wait_for_trainer,
+            steps: Since::default(),
+            missed: Since::default(),
+            bad: Since::default(),
+        }
+    }
+
+    /// Before the first step: which of its agents (and the trainer) it still waits for.
+    fn waiting(&mut self, node: &RosNode, live: &Live, missing: &[String]) {
+        if !self.out.due() {
+            return;
+        }
+        let mut h = Health::new();
+        h.value("waiting for", missing.join(", "));
+        h.error(format!(
+            "waiting for {} before the first step",
+            missing.join(", ")
+        ));
+        self.out.send(live.stamp(node, 0), &h, "");
+    }
+
+    fn report_if_due(
+        &mut self,
+        node: &RosNode,
+        live: &Live,
+        sim_step: u64,
+        stats: &SimulatorStats,
+        agents: &[AgentLink],
+        intake: &TrainerIntake,
+    ) {
+        if self.out.due() {
+            self.report(node, live, sim_step, stats, agents, intake);
+        }
+    }
+
+    fn report(
+        &mut self,
+        node: &RosNode,
+        live: &Live,
+        sim_step: u64,
+        stats: &SimulatorStats,
+        agents: &[AgentLink],
+        intake: &TrainerIntake,
+    ) {
+        let now = Instant::now();
+        let (_, rate) = self.steps.grew(stats.steps, now);
+        let (missed, _) = self.missed.grew(stats.missed_commands, now);
+        let (bad, _) = self
+            .bad
+            .grew(stats.refused_commands + stats.clamped_commands, now);
+        let silent: Vec<&str> = agents
+            .iter()
+            .filter(|a| a.commands.silent())
+            .map(|a| a.name.as_str())
+            .collect();
+        let published = stats.steps;
+        let mut h = Health::new();
+        h.value("state", if live.paused { "paused" } else { "running" })
+            .value("steps", stats.steps)
+            .value("episodes", stats.episodes)
+            .value("steps per second", format!("{rate:.1}"))
+            .value("missed commands", stats.missed_commands)
+            .value("stale commands", stats.stale_commands)
+            .value("refused commands", stats.refused_commands)
+            .value("clamped commands", stats.clamped_commands)
+            .value("silent agents", silent.join(", "))
+            .value("transitions unconfirmed", intake.unconfirmed(published));
+        if !silent.is_empty() {
+            h.warn(format!("{} silent: driven with zero", silent.join(", ")));
+        }
+        if missed > 0 {
+            h.warn(format!(
+                "{missed} commands missed in the last report period"
+            ));
+        }
+        if bad > 0 {
+            h.warn(format!(
+                "{bad} commands refused (NaN/inf, unknown frame) or clamped (too fast) in the last report period"
+            ));
+        }
+        if self.wait_for_trainer {
+            if !intake.heard_any() && stats.steps > 0 {
+                h.error("no training status heard: the trainer may not be taking transitions");
+            } else if intake.is_quiet() {
+                h.error(format!(
+                    "the trainer has taken none of this stream's transitions for over {:.0} s",
+                    TRAINER_QUIET.as_secs_f64()
+                ));
+            }
+        }
+        let ok = if live.paused { "paused" } else { "stepping" };
+        self.out.send(live.stamp(node, sim_step), &h, ok);
     }
 }
 
@@ -349,12 +593,20 @@ struct TapeTopics {
     odometry: Vec<RecordedTopic>,
     clock: RecordedTopic,
     markers: RecordedTopic,
+    tf: RecordedTopic,
+    tf_static: RecordedTopic,
     transitions: RecordedTopic,
     episodes: RecordedTopic,
 }
 
 impl Tape {
-    fn open(node: &RosNode, dir: &str, agents: &[AgentLink]) -> Result<Self, NodeError> {
+    /// `plain`: the commands are plain `Twist`s (`command_type`).
+    fn open(
+        node: &RosNode,
+        dir: &str,
+        agents: &[AgentLink],
+        plain: bool,
+    ) -> Result<Self, NodeError> {
         let fqn = node.fqn();
         if dir.is_empty() {
             return Ok(Self { bag: None, fqn });
@@ -379,6 +631,17 @@ impl Tape {
             markers: r
                 .topic::<MarkerArray>(&node.resolve("world/markers"), q(true, 1))
                 .map_err(bad)?,
+            tf: r.topic::<TFMessage>("/tf", q(true, 100)).map_err(bad)?,
+            tf_static: r
+                .topic::<TFMessage>(
+                    "/tf_static",
+                    RecordQos {
+                        reliable: true,
+                        transient_local: true,
+                        depth: 1,
+                    },
+                )
+                .map_err(bad)?,
             transitions: r
                 .topic::<TransitionBatch>("/maddpg/transitions", q(true, qos::TRANSITION_DEPTH))
                 .map_err(bad)?,
@@ -391,9 +654,12 @@ impl Tape {
             topics
                 .observations
                 .push(r.topic::<AgentObservation>(obs, q(true, 10)).map_err(bad)?);
-            topics
-                .commands
-                .push(r.topic::<TwistStamped>(cmd, q(true, 10)).map_err(bad)?);
+            let commands = if plain {
+                r.topic::<Twist>(cmd, q(true, 10))
+            } else {
+                r.topic::<TwistStamped>(cmd, q(true, 10))
+            };
+            topics.commands.push(commands.map_err(bad)?);
             topics
                 .odometry
                 .push(r.topic::<Odometry>(odom, q(true, 10)).map_err(bad)?);
@@ -471,32 +737,44 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         s if s.is_empty() => node.fqn(),
         s => s.clone(),
     };
+    let frames = Frames::new(
+        &node.startup().identity.namespace,
+        &p.world_frame,
+        &p.odom_frame,
+        &p.base_frame,
+    );
+    let plain_commands = p.command_type == "twist";
     let mut agents = Vec::with_capacity(spec.agent_names.len());
     let mut waiter = Waiter::new()?;
     // Topics and frames by the agent's ROS name (`agent_0`); messages carry the
     // original's (`agent 0`).
     for (i, (ns, name)) in spec.agent_names.iter().zip(spec.original_names).enumerate() {
         let obs_topic = format!("{ns}/observation");
+        let cmd_topic = format!("{ns}/cmd_vel");
         let observation = node.writer(&obs_topic, qos::reliable(10))?;
-        let mut cmd_vel = node.subscription(&format!("{ns}/cmd_vel"), qos::best_effort(10))?;
-        waiter.register(&mut cmd_vel, i)?;
+        let mut cmd_vel = CommandReader::open(&node, &cmd_topic, plain_commands)?;
+        cmd_vel.register(&waiter, i)?;
         let odom = node.writer(&format!("{ns}/odom"), qos::reliable(10))?;
         agents.push(AgentLink {
             name: name.to_string(),
             namespace: ns.to_string(),
             topics: [
                 node.resolve(&obs_topic),
-                node.resolve(&format!("{ns}/cmd_vel")),
+                node.resolve(&cmd_topic),
                 node.resolve(&format!("{ns}/odom")),
             ],
             observation,
             cmd_vel,
             odom,
             commands: AgentCommands::new(env.game().world().command_speed(i)),
+            heading: Heading::default(),
         });
     }
     let clock: Publisher<Clock> = node.publisher("clock", qos::best_effort(1))?;
     let mut markers: Writer<MarkerArray> = node.writer("world/markers", qos::reliable(1))?;
+    // tf2's QoS: the dynamic broadcaster's reliable depth 100, the static one's latched.
+    let mut tf: Writer<TFMessage> = node.writer("/tf", qos::reliable(100))?;
+    let tf_static: Publisher<TFMessage> = node.publisher("/tf_static", qos::latched())?;
     let transitions: Publisher<TransitionBatch> =
         node.publisher("/maddpg/transitions", qos::keep_all())?;
     let episodes_pub: Publisher<Episode> =
@@ -507,8 +785,20 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         publisher: node.publisher("/maddpg/simulator_status", qos::reliable(10))?,
         last: Instant::now(),
     };
+    let mut health = SimulatorHealth::new(Diagnostics::new(&node)?, p.wait_for_trainer);
+    let mut control = SimControl::create(&node)?;
 
-    let mut tape = Tape::open(&node, &p.record, &agents)?;
+    let mut tape = Tape::open(&node, &p.record, &agents, plain_commands)?;
+    let mut live = Live::new(&p, node.uses_sim_time());
+    // Once, latched: a tool that joins at any time gets the tree's fixed part.
+    let statics = TFMessage {
+        transforms: agents
+            .iter()
+            .map(|a| frames.world_to_odom(&a.namespace, live.stamp(&node, 0)))
+            .collect(),
+    };
+    tape.put(|t| t.tf_static, &statics);
+    publish(&tf_static, statics, "/tf_static")?;
     let startup_timeout = Duration::from_secs_f64(p.startup_timeout);
     let connected = wait_for_graph(
         &node,
@@ -517,6 +807,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         p.wait_for_trainer,
         startup_timeout,
         stop,
+        &mut |missing| health.waiting(&node, &live, missing),
     )?;
     if !connected {
         return Ok(SimulatorStats::default());
@@ -535,16 +826,20 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
     let mut first = true;
     let mut last_clock: Option<Instant> = None;
     let mut warned = SimulatorStats::default();
-    let mut live = Live::from(&p);
     let mut params_seen = node.params_generation();
     let mut next_due: Option<Instant> = None;
     let mut intake = TrainerIntake::default();
     let mut holds = 0u64;
+    let mut stepping: Option<Stepping> = None;
+    let mut episode_shown = None;
     while !stop.load(Ordering::Relaxed) {
         // A parameter set from outside (rclpy, say) takes effect from the next step on.
         if node.params_generation() != params_seen {
             params_seen = node.params_generation();
-            live = Live::from(&node.params().read::<SimulatorParams>()?);
+            live = Live::new(
+                &node.params().read::<SimulatorParams>()?,
+                node.uses_sim_time(),
+            );
         }
         let max_episodes = live.episodes;
         if max_episodes > 0 && stats.episodes >= max_episodes {
@@ -552,7 +847,87 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         }
         // Transitions sent: the open batch's steps are not out yet.
         let published = stats.steps - game_stream.unsent();
-        if live.paused {
+        for (pending, request) in control.take() {
+            let at = game_stream.sim_step();
+            let reply = match request {
+                ControlRequest::Pause(hold) => {
+                    if !hold && let Some(s) = stepping.take() {
+                        let taken = s.asked - s.left;
+                        let why = format!("resumed by ~/pause after {taken} of {} steps", s.asked);
+                        control.reply(s.pending, ControlReply::refused(why, at));
+                    }
+                    match node.set_param("paused", ParameterValue::Bool(hold)) {
+                        Ok(()) => {
+                            live.paused = hold;
+                            let what = if hold { "paused at" } else { "running from" };
+                            ControlReply::done(format!("{what} step {at}"), at)
+                        }
+                        Err(e) => ControlReply::refused(e, at),
+                    }
+                }
+                ControlRequest::Reset if p.wait_for_trainer => ControlReply::refused(
+                    "refused: a trainer takes this simulator's transitions (wait_for_trainer), and a reset would cut an episode short, so the run would no longer play the episodes `maddpg train` plays; reset a simulator that is not training",
+                    at,
+                ),
+                ControlRequest::Reset => {
+                    let (ended, batch) = game_stream.reset_episode();
+                    if let Some(batch) = batch {
+                        tape.put(|t| t.transitions, &batch);
+                        publish(&transitions, batch, "/maddpg/transitions")?;
+                    }
+                    for a in agents.iter_mut() {
+                        a.commands.forget();
+                    }
+                    let what = format!(
+                        "episode {} reset at step {at}: episode {} begins",
+                        ended + 1,
+                        ended + 2
+                    );
+                    node.log(&what);
+                    ControlReply::done(what, at)
+                }
+                ControlRequest::Step(_) if live.realtime => ControlReply::refused(
+                    "refused: ~/step is for lockstep mode, where each step waits for every agent's command; this simulator runs in realtime mode (set mode:=lockstep)",
+                    at,
+                ),
+                ControlRequest::Step(_) if !live.paused => ControlReply::refused(
+                    "refused: the simulation is running; pause it first (~/pause with data: true), then step",
+                    at,
+                ),
+                ControlRequest::Step(0) => {
+                    ControlReply::refused("refused: steps must be at least 1", at)
+                }
+                ControlRequest::Step(_) if stepping.is_some() => {
+                    let s = stepping.as_ref().map_or((0, 0), |s| (s.asked, s.left));
+                    ControlReply::refused(
+                        format!(
+                            "refused: a step of {} is under way ({} left); wait for its answer",
+                            s.0, s.1
+                        ),
+                        at,
+                    )
+                }
+                ControlRequest::Step(n) => {
+                    stepping = Some(Stepping {
+                        pending,
+                        asked: n,
+                        left: n,
+                    });
+                    continue;
+                }
+            };
+            control.reply(pending, reply);
+        }
+        control.send_ready();
+        health.report_if_due(
+            &node,
+            &live,
+            game_stream.sim_step(),
+            &stats,
+            &agents,
+            &intake,
+        );
+        if live.paused && stepping.is_none() {
             // The real-time schedule and the agents' commands start afresh when the game
             // goes on, as at the first step.
             next_due = None;
@@ -598,8 +973,19 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             continue;
         }
         let meta = game_stream.meta();
+        // Each episode starts with every base_link along the world's x.
+        if episode_shown != Some(meta.episode) {
+            episode_shown = Some(meta.episode);
+            for a in agents.iter_mut() {
+                a.heading.reset();
+            }
+        }
         let env = game_stream.env();
         let (realtime, timeout) = (live.realtime, live.command_timeout);
+        let rules = CommandRules {
+            frames: &frames,
+            default_frame: live.command_frame,
+        };
         if realtime {
             let period = live.period;
             publish_observations(&node, env, &mut agents, &meta, &mut tape)?;
@@ -612,10 +998,10 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             };
             next_due = Some(due);
             while Instant::now() < due && !stop.load(Ordering::Relaxed) {
-                take_commands(&mut agents, None, &mut stats, &mut tape);
+                take_commands(&mut agents, None, &rules, &mut stats, &mut tape);
                 waiter.wait(due.saturating_duration_since(Instant::now()));
             }
-            take_commands(&mut agents, None, &mut stats, &mut tape);
+            take_commands(&mut agents, None, &rules, &mut stats, &mut tape);
             let now = Instant::now();
             for (c, a) in controls.iter_mut().zip(agents.iter_mut()) {
                 let (control, notice) = a.commands.realtime_control(now, timeout);
@@ -644,6 +1030,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                 &mut agents,
                 &mut waiter,
                 &meta,
+                &rules,
                 patience,
                 first,
                 stop,
@@ -666,14 +1053,19 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             publish(&transitions, batch, "/maddpg/transitions")?;
         }
         let (env, sim_step) = (game_stream.env(), game_stream.sim_step());
+        for (i, a) in agents.iter_mut().enumerate() {
+            a.heading.follow(env.game().world().bodies[i].vel);
+        }
         let every = live.visualization_every;
         if every > 0 && sim_step.is_multiple_of(every) {
             publish_visualization(
                 &node,
                 env,
+                &frames,
                 &mut agents,
                 &mut markers,
-                stamp_of(sim_step),
+                &mut tf,
+                live.stamp(&node, sim_step),
                 &mut tape,
             )?;
         }
@@ -683,7 +1075,8 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         let limit = live.clock_rate_limit;
         let clock_due =
             last_clock.is_none_or(|at| limit <= 0.0 || at.elapsed().as_secs_f64() * limit >= 1.0);
-        if clock_due {
+        // A step of ~/step is always ticked: the caller's sim-time nodes see where it ended.
+        if clock_due || stepping.is_some() {
             last_clock = Some(Instant::now());
             let tick = Clock {
                 clock: stamp_of(sim_step),
@@ -708,8 +1101,27 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             publish(&episodes_pub, episode, "/maddpg/episodes")?;
             stats.episodes += 1;
         }
+        if let Some(s) = stepping.as_mut() {
+            s.left -= 1;
+            if s.left == 0 {
+                let asked = s.asked;
+                if let Some(s) = stepping.take() {
+                    let what = format!("took {asked} steps; now at step {sim_step}");
+                    control.reply(s.pending, ControlReply::done(what, sim_step));
+                }
+            }
+        }
     }
     stats.seconds = start.elapsed().as_secs_f64();
+    let at = game_stream.sim_step();
+    if let Some(s) = stepping.take() {
+        let why = format!(
+            "the simulator stopped after {} of {} steps",
+            s.asked - s.left,
+            s.asked
+        );
+        control.reply(s.pending, ControlReply::refused(why, at));
+    }
     if let Some(batch) = game_stream.flush() {
         tape.put(|t| t.transitions, &batch);
         publish(&transitions, batch, "/maddpg/transitions")?;
@@ -725,6 +1137,12 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         while !stop.load(Ordering::Relaxed) {
             hear_trainer(&status, &mut intake, &stream_id, stats.steps);
             tell_intake(&node, &mut intake, stats.steps);
+            refuse_controls(
+                &mut control,
+                "refused: the run is over; the simulator waits for the trainer to take its last transitions",
+                stats.steps,
+            );
+            health.report_if_due(&node, &live, stats.steps, &stats, &agents, &intake);
             if intake.over || intake.all_taken(stats.steps) {
                 break;
             }
@@ -761,7 +1179,17 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         &agents,
         intake.unconfirmed(stats.steps),
     )?;
-    std::thread::sleep(crate::dds::FINAL_LINGER);
+    // The last report beside the last status, with the same counts.
+    health.report(&node, &live, stats.steps, &stats, &agents, &intake);
+    let linger = Instant::now();
+    while linger.elapsed() < crate::dds::FINAL_LINGER {
+        refuse_controls(
+            &mut control,
+            "refused: the simulator is stopping",
+            stats.steps,
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
     node.log(&format!(
         "stopped after {} steps, {} episodes in {:.1} s ({:.0} steps/s); {} commands missed, {} stale, {} refused (NaN/inf), {} clamped",
         stats.steps,
@@ -893,6 +1321,16 @@ impl GameStream {
         self.ended = episode.is_some();
         std::mem::swap(&mut self.obs, &mut self.next_obs);
         Stepped { batch, episode }
+    }
+
+    /// Ends the episode now (`~/reset`) and begins the next at the next `meta` or `step`:
+    /// the ended episode's number, and its open batch to send. A reset episode has no
+    /// `Episode` message and its last transition no `episode_over`: it did not end in the game.
+    pub fn reset_episode(&mut self) -> (u64, Option<TransitionBatch>) {
+        self.start_next_episode_if_ended();
+        let episode = self.env.episode();
+        self.ended = true;
+        (episode, self.flush())
     }
 
     /// Steps batched but not sent yet.
@@ -1052,6 +1490,11 @@ impl TrainerIntake {
         }
     }
 
+    /// Whether the trainer was found quiet by [`Self::notice`] and is not back yet.
+    pub fn is_quiet(&self) -> bool {
+        self.quiet_since.is_some()
+    }
+
     /// Whether the trainer has said it took every one of `published` transitions.
     pub fn all_taken(&self, published: u64) -> bool {
         self.taken.is_some() && self.unconfirmed(published) == 0
@@ -1168,6 +1611,7 @@ fn wait_for_graph(
     wait_for_trainer: bool,
     timeout: Duration,
     stop: &AtomicBool,
+    while_waiting: &mut dyn FnMut(&[String]),
 ) -> Result<bool, NodeError> {
     let start = Instant::now();
     let mut said = false;
@@ -1176,7 +1620,7 @@ fn wait_for_graph(
             .iter()
             .filter(|a| {
                 a.observation.get_subscription_count(node) == 0
-                    || a.cmd_vel.get_publisher_count(&node.node()) == 0
+                    || a.cmd_vel.publisher_count(node) == 0
             })
             .map(|a| a.name.clone())
             .chain(
@@ -1190,6 +1634,7 @@ fn wait_for_graph(
         if stop.load(Ordering::Relaxed) {
             return Ok(false);
         }
+        while_waiting(&missing);
         if !said {
             said = true;
             node.log(&format!(
@@ -1255,18 +1700,35 @@ fn warn_about_commands(node: &RosNode, stats: &SimulatorStats, warned: &mut Simu
     }
 }
 
+/// How commands are read: the frames they may name and the one they are in otherwise.
+struct CommandRules<'a> {
+    frames: &'a Frames,
+    default_frame: CommandFrame,
+}
+
 /// Reads every waiting command; keeps the latest per agent. With `stamp`, only commands
 /// answering that stamp count (and mark the agent as answered).
 fn take_commands(
     agents: &mut [AgentLink],
     stamp: Option<Time>,
+    rules: &CommandRules,
     stats: &mut SimulatorStats,
     tape: &mut Tape,
 ) {
     for (i, a) in agents.iter_mut().enumerate() {
-        while let Ok(Some((cmd, _))) = a.cmd_vel.take() {
-            tape.put(|t| t.commands[i], &cmd);
-            a.commands.receive(&cmd, stamp, Instant::now(), stats);
+        while let Some((cmd, plain)) = a.cmd_vel.take(stamp) {
+            match &plain {
+                Some(twist) => tape.put(|t| t.commands[i], twist),
+                None => tape.put(|t| t.commands[i], &cmd),
+            }
+            let frame = CommandFrame::of(
+                &cmd.header.frame_id,
+                rules.default_frame,
+                &rules.frames.world,
+                &rules.frames.base_link(&a.namespace),
+            );
+            a.commands
+                .receive(&cmd, stamp, frame, &a.heading, Instant::now(), stats);
         }
     }
 }
@@ -1284,16 +1746,31 @@ enum Command {
     Taken(Control),
 }
 
-/// Judges one command; `stamp` is the observation being answered in lock-step (`None`
-/// in real time, where the latest command drives the agent whatever its stamp).
-fn judge_command(cmd: &TwistStamped, stamp: Option<Time>, command_speed: f64) -> Command {
-    let v = Vec2::new(cmd.twist.linear.x, cmd.twist.linear.y);
-    if !v.x.is_finite() || !v.y.is_finite() {
+/// Judges one command in `frame` (`None`: refused) with the agent's `heading`; `stamp`
+/// is the observation being answered in lock-step (`None` in real time, where the latest
+/// command drives the agent whatever its stamp).
+fn judge_command(
+    cmd: &TwistStamped,
+    stamp: Option<Time>,
+    frame: Option<CommandFrame>,
+    heading: &Heading,
+    command_speed: f64,
+) -> Command {
+    let linear = &cmd.twist.linear;
+    let Some(frame) = frame else {
+        return Command::Refused;
+    };
+    if !linear.x.is_finite() || !linear.y.is_finite() {
         return Command::Refused;
     }
     if stamp.is_some_and(|s| cmd.header.stamp != s) {
         return Command::Stale;
     }
+    // In real time a held command keeps the world direction it had when it came.
+    let v = match frame {
+        CommandFrame::World => Vec2::new(linear.x, linear.y),
+        CommandFrame::BaseLink => heading.command_to_world(&cmd.twist),
+    };
     let control = Control::from_velocity(v, command_speed);
     if v.x.abs() > command_speed || v.y.abs() > command_speed {
         Command::Clamped(control)
@@ -1309,6 +1786,7 @@ fn lockstep_commands(
     agents: &mut [AgentLink],
     waiter: &mut Waiter,
     meta: &StepMeta,
+    rules: &CommandRules,
     patience: Duration,
     first: bool,
     stop: &AtomicBool,
@@ -1322,7 +1800,7 @@ fn lockstep_commands(
     let start = Instant::now();
     let mut last_publish = start;
     loop {
-        take_commands(agents, Some(meta.stamp), stats, tape);
+        take_commands(agents, Some(meta.stamp), rules, stats, tape);
         if agents.iter().all(|a| a.commands.answered()) || stop.load(Ordering::Relaxed) {
             return Ok(());
         }
@@ -1353,31 +1831,34 @@ fn lockstep_commands(
     }
 }
 
+/// Odometry, `/tf` and the markers of the state after a step, all stamped `stamp`.
+#[allow(clippy::too_many_arguments)]
 fn publish_visualization(
     node: &RosNode,
     env: &Env,
+    frames: &Frames,
     agents: &mut [AgentLink],
     markers: &mut Writer<MarkerArray>,
+    tf: &mut Writer<TFMessage>,
     stamp: Time,
     tape: &mut Tape,
 ) -> Result<(), NodeError> {
     let header = || Header {
         stamp,
-        frame_id: maddpg_msgs::convert::WORLD_FRAME.to_string(),
+        frame_id: frames.world.clone(),
     };
     let world = env.game().world();
+    let mut transforms = Vec::with_capacity(agents.len());
     for (i, a) in agents.iter_mut().enumerate() {
         let body = &world.bodies[i];
-        let mut odom = Odometry {
-            header: header(),
-            child_frame_id: format!("{}/base_link", a.namespace),
-            ..Default::default()
-        };
-        odom.pose.pose.position = maddpg_msgs::geometry_msgs::Point::planar(body.pos.x, body.pos.y);
-        odom.twist.twist.linear = Vector3::planar(body.vel.x, body.vel.y);
+        let odom = frames.odometry(&a.namespace, stamp, body.pos, body.vel, &a.heading);
+        transforms.push(frames.odom_to_base(&a.namespace, stamp, body.pos, &a.heading));
         tape.put(|t| t.odometry[i], &odom);
         node.write(&mut a.odom, odom)?;
     }
+    let tree = TFMessage { transforms };
+    tape.put(|t| t.tf, &tree);
+    node.write(tf, tree)?;
     let scene = env.game().scene();
     let array = MarkerArray {
         markers: scene
@@ -1416,6 +1897,8 @@ fn publish_visualization(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const WORLD: Option<CommandFrame> = Some(CommandFrame::World);
 
     fn simple_stream() -> GameStream {
         let p = SimulatorParams {
@@ -1475,11 +1958,32 @@ mod tests {
         let mut stats = SimulatorStats::default();
         let (now, step) = (Instant::now(), stamp_of(3));
         a.await_answer();
-        a.receive(&twist(0.5, 0.0, stamp_of(2)), Some(step), now, &mut stats);
-        a.receive(&twist(f64::NAN, 0.0, step), Some(step), now, &mut stats);
+        a.receive(
+            &twist(0.5, 0.0, stamp_of(2)),
+            Some(step),
+            WORLD,
+            &Heading::default(),
+            now,
+            &mut stats,
+        );
+        a.receive(
+            &twist(f64::NAN, 0.0, step),
+            Some(step),
+            WORLD,
+            &Heading::default(),
+            now,
+            &mut stats,
+        );
         assert!(!a.answered());
         assert_eq!(a.lockstep_control(), Control::ZERO);
-        a.receive(&twist(2.0, 0.0, step), Some(step), now, &mut stats);
+        a.receive(
+            &twist(2.0, 0.0, step),
+            Some(step),
+            WORLD,
+            &Heading::default(),
+            now,
+            &mut stats,
+        );
         assert!(a.answered());
         assert_eq!(
             a.lockstep_control(),
@@ -1504,7 +2008,14 @@ mod tests {
         let timeout = Duration::from_millis(100);
         let t0 = Instant::now();
         assert_eq!(a.realtime_control(t0, timeout), (Control::ZERO, None));
-        a.receive(&twist(0.5, 0.0, stamp_of(0)), None, t0, &mut stats);
+        a.receive(
+            &twist(0.5, 0.0, stamp_of(0)),
+            None,
+            WORLD,
+            &Heading::default(),
+            t0,
+            &mut stats,
+        );
         let driven = Control::from_velocity(Vec2::new(0.5, 0.0), 1.0);
         let at = |ms| t0 + Duration::from_millis(ms);
         assert_eq!(
@@ -1522,7 +2033,14 @@ mod tests {
             (Control::ZERO, None),
             "said once"
         );
-        a.receive(&twist(0.5, 0.0, stamp_of(0)), None, at(310), &mut stats);
+        a.receive(
+            &twist(0.5, 0.0, stamp_of(0)),
+            None,
+            WORLD,
+            &Heading::default(),
+            at(310),
+            &mut stats,
+        );
         assert_eq!(
             a.realtime_control(at(320), timeout),
             (driven, Some(CommandNotice::Back))
@@ -1742,25 +2260,41 @@ mod tests {
         let now = Some(Time { sec: 5, nanosec: 0 });
         let speed = 2.0;
         assert_eq!(
-            judge_command(&cmd(5, f64::NAN, 0.0), now, speed),
+            judge_command(
+                &cmd(5, f64::NAN, 0.0),
+                now,
+                WORLD,
+                &Heading::default(),
+                speed
+            ),
             Command::Refused
         );
         assert_eq!(
-            judge_command(&cmd(5, 0.0, f64::INFINITY), None, speed),
+            judge_command(
+                &cmd(5, 0.0, f64::INFINITY),
+                None,
+                WORLD,
+                &Heading::default(),
+                speed
+            ),
             Command::Refused
         );
         // Late, repeated or from the future: only the awaited step's stamp counts.
         for sec in [4, 6, 0, i32::MAX] {
             assert_eq!(
-                judge_command(&cmd(sec, 1.0, 0.0), now, speed),
+                judge_command(&cmd(sec, 1.0, 0.0), now, WORLD, &Heading::default(), speed),
                 Command::Stale
             );
         }
-        let Command::Taken(c) = judge_command(&cmd(5, 1.0, -2.0), now, speed) else {
+        let Command::Taken(c) =
+            judge_command(&cmd(5, 1.0, -2.0), now, WORLD, &Heading::default(), speed)
+        else {
             panic!("an in-range command is taken");
         };
         assert_eq!((c.0.x, c.0.y), (0.5, -1.0));
-        let Command::Clamped(c) = judge_command(&cmd(9, 1e9, -0.5), None, speed) else {
+        let Command::Clamped(c) =
+            judge_command(&cmd(9, 1e9, -0.5), None, WORLD, &Heading::default(), speed)
+        else {
             panic!("a too-fast command is clamped");
         };
         assert_eq!((c.0.x, c.0.y), (1.0, -0.25));

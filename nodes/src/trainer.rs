@@ -19,6 +19,7 @@ use ros2_client::{Publisher, Subscription};
 use serde_json::Value;
 
 use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
+use crate::diagnostics::{Diagnostics, Health, Since};
 use crate::intake::{Admitted, StreamGate};
 use crate::{NodeStartup, ParamTable};
 
@@ -202,19 +203,34 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeError
 
     let status_period = Duration::from_secs_f64(own.status_period);
     let mut last_status = Instant::now();
+    let mut health = TrainerHealth {
+        out: Diagnostics::new(&node)?,
+        refused: Since::default(),
+        heard_any: false,
+    };
     while !stop.load(Ordering::Relaxed) && !core.done() {
         let mut took = false;
         while !core.done() {
+            health.report_if_due(&node, &core);
             let Ok(Some((batch, info))) = transitions.take() else {
                 break;
             };
             let (writer, heard) = (info.publisher_gid(), Instant::now());
             took = true;
+            health.heard_any = true;
             for tr in &batch.transitions {
                 if core.done() {
                     break;
                 }
-                let taken = core.take(tr, &writer, heard)?;
+                // What stops the trainer (a run folder it cannot write) is told on
+                // /diagnostics before it goes.
+                let taken = match core.take(tr, &writer, heard) {
+                    Ok(t) => t,
+                    Err(e) => {
+                        health.failed(&node, &core, &e);
+                        return Err(e);
+                    }
+                };
                 if let Some(w) = &taken.warning {
                     node.warn(w);
                 }
@@ -239,7 +255,22 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeError
             waiter.wait(Duration::from_millis(50).min(status_period));
         }
     }
-    let (summary, last_status, last_version) = core.finish()?;
+    let status = core.status(Some(NodeState::last(core.done())));
+    let (summary, last_status, last_version) = match core.finish() {
+        Ok(done) => done,
+        Err(e) => {
+            health
+                .out
+                .send(node.now(), &trainer_health(&status, 0, true), "");
+            return Err(e);
+        }
+    };
+    // The last report beside the last status, with the same counts.
+    health.out.send(
+        node.now(),
+        &trainer_health(&last_status, 0, true),
+        "finished",
+    );
     publish(&status_pub, last_status, "/maddpg/training_status")?;
     let finished = last_version.1;
     // The final weights under their own version, after the last round's.
@@ -578,6 +609,60 @@ fn resumed(
         learning.train_step()
     ));
     Ok(learning)
+}
+
+/// The trainer's `/diagnostics`: the figures of its status message, what it refused
+/// since the last report, and whether a simulator has been heard.
+struct TrainerHealth {
+    out: Diagnostics,
+    refused: Since,
+    heard_any: bool,
+}
+
+impl TrainerHealth {
+    fn report_if_due<W: PartialEq + Clone>(&mut self, node: &RosNode, core: &TrainerCore<W>) {
+        if !self.out.due() {
+            return;
+        }
+        let status = core.status(None);
+        let (refused, _) = self.refused.grew(status.rejected_messages, Instant::now());
+        let health = trainer_health(&status, refused, self.heard_any);
+        self.out.send(node.now(), &health, "training");
+    }
+
+    /// Tells that the trainer stops on `error`.
+    fn failed<W: PartialEq + Clone>(
+        &mut self,
+        node: &RosNode,
+        core: &TrainerCore<W>,
+        error: &NodeError,
+    ) {
+        let mut health = trainer_health(&core.status(None), 0, self.heard_any);
+        health.error(format!("stopped: {error}"));
+        self.out.send(node.now(), &health, "");
+    }
+}
+
+/// A trainer's health from its status message (so the two agree); `refused` since the
+/// last report; `heard_any`: a transition has come.
+fn trainer_health(status: &TrainingStatus, refused: u64, heard_any: bool) -> Health {
+    let mut h = Health::new();
+    h.value("state", &status.state)
+        .value("episodes", status.episodes)
+        .value("train steps", status.train_step)
+        .value("updates", status.updates)
+        .value("replay size", status.buffer_len)
+        .value("rejected messages", status.rejected_messages)
+        .value("streams", status.stream_ids.join(", "));
+    if !heard_any {
+        h.warn("no transitions yet: waiting for a simulator on /maddpg/transitions");
+    }
+    if refused > 0 {
+        h.warn(format!(
+            "{refused} transitions refused (malformed, or replayed from another stream) in the last report period"
+        ));
+    }
+    h
 }
 
 fn status_message(

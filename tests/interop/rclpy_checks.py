@@ -19,13 +19,17 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import TwistStamped
+import rclpy.parameter
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Log, Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from std_srvs.srv import SetBool, Trigger
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from maddpg_msgs.msg import (
@@ -36,6 +40,7 @@ from maddpg_msgs.msg import (
     TrainingStatus,
     TransitionBatch,
 )
+from maddpg_msgs.srv import Step
 
 STEP_NS = 100_000_000  # the world's dt = 0.1 s
 DT = 0.1
@@ -53,6 +58,18 @@ def qos(depth=1000, reliable=True, latched=False):
 
 def ns(stamp):
     return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def yaw_of(q):
+    return 2.0 * math.atan2(q.z, q.w)
+
+
+def world_velocity(odom):
+    """Odometry's twist (in base_link, REP 105) turned into the world frame by its pose."""
+    yaw = yaw_of(odom.pose.pose.orientation)
+    v = odom.twist.twist.linear
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    return c * v.x - s_ * v.y, s_ * v.x + c * v.y
 
 
 class Report:
@@ -304,7 +321,8 @@ def watch(args, rep, node):
             if o is None or o.step == 0:  # after a reset the observation is the new episode's
                 continue
             p = m.pose.pose.position
-            if (p.x, p.y) == (o.position.x, o.position.y) and (m.twist.twist.linear.x, m.twist.twist.linear.y) == (o.velocity.x, o.velocity.y):
+            vx, vy = world_velocity(m)
+            if (p.x, p.y) == (o.position.x, o.position.y) and max(abs(vx - o.velocity.x), abs(vy - o.velocity.y)) < 1e-9:
                 same += 1
             else:
                 differ.append(t)
@@ -316,8 +334,8 @@ def watch(args, rep, node):
             o0, o1 = obs.get(t), obs.get(t + STEP_NS)
             if n1 is None or o0 is None or o1 is None or o0.step < 1 or o1.step != o0.step + 1:
                 continue
-            p0, p1, v1 = m.pose.pose.position, n1.pose.pose.position, n1.twist.twist.linear
-            err = max(abs(p1.x - p0.x - v1.x * DT), abs(p1.y - p0.y - v1.y * DT))
+            p0, p1, (v1x, v1y) = m.pose.pose.position, n1.pose.pose.position, world_velocity(n1)
+            err = max(abs(p1.x - p0.x - v1x * DT), abs(p1.y - p0.y - v1y * DT))
             moved += 1
             if err > 1e-9:
                 bad.append((t, err))
@@ -688,10 +706,318 @@ def hung(args, rep, node):
     spin_until(node, lambda: False, args["linger"])
 
 
+# ---------------------------------------------------------------------------------------
+# conventions: a training run seen as a ROS 2 system sees it: /tf and /tf_static,
+# /diagnostics from every node, everything in simulated time
+
+
+def diag_values(status):
+    return {kv.key: kv.value for kv in status.values}
+
+
+def level_of(status):
+    """A DiagnosticStatus level as a number (rclpy gives a `byte` field as bytes)."""
+    return status.level[0] if isinstance(status.level, bytes) else status.level
+
+
+@check("interop_conventions")
+def conventions(args, rep, node):
+    agents = args.get("agents", AGENTS)
+    got = {k: [] for k in ["tf", "tf_static", "diag", "sim_status", "train_status", "clock"]}
+    odom = {a: [] for a in agents}
+    node.create_subscription(TFMessage, "/tf", lambda m: got["tf"].append(m), qos(1000))
+    node.create_subscription(Clock, "/clock", lambda m: got["clock"].append(ns(m.clock)), qos(100, reliable=False))
+    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: got["diag"].append(m), qos(1000))
+    node.create_subscription(SimulatorStatus, "/maddpg/simulator_status", lambda m: got["sim_status"].append(m), qos(100))
+    node.create_subscription(TrainingStatus, "/maddpg/training_status", lambda m: got["train_status"].append(m), qos(100))
+    for a in agents:
+        node.create_subscription(Odometry, f"/{a}/odom", lambda m, a=a: odom[a].append(m), qos(1000))
+    # A node of the user's on simulated time: its clock follows our /clock.
+    follower = rclpy.create_node("sim_time_follower", parameter_overrides=[rclpy.parameter.Parameter("use_sim_time", value=True)])
+    follower_now = []
+    follower.create_timer(0.05, lambda: follower_now.append(follower.get_clock().now().nanoseconds))
+    # rclpy.spin_once(node), which every helper here calls, spins the global executor:
+    # with the follower in it, the follower's clock is kept too.
+    rclpy.get_global_executor().add_node(follower)
+    ready()
+
+    def spin(done, timeout):
+        return spin_until(node, done, timeout)
+
+    # The simulator feeds a trainer: a reset would cut an episode short, and is refused.
+    reset = node.create_client(Trigger, "/simulator/reset")
+    answer = wait_for_service(node, reset, 60) and call(node, reset, Trigger.Request())
+    rep.add(
+        "/simulator/reset is refused, with the reason, while a trainer takes the transitions",
+        bool(answer) and not answer.success and "trainer" in answer.message,
+        answer and answer.message,
+    )
+    # /tf_static: latched, so a reader that joins after the start still gets the tree's
+    # fixed part (tf2's static listener's QoS: transient local, the last 100).
+    node.create_subscription(TFMessage, "/tf_static", lambda m: got["tf_static"].append(m), qos(100, latched=True))
+    finished = lambda: any(s.state == "finished" for s in got["train_status"]) and any(s.state == "finished" for s in got["sim_status"])
+    spin(finished, args["timeout"])
+    spin(lambda: False, 2.0)  # the last reports in flight
+    rep.add("the run finished (training and simulator status)", finished(), [s.state for s in got["sim_status"]][-3:])
+
+    static = {(t.header.frame_id, t.child_frame_id): t.transform for m in got["tf_static"] for t in m.transforms}
+    want = {("world", f"{a}/odom") for a in agents}
+    identity = all(
+        (t.translation.x, t.translation.y, t.translation.z, t.rotation.w) == (0, 0, 0, 1) for t in static.values()
+    )
+    rep.add("/tf_static, joined late: world -> <agent>/odom for every agent, the identity", want <= set(static) and identity, sorted(static))
+
+    # /tf: every agent's odom -> base_link at every step, equal to the odometry of that stamp.
+    tf_at = {(t.child_frame_id, ns(t.header.stamp)): t for m in got["tf"] for t in m.transforms}
+    for a in agents:
+        checked, off = 0, []
+        for o in odom[a]:
+            t = tf_at.get((o.child_frame_id, ns(o.header.stamp)))
+            if t is None:
+                continue
+            checked += 1
+            p, q = o.pose.pose.position, o.pose.pose.orientation
+            tr, rot = t.transform.translation, t.transform.rotation
+            if (
+                t.header.frame_id != o.header.frame_id
+                or (p.x, p.y, p.z) != (tr.x, tr.y, tr.z)
+                or (q.x, q.y, q.z, q.w) != (rot.x, rot.y, rot.z, rot.w)
+            ):
+                off.append(ns(o.header.stamp))
+        frames = {(o.header.frame_id, o.child_frame_id) for o in odom[a]}
+        rep.add(f"{a}: odometry's frames are {a}/odom and {a}/base_link", frames == {(f"{a}/odom", f"{a}/base_link")}, frames)
+        rep.add(
+            f"{a}: every /tf transform equals the odometry of the same stamp",
+            checked >= 100 and checked >= 0.9 * len(odom[a]) and not off,
+            f"{checked} of {len(odom[a])} odometry messages matched, differ at {off[:5]}",
+        )
+        # base_link's x is the heading of the velocity: the twist in it is (speed, 0).
+        moving = [o for o in odom[a] if math.hypot(o.twist.twist.linear.x, o.twist.twist.linear.y) > 1e-3]
+        sideways = [o.twist.twist.linear.y for o in moving if abs(o.twist.twist.linear.y) > 1e-9 or o.twist.twist.linear.x < 0]
+        rep.add(f"{a}: its twist in base_link is forward only (base_link x along the velocity)", moving and not sideways, f"{len(moving)} moving, sideways {sideways[:3]}")
+
+    # Simulated time: every stamp is a whole step of the simulator's clock, never the wall clock.
+    wall = time.time_ns()
+    stamps = {
+        "/tf": [ns(t.header.stamp) for m in got["tf"] for t in m.transforms],
+        "odometry": [ns(o.header.stamp) for a in agents for o in odom[a]],
+    }
+    by_node = {}
+    for m in got["diag"]:
+        for st in m.status:
+            by_node.setdefault(st.hardware_id, []).append((ns(m.header.stamp), st))
+    for who, reports in by_node.items():
+        stamps[f"/diagnostics of {who}"] = [t for t, _ in reports if t > 0]
+    last_clock = max(got["clock"], default=0)
+    for what, ts in stamps.items():
+        rep.add(
+            f"{what}: stamped in simulated time",
+            ts and all(t % STEP_NS == 0 and t <= last_clock + STEP_NS for t in ts) and max(ts) < wall // 2,
+            f"{len(ts)} stamps, last {ts[-3:]}, last /clock {last_clock}",
+        )
+    ticks = [t for t in follower_now if t > 0]
+    rep.add(
+        "an rclpy node with use_sim_time:=true follows our /clock",
+        ticks and all(t % STEP_NS == 0 for t in ticks) and max(ticks) < wall // 2,
+        f"{len(ticks)} readings, last {ticks[-3:]}",
+    )
+
+    # /diagnostics: a status from every node, and the counts those of its status topic.
+    expect = ["/simulator", "/trainer"] + [f"/{a}/policy" for a in agents]
+    missing = [n for n in expect if n not in by_node]
+    rep.add("/diagnostics: a status from every node", not missing, f"missing {missing}; got {sorted(by_node)}")
+    levels = {level_of(st) for reports in by_node.values() for _, st in reports}
+    rep.add("/diagnostics: every level is OK, WARN, ERROR or STALE", levels <= {0, 1, 2, 3}, levels)
+    for who in [f"/{a}/policy" for a in agents]:
+        last = by_node.get(who, [(0, None)])[-1][1]
+        v = diag_values(last) if last else {}
+        rep.add(
+            f"{who}: its last report is OK with a weights version and refusals",
+            last is not None and level_of(last) == 0 and v.get("weights version", "none") != "none" and "refused messages" in v,
+            last and (level_of(last), last.message, v),
+        )
+    sim_final = [s for s in got["sim_status"] if s.state == "finished"]
+    sim_diag = by_node.get("/simulator", [(0, None)])[-1][1]
+    if sim_final and sim_diag:
+        s, v = sim_final[-1], diag_values(sim_diag)
+        pairs = {
+            "steps": s.steps, "episodes": s.episodes, "missed commands": s.missed_commands,
+            "stale commands": s.stale_commands, "refused commands": s.refused_commands,
+            "clamped commands": s.clamped_commands, "transitions unconfirmed": s.transitions_unconfirmed,
+        }
+        differ = {k: (v.get(k), str(x)) for k, x in pairs.items() if v.get(k) != str(x)}
+        rep.add("/simulator: its last diagnostics counts equal its last simulator_status", not differ and s.steps > 0, differ or pairs)
+    else:
+        rep.add("/simulator: its last diagnostics counts equal its last simulator_status", False, "no final status or report")
+    train_final = [s for s in got["train_status"] if s.state == "finished"]
+    train_diag = by_node.get("/trainer", [(0, None)])[-1][1]
+    if train_final and train_diag:
+        s, v = train_final[-1], diag_values(train_diag)
+        pairs = {
+            "episodes": s.episodes, "train steps": s.train_step, "updates": s.updates,
+            "replay size": s.buffer_len, "rejected messages": s.rejected_messages,
+        }
+        differ = {k: (v.get(k), str(x)) for k, x in pairs.items() if v.get(k) != str(x)}
+        rep.add("/trainer: its last diagnostics counts equal its last training_status", not differ and s.updates > 0, differ or pairs)
+    else:
+        rep.add("/trainer: its last diagnostics counts equal its last training_status", False, "no final status or report")
+    follower.destroy_node()
+
+
+# ---------------------------------------------------------------------------------------
+# control: rclpy plays every agent of a lock-step simulator with the commands robots
+# speak, and drives the simulation with its services
+
+
+def settled(late, vx, vy):
+    """Whether most late steps' velocities are at (vx, vy): every body collides in this
+    game, so a contact may push one off for a step."""
+    errors = sorted(math.hypot(x - vx, y - vy) / math.hypot(vx, vy) for x, y in late)
+    within = sum(e < 0.01 for e in errors)
+    median = errors[len(errors) // 2] if errors else None
+    return bool(late) and within >= 0.8 * len(late), f"{within} of {len(late)} late steps within 1%; median error {median}; worst {errors[-3:]}"
+
+
+@check("interop_control")
+def control(args, rep, node):
+    """args: sim (its namespace, "" for the root), plain (Twist, else TwistStamped),
+    commands {agent: [frame, vx, vy]} (m/s; frame: the TwistStamped frame_id, "" for
+    none), default_frame (the simulator's command_frame), sim_time (whether its stamps
+    are simulated), services (whether to call them), timeout."""
+    sim, plain, speed = args["sim"], args["plain"], 1.0
+    prefix = sim.strip("/") + "/" if sim.strip("/") else ""
+    commands = args["commands"]
+    odom = {a: [] for a in commands}
+    obs = {a: [] for a in commands}
+    status = []
+    tf = []
+    diags = []
+    pubs = {a: node.create_publisher(Twist if plain else TwistStamped, f"{sim}/{a}/cmd_vel", qos(10)) for a in commands}
+
+    def answer(o, a):
+        obs[a].append(o)
+        frame, vx, vy = commands[a]
+        twist = Twist()
+        twist.linear.x, twist.linear.y = vx * speed, vy * speed
+        if plain:
+            pubs[a].publish(twist)
+        else:
+            cmd = TwistStamped()
+            cmd.header.stamp = o.header.stamp
+            cmd.header.frame_id = frame
+            cmd.twist = twist
+            pubs[a].publish(cmd)
+
+    for a in commands:
+        node.create_subscription(AgentObservation, f"{sim}/{a}/observation", lambda m, a=a: answer(m, a), qos(10))
+        # Lock-step: the odometry after a step comes before the next step's observation,
+        # so the last observation seen says which step of its episode this state ends.
+        node.create_subscription(
+            Odometry, f"{sim}/{a}/odom", lambda m, a=a: odom[a].append((m, obs[a][-1].step + 1 if obs[a] else -1)), qos(1000)
+        )
+    node.create_subscription(SimulatorStatus, "/maddpg/simulator_status", lambda m: status.append(m), qos(100))
+    node.create_subscription(TFMessage, "/tf", lambda m: tf.append(m), qos(1000))
+    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diags.append(m), qos(1000))
+    statics = []
+    # tf2's static listener's QoS: transient local, the last 100 (one per broadcaster here).
+    node.create_subscription(TFMessage, "/tf_static", lambda m: statics.append(m), qos(100, latched=True))
+    ready()
+    stream = f"{sim}/simulator"
+    mine = lambda: [s for s in status if s.stream_id == stream]
+    pause = node.create_client(SetBool, f"{sim}/simulator/pause")
+    step = node.create_client(Step, f"{sim}/simulator/step")
+    reset = node.create_client(Trigger, f"{sim}/simulator/reset")
+    services = all(wait_for_service(node, c, 60) for c in (pause, step, reset))
+    rep.add(f"{sim}/simulator serves pause, step and reset", services)
+    if args["services"]:
+        # Started paused: exactly N steps on ~/step, answered once they are taken.
+        r = call(node, step, Step.Request(steps=3), timeout=60.0, attempts=3)
+        rep.add("~/step 3 while paused takes exactly 3 steps", bool(r) and r.success and r.sim_step == 3, r and (r.success, r.message, r.sim_step))
+        r = call(node, step, Step.Request(steps=2), timeout=60.0, attempts=3)
+        rep.add("~/step 2 more ends at step 5", bool(r) and r.success and r.sim_step == 5, r and (r.message, r.sim_step))
+        r = call(node, step, Step.Request(steps=0))
+        rep.add("~/step 0 is refused with a reason", bool(r) and not r.success and "at least 1" in r.message, r and r.message)
+        spin_until(node, lambda: any(s.state == "paused" and s.steps == 5 for s in mine()), 10)
+        rep.add("the simulator's status says paused after 5 steps", any(s.state == "paused" and s.steps == 5 for s in mine()), [(s.state, s.steps) for s in mine()][-3:])
+        r = call(node, pause, SetBool.Request(data=False))
+        rep.add("~/pause false lets it run", bool(r) and r.success, r and r.message)
+        r = call(node, step, Step.Request(steps=2))
+        rep.add("~/step while running is refused with a reason", bool(r) and not r.success and "pause it first" in r.message, r and r.message)
+    # Every agent's velocity settles at its command late in an episode.
+    episode_of = lambda: max((o.episode for a in commands for o in obs[a]), default=0)
+    late = lambda a: [o for o, step in odom[a] if step >= 20]
+    spin_until(node, lambda: all(len(late(a)) >= 40 for a in commands), args["timeout"])
+    for a, (frame, vx, vy) in commands.items():
+        late_world = [world_velocity(o) for o in late(a)]
+        late_base = [(o.twist.twist.linear.x, o.twist.twist.linear.y) for o in late(a)]
+        base = frame.endswith("base_link") or (frame == "" and args["default_frame"] == "base_link")
+        kind = f"{'Twist' if plain else 'TwistStamped'} in {'base_link' if base else 'world'}"
+        if base:
+            ok, detail = settled(late_base, vx * speed, vy * speed)
+            frames = {(o.header.frame_id, o.child_frame_id) for o in late(a)}
+            rep.add(f"{a}: odometry in {prefix}{a}/odom, twist in {prefix}{a}/base_link", frames == {(f"{prefix}{a}/odom", f"{prefix}{a}/base_link")}, frames)
+            rep.add(f"{a}: a {kind} command ({vx * speed:.3f}, {vy * speed:.3f}) is its odometry's twist in base_link", ok, detail)
+        else:
+            ok, detail = settled(late_world, vx * speed, vy * speed)
+            rep.add(f"{a}: a {kind} command ({vx * speed:.3f}, {vy * speed:.3f}) is its velocity in the world", ok, detail)
+    if args["services"]:
+        # A bad command makes the simulator's health a warning, counted as its status counts it.
+        bad = TwistStamped()
+        bad.header.stamp = obs["uav"][-1].header.stamp
+        bad.twist.linear.x = float("nan")
+        seen = len(diags)
+        pubs["uav"].publish(bad)
+
+        def warned():
+            for m in diags[seen:]:
+                for st in m.status:
+                    if st.hardware_id == stream and level_of(st) == 1 and "refused" in st.message:
+                        return st
+            return None
+
+        spin_until(node, lambda: warned() is not None, 30)
+        st = warned()
+        counted = st is not None and [s.refused_commands for s in mine()][-1:] == [int(diag_values(st)["refused commands"])]
+        rep.add("a NaN cmd_vel turns the simulator's /diagnostics to WARN, counted as its status counts it", st is not None and counted, st and (st.message, diag_values(st).get("refused commands"), [s.refused_commands for s in mine()][-1:]))
+        # A policy node that has no weights cannot do its job: ERROR, saying why.
+        idle = args["idle_policy"]
+        error = lambda: next((st for m in diags for st in m.status if st.hardware_id == idle and level_of(st) == 2), None)
+        spin_until(node, lambda: error() is not None, 60)
+        rep.add(f"{idle} without weights reports ERROR on /diagnostics, saying why", error() is not None and "no weights" in error().message, error() and error().message)
+        before = episode_of()
+        r = call(node, reset, Trigger.Request())
+        rep.add("~/reset starts a new episode (answered with success)", bool(r) and r.success, r and r.message)
+        spin_until(node, lambda: any(o.episode > before and o.step == 0 for a in commands for o in obs[a]), 30)
+        rep.add("after ~/reset the next observation is step 0 of the next episode", any(o.episode > before and o.step == 0 for a in commands for o in obs[a]), before)
+        r = call(node, pause, SetBool.Request(data=True))
+        rep.add("~/pause true holds it", bool(r) and r.success and "paused" in r.message, r and r.message)
+    # Frames under the simulator's namespace.
+    spin_until(node, lambda: False, 1.0)
+    static = {(t.header.frame_id, t.child_frame_id) for m in statics for t in m.transforms}
+    want = {("world", f"{prefix}{a}/odom") for a in commands}
+    rep.add(f"/tf_static names {prefix}<agent>/odom", want <= static, sorted(static))
+    parents = {f"{prefix}{a}/odom" for a in commands}
+    children = {t.child_frame_id for m in tf for t in m.transforms if t.header.frame_id in parents}
+    rep.add(f"/tf names {prefix}<agent>/base_link", {f"{prefix}{a}/base_link" for a in commands} <= children, sorted(children))
+    # Stamps: simulated, or the wall clock when the simulator is told use_sim_time:=false.
+    wall = time.time_ns()
+    stamps = [ns(t.header.stamp) for m in tf for t in m.transforms if t.header.frame_id in parents]
+    stamps += [ns(o.header.stamp) for a in commands for o, _ in odom[a]]
+    stamps += [ns(m.header.stamp) for m in diags if any(st.hardware_id == stream for st in m.status)]
+    if args["sim_time"]:
+        ok = stamps and all(t % STEP_NS == 0 and t < wall // 2 for t in stamps)
+        rep.add("/tf, odometry and /diagnostics stamped in simulated time", ok, stamps[-3:])
+    else:
+        ok = stamps and all(abs(t - wall) < 600 * 1_000_000_000 for t in stamps)
+        rep.add("with use_sim_time:=false, /tf, odometry and /diagnostics stamped with the system clock", ok, stamps[-3:])
+
+
 def main():
     check = sys.argv[1]
     args = json.loads(sys.argv[2]) if len(sys.argv) > 2 else {}
-    {"watch": watch, "params": params, "policy": policy, "world": world, "hostile": hostile, "hung": hung}[check](args)
+    checks = {"watch": watch, "params": params, "policy": policy, "world": world, "hostile": hostile, "hung": hung}
+    checks.update({"conventions": conventions, "control": control})
+    checks[check](args)
 
 
 if __name__ == "__main__":
