@@ -46,8 +46,11 @@ fn decode<T: RosMessage>(bytes: &[u8]) -> Result<T, String> {
         ));
     }
     let (value, used) = from_bytes::<T, LE>(&bytes[4..]).map_err(|e| e.to_string())?;
-    if used != bytes.len() - 4 {
-        return Err(format!("decoded {used} of {} bytes", bytes.len() - 4));
+    // Fast CDR pads the data to a multiple of 4 bytes (a lone bool is written in 4),
+    // without counting it in the encapsulation options: at most 3 bytes may follow.
+    let data = bytes.len() - 4;
+    if used != data && !(data.is_multiple_of(4) && data - used < 4) {
+        return Err(format!("decoded {used} of {data} bytes"));
     }
     Ok(value)
 }
@@ -542,7 +545,9 @@ fn rclpy_reads_and_writes_the_same_bytes() {
         let differing: Vec<usize> = (0..py_cdr.len().min(c.cdr.len()))
             .filter(|&k| py_cdr[k] != c.cdr[k])
             .collect();
-        if py_cdr.len() != c.cdr.len() || differing.iter().any(|&k| c.cdr[k] != 0) {
+        // rclpy may end with the padding up to a multiple of 4 that we leave out.
+        let padded = py_cdr.len() == c.cdr.len().next_multiple_of(4);
+        if (py_cdr.len() != c.cdr.len() && !padded) || differing.iter().any(|&k| c.cdr[k] != 0) {
             problems.push(format!(
                 "{}: rclpy wrote {} bytes, we wrote {}; differences at {differing:?}",
                 c.type_name,

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy
 from rclpy.serialization import deserialize_message, serialize_message
-from rosidl_parser.definition import AbstractNestedType, NamespacedType
+from rosidl_parser.definition import AbstractNestedType, BasicType, NamespacedType
 
 
 def message_class(type_name):
@@ -34,7 +34,11 @@ def namespaced_class(t):
 def to_plain(value):
     """A message as nested dicts and lists of plain Python values."""
     if hasattr(value, "get_fields_and_field_types"):
-        return {f: to_plain(getattr(value, f)) for f in value.get_fields_and_field_types()}
+        # A `byte` field (IDL octet) is a one-byte bytes object in rclpy, a u8 in Rust.
+        return {
+            f: getattr(value, f)[0] if t == "octet" else to_plain(getattr(value, f))
+            for f, t in value.get_fields_and_field_types().items()
+        }
     if isinstance(value, (list, tuple, array.array, numpy.ndarray, bytes)):
         return [to_plain(v) for v in value]
     if isinstance(value, numpy.generic):
@@ -54,6 +58,8 @@ def from_plain(cls, values):
             v = from_plain(namespaced_class(slot), v)
         elif isinstance(slot, AbstractNestedType) and isinstance(slot.value_type, NamespacedType):
             v = [from_plain(namespaced_class(slot.value_type), x) for x in v]
+        elif isinstance(slot, BasicType) and slot.typename == "octet":
+            v = bytes([v])
         setattr(msg, name, v)
     return msg
 

@@ -160,12 +160,15 @@ fn a_drifted_definition_is_reported() {
 fn check_service(service: &ServiceInfo, path: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
-    let (request, response) = text
-        .split_once("\n---")
+    let lines: Vec<&str> = text.lines().collect();
+    let split = lines
+        .iter()
+        .position(|l| l.trim() == "---")
         .unwrap_or_else(|| panic!("{}: no `---` line", path.display()));
+    let (request, response) = (lines[..split].join("\n"), lines[split + 1..].join("\n"));
     let mut problems = Vec::new();
     for (info, half) in [(&service.request, request), (&service.response, response)] {
-        let mut def = idl::parse_msg(service.package, half)
+        let mut def = idl::parse_msg(service.package, &half)
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         if def.fields.is_empty() {
             def.fields.push(idl::MsgField {

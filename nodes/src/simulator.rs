@@ -31,6 +31,9 @@ use crate::record::{RecordError, RecordQos, RecordedTopic, Recorder};
 use crate::sim_control::{ControlReply, ControlRequest, Pending, SimControl};
 use crate::{NodeStartup, ParamTable, ParameterValue};
 
+/// How often a running simulator looks for world-control requests.
+const CONTROL_POLL: Duration = Duration::from_millis(10);
+
 /// How long lock-step waits for an agent's command before sending its observation again.
 const RESEND_AFTER: Duration = Duration::from_millis(50);
 
@@ -463,6 +466,72 @@ struct Stepping {
     left: u32,
 }
 
+/// What a simulator's health report tells of its commands and steps.
+struct Counts<'a> {
+    stats: &'a SimulatorStats,
+    /// Agents driven with zero for want of a fresh command.
+    silent: &'a [&'a str],
+    /// Steps per second over the last report period.
+    rate: f64,
+    /// Commands missed in the last report period.
+    missed: u64,
+    /// Commands refused or clamped in the last report period.
+    bad: u64,
+}
+
+/// A simulator's health from its counts and the trainer's intake (`training`: it feeds
+/// a trainer, so a trainer it does not hear is an error).
+fn simulator_health(
+    paused: bool,
+    counts: &Counts,
+    intake: &TrainerIntake,
+    training: bool,
+) -> Health {
+    let Counts {
+        stats,
+        silent,
+        rate,
+        missed,
+        bad,
+    } = *counts;
+    let mut h = Health::new();
+    let unconfirmed = intake.unconfirmed(stats.steps);
+    h.value("state", if paused { "paused" } else { "running" })
+        .value("steps", stats.steps)
+        .value("episodes", stats.episodes)
+        .value("steps per second", format!("{rate:.1}"))
+        .value("missed commands", stats.missed_commands)
+        .value("stale commands", stats.stale_commands)
+        .value("refused commands", stats.refused_commands)
+        .value("clamped commands", stats.clamped_commands)
+        .value("silent agents", silent.join(", "))
+        .value("transitions unconfirmed", unconfirmed);
+    if !silent.is_empty() {
+        h.warn(format!("{} silent: driven with zero", silent.join(", ")));
+    }
+    if missed > 0 {
+        h.warn(format!(
+            "{missed} commands missed in the last report period"
+        ));
+    }
+    if bad > 0 {
+        h.warn(format!(
+            "{bad} commands refused (NaN/inf, unknown frame) or clamped (too fast) in the last report period"
+        ));
+    }
+    if training {
+        if !intake.heard_any() && stats.steps > 0 {
+            h.error("no training status heard: the trainer may not be taking transitions");
+        } else if intake.is_quiet() {
+            h.error(format!(
+                "the trainer has taken none of this stream's transitions for over {:.0} s",
+                TRAINER_QUIET.as_secs_f64()
+            ));
+        }
+    }
+    h
+}
+
 /// Answers every world-control request with `why` (the simulator no longer plays), and
 /// sends the replies still held.
 fn refuse_controls(control: &mut SimControl, why: &str, at: u64) {
@@ -541,41 +610,14 @@ impl SimulatorHealth {
             .filter(|a| a.commands.silent())
             .map(|a| a.name.as_str())
             .collect();
-        let published = stats.steps;
-        let mut h = Health::new();
-        h.value("state", if live.paused { "paused" } else { "running" })
-            .value("steps", stats.steps)
-            .value("episodes", stats.episodes)
-            .value("steps per second", format!("{rate:.1}"))
-            .value("missed commands", stats.missed_commands)
-            .value("stale commands", stats.stale_commands)
-            .value("refused commands", stats.refused_commands)
-            .value("clamped commands", stats.clamped_commands)
-            .value("silent agents", silent.join(", "))
-            .value("transitions unconfirmed", intake.unconfirmed(published));
-        if !silent.is_empty() {
-            h.warn(format!("{} silent: driven with zero", silent.join(", ")));
-        }
-        if missed > 0 {
-            h.warn(format!(
-                "{missed} commands missed in the last report period"
-            ));
-        }
-        if bad > 0 {
-            h.warn(format!(
-                "{bad} commands refused (NaN/inf, unknown frame) or clamped (too fast) in the last report period"
-            ));
-        }
-        if self.wait_for_trainer {
-            if !intake.heard_any() && stats.steps > 0 {
-                h.error("no training status heard: the trainer may not be taking transitions");
-            } else if intake.is_quiet() {
-                h.error(format!(
-                    "the trainer has taken none of this stream's transitions for over {:.0} s",
-                    TRAINER_QUIET.as_secs_f64()
-                ));
-            }
-        }
+        let counts = Counts {
+            stats,
+            silent: &silent,
+            rate,
+            missed,
+            bad,
+        };
+        let h = simulator_health(live.paused, &counts, intake, self.wait_for_trainer);
         let ok = if live.paused { "paused" } else { "stepping" };
         self.out.send(live.stamp(node, sim_step), &h, ok);
     }
@@ -719,7 +761,8 @@ pub struct SimulatorStats {
     pub missed_commands: u64,
     /// Commands answering another step's stamp (late, or repeated), ignored.
     pub stale_commands: u64,
-    /// Commands with a NaN or infinite velocity, dropped.
+    /// Commands with a NaN or infinite velocity, or in a frame other than the world and
+    /// the agent's base_link, dropped.
     pub refused_commands: u64,
     /// Commands faster than the agent's command speed, applied as a full control.
     pub clamped_commands: u64,
@@ -832,6 +875,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
     let mut holds = 0u64;
     let mut stepping: Option<Stepping> = None;
     let mut episode_shown = None;
+    let mut last_control = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         // A parameter set from outside (rclpy, say) takes effect from the next step on.
         if node.params_generation() != params_seen {
@@ -847,7 +891,15 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         }
         // Transitions sent: the open batch's steps are not out yet.
         let published = stats.steps - game_stream.unsent();
-        for (pending, request) in control.take() {
+        // Looked at every CONTROL_POLL, not every step: a few thousand lock-step steps a
+        // second need not each read three service queues.
+        let requests = if last_control.elapsed() >= CONTROL_POLL || live.paused {
+            last_control = Instant::now();
+            control.take()
+        } else {
+            Vec::new()
+        };
+        for (pending, request) in requests {
             let at = game_stream.sim_step();
             let reply = match request {
                 ControlRequest::Pause(hold) => {
@@ -1682,7 +1734,7 @@ fn warn_about_commands(node: &RosNode, stats: &SimulatorStats, warned: &mut Simu
         (
             stats.refused_commands,
             &mut warned.refused_commands,
-            "dropped a cmd_vel with a NaN or infinite velocity",
+            "dropped a cmd_vel with a NaN or infinite velocity, or in a frame other than the world and the agent's base_link",
         ),
         (
             stats.clamped_commands,
@@ -1736,7 +1788,7 @@ fn take_commands(
 /// What a received command does to its agent.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Command {
-    /// NaN or infinite: dropped.
+    /// NaN or infinite, or in a frame it cannot be in: dropped.
     Refused,
     /// Answers another step than the one waited for (lock-step): ignored.
     Stale,
@@ -2220,6 +2272,94 @@ mod tests {
             Some(IntakeNotice::Back(TRAINER_QUIET * 3))
         );
         assert_eq!(intake.notice(200, back), None);
+    }
+
+    #[test]
+    fn health_warns_of_silent_agents_and_bad_commands_and_errs_without_a_trainer() {
+        let stats = SimulatorStats {
+            steps: 40,
+            refused_commands: 2,
+            ..SimulatorStats::default()
+        };
+        let counts = |silent, missed, bad| Counts {
+            stats: &stats,
+            silent,
+            rate: 100.0,
+            missed,
+            bad,
+        };
+        let intake = TrainerIntake::default();
+        let quiet = simulator_health(false, &counts(&[], 0, 0), &intake, false);
+        assert_eq!(quiet.level(), crate::diagnostics::Level::Ok);
+        let s = quiet.status("/simulator", "stepping");
+        let value = |k: &str| {
+            s.values
+                .iter()
+                .find(|v| v.key == k)
+                .map(|v| v.value.clone())
+        };
+        assert_eq!(value("refused commands").as_deref(), Some("2"));
+        assert_eq!(value("steps per second").as_deref(), Some("100.0"));
+        let h = simulator_health(false, &counts(&["uav"], 0, 2), &intake, false);
+        assert_eq!(h.level(), crate::diagnostics::Level::Warn);
+        let message = h.status("/simulator", "").message;
+        assert!(
+            message.contains("uav silent") && message.contains("2 commands refused"),
+            "{message}"
+        );
+        let h = simulator_health(false, &counts(&[], 0, 0), &intake, true);
+        assert_eq!(h.level(), crate::diagnostics::Level::Error);
+        assert!(
+            h.status("/simulator", "")
+                .message
+                .contains("no training status heard")
+        );
+    }
+
+    #[test]
+    fn a_frame_is_the_world_base_link_or_refused() {
+        let of = |f| CommandFrame::of(f, CommandFrame::World, "world", "s2/uav/base_link");
+        assert_eq!(of(""), Some(CommandFrame::World));
+        assert_eq!(of("world"), Some(CommandFrame::World));
+        assert_eq!(of("s2/uav/base_link"), Some(CommandFrame::BaseLink));
+        assert_eq!(of("uav/base_link"), None, "another simulator's frame");
+        assert_eq!(of("map"), None);
+        let base = CommandFrame::of("", CommandFrame::BaseLink, "world", "uav/base_link");
+        assert_eq!(base, Some(CommandFrame::BaseLink));
+        // A base_link command turns with the heading: (1, 0) on an agent heading along y.
+        let mut heading = Heading::default();
+        heading.follow(Vec2::new(0.0, 0.5));
+        let Command::Taken(c) = judge_command(
+            &cmd(5, 1.0, 0.0),
+            None,
+            Some(CommandFrame::BaseLink),
+            &heading,
+            2.0,
+        ) else {
+            panic!("an in-range command is taken");
+        };
+        assert!(c.0.x.abs() < 1e-12 && (c.0.y - 0.5).abs() < 1e-12, "{c:?}");
+        assert_eq!(
+            judge_command(&cmd(5, 1.0, 0.0), None, None, &heading, 2.0),
+            Command::Refused
+        );
+    }
+
+    #[test]
+    fn a_reset_ends_the_episode_and_sends_its_open_batch() {
+        let mut g = simple_stream();
+        let start = g.meta().episode;
+        for _ in 0..3 {
+            g.step(&[Control::ZERO], 25);
+        }
+        let (ended, batch) = g.reset_episode();
+        assert_eq!(ended, start);
+        let batch = batch.expect("the open batch goes out");
+        assert_eq!(batch.transitions.len(), 3);
+        assert!(batch.transitions.iter().all(|t| !t.episode_over));
+        let next = g.meta();
+        assert_eq!((next.episode, next.step), (start + 1, 0));
+        assert_eq!(g.unsent(), 0);
     }
 
     #[test]
