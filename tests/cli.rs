@@ -5,7 +5,7 @@ use std::process::{Command, Output};
 
 mod common;
 
-use common::{kill_after, kill_moments, maddpg, scratch, text, train};
+use common::{SmallDisk, kill_after, kill_moments, maddpg, scratch, text, train};
 
 fn path(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -675,18 +675,8 @@ fn a_full_disk_is_an_error_that_keeps_the_last_checkpoint() {
     // the second checkpoint beside it. Mounting needs root (build.rs ignores the test for
     // anyone else), which CI has.
     let d = scratch("full-disk");
-    let mnt = d.join("mnt");
-    std::fs::create_dir_all(&mnt).unwrap();
-    let mounted = Command::new("mount")
-        .args(["-t", "tmpfs", "-o", "size=3300k", "tmpfs", path(&mnt)])
-        .status()
-        .is_ok_and(|s| s.success());
-    assert!(
-        mounted,
-        "cannot mount a tmpfs at {}: this test needs root with mount allowed",
-        mnt.display()
-    );
-    let run = mnt.join("run");
+    let disk = SmallDisk::mount(&d, "3300k");
+    let run = disk.0.join("run");
     let o = maddpg(&[
         "train",
         "--episodes",
@@ -699,7 +689,7 @@ fn a_full_disk_is_an_error_that_keeps_the_last_checkpoint() {
     ]);
     let out = text(&o);
     let kept = std::fs::read(run.join("checkpoint.json"));
-    let _ = Command::new("umount").arg(path(&mnt)).status();
+    drop(disk);
     assert_eq!(o.status.code(), Some(1), "a failure while running: {out}");
     assert!(
         out.contains("No space left on device") && out.contains("the disk is full"),

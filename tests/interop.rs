@@ -16,7 +16,7 @@ use std::sync::Mutex;
 use std::sync::mpsc::{Receiver, channel};
 use std::time::Duration;
 
-use common::{Watched, interrupt, number_after, number_before, scratch, text, train};
+use common::{SmallDisk, Watched, interrupt, number_after, number_before, scratch, text, train};
 use maddpg_msgs::{AgentObservation, StepMeta};
 use maddpg_world::{AgentId, Env, GameName};
 use serde_json::{Value, json};
@@ -661,13 +661,16 @@ fn a_tool_that_stops_acknowledging_does_not_stop_the_graph() {
     rclpy.assert_all(Duration::from_secs(30), &log);
 }
 
-/// A real-time training graph whose every node runs on the simulator's clock.
+/// A real-time training graph whose every node runs on the simulator's clock, with the
+/// world frame called `map`.
 fn sim_time_graph(dir: &Path) -> PathBuf {
     let params = realtime_graph(dir, false);
     let text = std::fs::read_to_string(&params).unwrap();
     std::fs::write(
         &params,
-        format!("/**:\n  ros__parameters:\n    use_sim_time: true\n{text}"),
+        format!(
+            "/**:\n  ros__parameters:\n    use_sim_time: true\n/simulator:\n  ros__parameters:\n    world_frame: map\n{text}"
+        ),
     )
     .unwrap();
     params
@@ -683,7 +686,13 @@ fn a_training_graph_speaks_tf_diagnostics_and_sim_time_to_rclpy() {
     let _g = lock();
     let dir = scratch("interop-conventions");
     let params = sim_time_graph(&dir);
-    let rclpy = Rclpy::start(&venv, 63, "conventions", json!({"timeout": 300}), &dir);
+    let rclpy = Rclpy::start(
+        &venv,
+        63,
+        "conventions",
+        json!({"timeout": 300, "world_frame": "map"}),
+        &dir,
+    );
     let launch = start_short_training(63, &params, &dir);
     let results = rclpy.assert_all(Duration::from_secs(400), "");
     let log = stop(launch);
@@ -757,4 +766,34 @@ fn rclpy_drives_simulators_with_twists_in_each_frame_and_with_its_services() {
     let b = second.assert_all(Duration::from_secs(300), "");
     let logs = format!("{}\n{}\n{}", stop(root), stop(s2), stop(idle));
     assert!(a.len() >= 15 && b.len() >= 8, "{logs}");
+}
+
+#[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
+#[cfg_attr(not_root, ignore = "mounts a small tmpfs: run as root (CI does)")]
+fn a_trainer_whose_disk_fills_says_error_on_diagnostics_before_it_stops() {
+    let venv = venv();
+    let _g = lock();
+    let dir = scratch("interop-full-disk");
+    // Room for the first block's files and checkpoint (1.7 MB), not for the second
+    // checkpoint beside it (the CLI's full-disk test has the figures).
+    let disk = SmallDisk::mount(&dir, "3300k");
+    let rclpy = Rclpy::start(
+        &venv,
+        65,
+        "health_error",
+        json!({"node": "/trainer", "says": "No space left", "timeout": 300}),
+        &dir,
+    );
+    let (status, log) = Watched::spawn(
+        maddpg_cmd(65)
+            .args(["launch", "--episodes", "100", "--set", "save_rate:=20"])
+            .args(["--out", path(&disk.0.join("run"))]),
+    )
+    .wait();
+    assert_eq!(status.code(), Some(1), "a failure while running:\n{log}");
+    rclpy.assert_all(Duration::from_secs(60), &log);
 }

@@ -275,15 +275,8 @@ pub mod geometry_msgs {
 
         /// The rotation about z of a quaternion that turns only about z, radians in (-pi, pi].
         pub fn yaw(&self) -> f64 {
-            let yaw = 2.0 * self.z.atan2(self.w);
             // q and -q are the same rotation; atan2 of the negated one lands a turn away.
-            if yaw > std::f64::consts::PI {
-                yaw - std::f64::consts::TAU
-            } else if yaw <= -std::f64::consts::PI {
-                yaw + std::f64::consts::TAU
-            } else {
-                yaw
-            }
+            maddpg_world::wrap_angle(2.0 * self.z.atan2(self.w))
         }
     }
 }

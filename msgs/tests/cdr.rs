@@ -47,9 +47,9 @@ fn decode<T: RosMessage>(bytes: &[u8]) -> Result<T, String> {
     }
     let (value, used) = from_bytes::<T, LE>(&bytes[4..]).map_err(|e| e.to_string())?;
     // Fast CDR pads the data to a multiple of 4 bytes (a lone bool is written in 4),
-    // without counting it in the encapsulation options: at most 3 bytes may follow.
+    // without counting it in the encapsulation options: only that padding may follow.
     let data = bytes.len() - 4;
-    if used != data && !(data.is_multiple_of(4) && data - used < 4) {
+    if used != data && data != used.next_multiple_of(4) {
         return Err(format!("decoded {used} of {data} bytes"));
     }
     Ok(value)

@@ -2,7 +2,7 @@
 //! node with every parameter declared (so rclpy can list, get and set them), topics by
 //! their ROS names with our remaps applied, and waiting on several subscriptions at once.
 
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
@@ -15,7 +15,7 @@ use ros2_client::{
     qos::{Durability, History, WhenFull},
 };
 
-use crate::param_services::ParamServices;
+use crate::param_services::{ParamEvents, ParamServices};
 use crate::ros_args::LogOutput;
 use crate::{NodeStartup, ParamTable, ParameterValue, StartupError};
 
@@ -126,10 +126,12 @@ pub mod qos {
 /// spinning ros2-client's services (parameters, discovery).
 pub struct RosNode {
     /// Behind a lock so that a [`Writer`] can be made again while the node is shared.
-    node: Mutex<Node>,
+    node: Arc<Mutex<Node>>,
     startup: NodeStartup,
     params: Arc<Mutex<ParamTable>>,
     params_changed: Arc<AtomicU64>,
+    clock: NodeClock,
+    events: Arc<ParamEvents>,
     rosout: Option<Publisher<ros2_client::Log>>,
     /// What `--log-level` and `--enable-/--disable-*-logs` asked for.
     log: LogOutput,
@@ -169,6 +171,43 @@ pub(crate) fn from_ros(v: &ros2_client::ParameterValue) -> ParameterValue {
         R::IntegerArray(i) => ParameterValue::IntegerArray(i),
         R::DoubleArray(d) => ParameterValue::DoubleArray(d),
         R::StringArray(s) => ParameterValue::StringArray(s),
+    }
+}
+
+/// The clock a node runs on (`use_sim_time` picks the simulated one), shared with its
+/// parameter services' thread.
+#[derive(Clone)]
+pub struct NodeClock {
+    params: Arc<Mutex<ParamTable>>,
+    node: Arc<Mutex<Node>>,
+    /// The simulator's own simulated time, ns, once it has stepped (`i64::MIN` before):
+    /// it is the clock, so it does not wait for its `/clock` to come back over DDS.
+    own: Arc<AtomicI64>,
+}
+
+impl NodeClock {
+    /// Whether the node runs on the simulated clock (`use_sim_time`).
+    pub fn uses_sim_time(&self) -> bool {
+        lock(&self.params).get_bool(crate::params::USE_SIM_TIME) == Some(true)
+    }
+
+    /// Now: with `use_sim_time`, the node's own simulated time or else the latest `/clock`
+    /// (zero before the first tick, as in rclpy); without, the system clock.
+    pub fn now(&self) -> maddpg_msgs::builtin_interfaces::Time {
+        let nanos = if !self.uses_sim_time() {
+            Time::now().to_nanos()
+        } else {
+            match self.own.load(Ordering::Acquire) {
+                i64::MIN => self
+                    .node
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .time_now()
+                    .to_nanos(),
+                own => own,
+            }
+        };
+        maddpg_msgs::builtin_interfaces::Time::from_nanos(nanos)
     }
 }
 
@@ -359,18 +398,32 @@ impl RosNode {
             None
         };
         let stop = Arc::new(AtomicBool::new(false));
-        let services = ParamServices::create(
-            &mut node,
-            context.domain_participant().clone(),
-            &identity.fully_qualified_name(),
-            Arc::clone(&params),
-            Arc::clone(&params_changed),
-        )?
-        .spawn(Arc::clone(&stop))?;
+        let fqn = identity.fully_qualified_name();
         let spinner = node
             .spinner()
             .map_err(|e| NodeError::dds("starting the node's services", e))?;
-        let fqn = identity.fully_qualified_name();
+        let node = Arc::new(Mutex::new(node));
+        let clock = NodeClock {
+            params: Arc::clone(&params),
+            node: Arc::clone(&node),
+            own: Arc::new(AtomicI64::new(i64::MIN)),
+        };
+        let mut guard = node.lock().unwrap_or_else(|p| p.into_inner());
+        let events = Arc::new(ParamEvents::create(
+            &mut guard,
+            &fqn,
+            Arc::clone(&params_changed),
+            clock.clone(),
+        )?);
+        let services = ParamServices::create(
+            &mut guard,
+            context.domain_participant().clone(),
+            &fqn,
+            Arc::clone(&params),
+            Arc::clone(&events),
+        )?
+        .spawn(Arc::clone(&stop))?;
+        drop(guard);
         let spinner = std::thread::Builder::new()
             .name("ros2-spinner".into())
             .spawn(move || {
@@ -380,10 +433,12 @@ impl RosNode {
             })
             .map_err(|e| NodeError::Run(format!("starting the spinner thread: {e}")))?;
         Ok(Self {
-            node: Mutex::new(node),
+            node,
             startup,
             params,
             params_changed,
+            clock,
+            events,
             rosout,
             log,
             stop,
@@ -416,25 +471,24 @@ impl RosNode {
 
     /// Whether the node runs on the simulated clock (`use_sim_time`).
     pub fn uses_sim_time(&self) -> bool {
-        lock(&self.params).get_bool(crate::params::USE_SIM_TIME) == Some(true)
+        self.clock.uses_sim_time()
     }
 
-    /// Now on the clock the node runs on: the latest `/clock` with `use_sim_time` (zero
-    /// before the first tick, as in rclpy), else the system clock.
+    /// Now on the clock the node runs on ([`NodeClock::now`]).
     pub fn now(&self) -> maddpg_msgs::builtin_interfaces::Time {
-        let nanos = if self.uses_sim_time() {
-            self.node().time_now().to_nanos()
-        } else {
-            Time::now().to_nanos()
-        };
-        maddpg_msgs::builtin_interfaces::Time::from_nanos(nanos)
+        self.clock.now()
+    }
+
+    /// The simulator's simulated time now (it is the clock: see [`NodeClock`]).
+    pub fn set_own_sim_time(&self, now: maddpg_msgs::builtin_interfaces::Time) {
+        self.clock.own.store(now.as_nanos(), Ordering::Release);
     }
 
     /// Sets parameter `name` from inside the node (a service did what the parameter says),
-    /// as a set from rclpy would, so that both read the same value.
+    /// as a set from rclpy would: the node re-reads it, and `/parameter_events` tells it.
     pub fn set_param(&self, name: &str, value: ParameterValue) -> Result<(), String> {
-        lock(&self.params).set(name, value)?;
-        self.params_changed.fetch_add(1, Ordering::Release);
+        lock(&self.params).set(name, value.clone())?;
+        self.events.set_by_node(name, &value);
         Ok(())
     }
 

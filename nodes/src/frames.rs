@@ -12,13 +12,10 @@ use maddpg_msgs::builtin_interfaces::Time;
 use maddpg_msgs::geometry_msgs::{Point, Quaternion, Transform, TransformStamped, Twist, Vector3};
 use maddpg_msgs::nav_msgs::Odometry;
 use maddpg_msgs::std_msgs::Header;
-use maddpg_world::Vec2;
+use maddpg_world::{Vec2, wrap_angle};
 
 /// Below this speed (m/s) an agent keeps the heading it had: a body at rest points nowhere.
 pub const HEADING_MIN_SPEED: f64 = 1e-3;
-
-/// The simulated time of one step, s (the world's `dt`).
-const STEP_SECONDS: f64 = 0.1;
 
 /// The names of the frames of one simulator: `world`, and per agent `<prefix><agent>/odom`
 /// and `<prefix><agent>/base_link`, the prefix being the node's namespace without its
@@ -123,17 +120,28 @@ impl Frames {
 
 /// Where an agent's `base_link` points: the heading of its velocity, kept while it is
 /// slower than [`HEADING_MIN_SPEED`], along the world's x at each episode's start.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Heading {
     yaw: f64,
     /// Radians turned in the last step.
     turned: f64,
+    /// The world's step, s.
+    dt: f64,
 }
 
 impl Heading {
+    /// Along the world's x axis, not turning, in a world stepping `dt` seconds.
+    pub fn new(dt: f64) -> Self {
+        Self {
+            yaw: 0.0,
+            turned: 0.0,
+            dt,
+        }
+    }
+
     /// Along the world's x axis, not turning (an episode's start).
     pub fn reset(&mut self) {
-        *self = Self::default();
+        *self = Self::new(self.dt);
     }
 
     /// Follows a step that left the body moving at `vel` (world frame).
@@ -143,7 +151,7 @@ impl Heading {
             return;
         }
         let yaw = vel.y.atan2(vel.x);
-        self.turned = wrap(yaw - self.yaw);
+        self.turned = wrap_angle(yaw - self.yaw);
         self.yaw = yaw;
     }
 
@@ -154,7 +162,7 @@ impl Heading {
 
     /// How fast it turned in the last step, rad/s.
     pub fn turn_rate(&self) -> f64 {
-        self.turned / STEP_SECONDS
+        self.turned / self.dt
     }
 
     /// A world-frame vector in `base_link`.
@@ -163,11 +171,12 @@ impl Heading {
     }
 
     /// The world-frame velocity a command in `base_link` asks for this step: its linear
-    /// x/y turned by the heading plus the step's share of its angular z, so `(v, 0)` with
-    /// a turn rate w drives a circle of radius v / w, as a unicycle would.
+    /// x/y turned by the heading plus the step's share of its angular z (w dt). The body
+    /// takes a quarter of the way to a command each step (the world's damping), so its
+    /// heading turns at about w / 4: angular z steers, it does not set the turn rate.
     pub fn command_to_world(&self, twist: &Twist) -> Vec2 {
         let turn = if twist.angular.z.is_finite() {
-            twist.angular.z * STEP_SECONDS
+            twist.angular.z * self.dt
         } else {
             0.0
         };
@@ -178,13 +187,6 @@ impl Heading {
 fn rotate(v: Vec2, angle: f64) -> Vec2 {
     let (s, c) = angle.sin_cos();
     Vec2::new(c * v.x - s * v.y, s * v.x + c * v.y)
-}
-
-/// `a` in (-pi, pi].
-fn wrap(a: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    let r = a.rem_euclid(TAU);
-    if r > PI { r - TAU } else { r }
 }
 
 #[cfg(test)]
@@ -213,7 +215,7 @@ mod tests {
 
     #[test]
     fn the_heading_follows_the_velocity_and_holds_at_rest() {
-        let mut h = Heading::default();
+        let mut h = Heading::new(0.1);
         assert_eq!(h.yaw(), 0.0);
         h.follow(Vec2::new(0.0, 2.0));
         assert!(close(h.yaw(), std::f64::consts::FRAC_PI_2));
@@ -230,13 +232,13 @@ mod tests {
             h.turn_rate()
         );
         h.reset();
-        assert_eq!(h, Heading::default());
+        assert_eq!(h, Heading::new(0.1));
     }
 
     #[test]
     fn odometry_and_its_transform_agree_and_the_twist_is_in_base_link() {
         let f = Frames::new("/", "world", "odom", "base_link");
-        let mut h = Heading::default();
+        let mut h = Heading::new(0.1);
         let (pos, vel) = (Vec2::new(0.3, -0.2), Vec2::new(-0.5, 0.5));
         h.follow(vel);
         let stamp = Time::from_nanos(700_000_000);
@@ -257,7 +259,7 @@ mod tests {
 
     #[test]
     fn a_base_link_command_turns_with_the_heading_and_its_turn_rate() {
-        let mut h = Heading::default();
+        let mut h = Heading::new(0.1);
         h.follow(Vec2::new(0.0, 1.0));
         let mut forward = Twist::default();
         forward.linear.x = 0.4;

@@ -24,7 +24,7 @@ use ros2_client::{
 };
 use std::time::Instant;
 
-use crate::dds::{NodeError, from_ros, lock, to_ros};
+use crate::dds::{NodeClock, NodeError, from_ros, lock, to_ros};
 use crate::{ParamTable, ParameterDescriptor, ParameterValue};
 
 type ServerOf<Req, Resp> = Server<Req, Resp>;
@@ -37,13 +37,12 @@ pub struct ParamServices {
     set: ServerOf<srv::SetParametersRequest, srv::SetParametersResponse>,
     set_atomically: ServerOf<srv::SetParametersRequest, srv::SetParametersAtomicallyResponse>,
     describe: ServerOf<srv::DescribeParametersRequest, srv::DescribeParametersResponse>,
-    events: Publisher<raw::ParameterEvent>,
+    events: Arc<ParamEvents>,
     table: Arc<Mutex<ParamTable>>,
-    changed: Arc<AtomicU64>,
     fqn: String,
     participant: rustdds::DomainParticipant,
-    /// Requests whose caller's reply reader is not known yet, oldest first.
-    held: Vec<Held>,
+    /// Requests whose caller's reply reader is not known yet.
+    held: HeldReplies<Request>,
 }
 
 /// The longest a request is held for its caller's reply reader to be discovered; then it
@@ -74,11 +73,63 @@ impl Request {
     }
 }
 
-/// A request waiting for its caller's reply reader.
-struct Held {
+/// Requests (or replies) of a node's services waiting for their callers' reply readers,
+/// oldest first (see the module doc).
+pub(crate) struct HeldReplies<T> {
+    held: Vec<Held<T>>,
+}
+
+struct Held<T> {
     id: RmwRequestId,
-    request: Request,
+    service: &'static str,
+    item: T,
     since: Instant,
+}
+
+impl<T> HeldReplies<T> {
+    /// Nothing held.
+    pub(crate) fn new() -> Self {
+        Self { held: Vec::new() }
+    }
+
+    /// Holds `item`, for request `id` to the node's `service`, from now.
+    pub(crate) fn push(&mut self, id: RmwRequestId, service: &'static str, item: T) {
+        self.held.push(Held {
+            id,
+            service,
+            item,
+            since: Instant::now(),
+        });
+    }
+
+    /// Whether nothing is held.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.held.is_empty()
+    }
+
+    /// Takes, in arrival order, every item whose caller's reply reader `participant`
+    /// knows (on node `fqn`'s reply topic of its service), or that has waited [`HOLD_MAX`].
+    pub(crate) fn ready(
+        &mut self,
+        participant: &rustdds::DomainParticipant,
+        fqn: &str,
+    ) -> Vec<(RmwRequestId, T)> {
+        if self.held.is_empty() {
+            return Vec::new();
+        }
+        let known = ReplyReaders::of(participant);
+        let now = Instant::now();
+        let mut ready = Vec::new();
+        for h in std::mem::take(&mut self.held) {
+            let topic = reply_topic(fqn, h.service);
+            if known.knows(&h.id, &topic) || now.duration_since(h.since) >= HOLD_MAX {
+                ready.push((h.id, h.item));
+            } else {
+                self.held.push(h);
+            }
+        }
+        ready
+    }
 }
 
 /// The DDS topic of `service`'s replies on node `fqn`: `rr/<fqn without the first
@@ -217,22 +268,8 @@ impl ParamServices {
         participant: rustdds::DomainParticipant,
         fqn: &str,
         table: Arc<Mutex<ParamTable>>,
-        changed: Arc<AtomicU64>,
+        events: Arc<ParamEvents>,
     ) -> Result<Self, NodeError> {
-        let events_name = Name::new("/", "parameter_events")
-            .map_err(|e| NodeError::dds("naming /parameter_events", format!("{e:?}")))?;
-        // rclcpp's parameter event QoS: reliable, volatile, the last 1000.
-        let events_qos = crate::dds::qos::reliable(1000);
-        let topic = node
-            .create_topic(
-                &events_name,
-                MessageTypeName::new("rcl_interfaces", "ParameterEvent"),
-                &events_qos,
-            )
-            .map_err(|e| NodeError::dds("creating /parameter_events", e))?;
-        let events = node
-            .create_publisher(&topic, Some(events_qos))
-            .map_err(|e| NodeError::dds("publishing on /parameter_events", e))?;
         Ok(Self {
             list: server(node, fqn, "list_parameters", "ListParameters")?,
             get: server(node, fqn, "get_parameters", "GetParameters")?,
@@ -247,10 +284,9 @@ impl ParamServices {
             describe: server(node, fqn, "describe_parameters", "DescribeParameters")?,
             events,
             table,
-            changed,
             fqn: fqn.to_string(),
             participant,
-            held: Vec::new(),
+            held: HeldReplies::new(),
         })
     }
 
@@ -296,7 +332,6 @@ impl ParamServices {
     }
 
     fn take_requests(&mut self) {
-        let now = Instant::now();
         let mut new = Vec::new();
         while let Ok(Some((id, r))) = self.list.receive_request() {
             new.push((id, Request::List(r)));
@@ -316,29 +351,17 @@ impl ParamServices {
         while let Ok(Some((id, r))) = self.describe.receive_request() {
             new.push((id, Request::Describe(r)));
         }
-        self.held.extend(new.into_iter().map(|(id, request)| Held {
-            id,
-            request,
-            since: now,
-        }));
+        for (id, request) in new {
+            let service = request.service();
+            self.held.push(id, service, request);
+        }
     }
 
     /// Answers, in arrival order, every held request whose caller's reply reader is
     /// known (or that has waited [`HOLD_MAX`]).
     fn answer_ready(&mut self) {
-        if self.held.is_empty() {
-            return;
-        }
-        let known = ReplyReaders::of(&self.participant);
-        let now = Instant::now();
-        let held = std::mem::take(&mut self.held);
-        for h in held {
-            let topic = reply_topic(&self.fqn, h.request.service());
-            if known.knows(&h.id, &topic) || now.duration_since(h.since) >= HOLD_MAX {
-                self.answer(h.id, h.request);
-            } else {
-                self.held.push(h);
-            }
+        for (id, request) in self.held.ready(&self.participant, &self.fqn) {
+            self.answer(id, request);
         }
     }
 
@@ -399,7 +422,7 @@ impl ParamServices {
                         })
                         .collect()
                 };
-                self.changed_now(changed);
+                self.events.changed(changed);
                 let _ = self
                     .set
                     .send_response(id, srv::SetParametersResponse { results });
@@ -412,7 +435,7 @@ impl ParamServices {
                     .collect();
                 let r = lock(&self.table).set_atomically(&values);
                 if r.is_ok() {
-                    self.changed_now(req.parameter.clone());
+                    self.events.changed(req.parameter.clone());
                 }
                 let _ = self.set_atomically.send_response(
                     id,
@@ -437,21 +460,74 @@ impl ParamServices {
             }
         }
     }
+}
 
-    /// Counts the accepted sets and tells `/parameter_events`, as rclcpp does.
-    fn changed_now(&self, changed: Vec<raw::Parameter>) {
+/// A node's accepted parameter sets: counted (the node re-reads its parameters when the
+/// count moves) and told on `/parameter_events`, stamped on the node's clock, as rclcpp
+/// does. Shared by the parameter services and the node itself (a service of its own
+/// that sets a parameter, as `~/pause` sets `paused`).
+pub struct ParamEvents {
+    publisher: Mutex<Publisher<raw::ParameterEvent>>,
+    changed: Arc<AtomicU64>,
+    clock: NodeClock,
+    fqn: String,
+}
+
+impl ParamEvents {
+    /// The `/parameter_events` writer of node `fqn` on `node` (rclcpp's QoS: reliable,
+    /// volatile, the last 1000); `changed` counts the sets.
+    pub fn create(
+        node: &mut Node,
+        fqn: &str,
+        changed: Arc<AtomicU64>,
+        clock: NodeClock,
+    ) -> Result<Self, NodeError> {
+        let name = Name::new("/", "parameter_events")
+            .map_err(|e| NodeError::dds("naming /parameter_events", format!("{e:?}")))?;
+        let qos = crate::dds::qos::reliable(1000);
+        let topic = node
+            .create_topic(
+                &name,
+                MessageTypeName::new("rcl_interfaces", "ParameterEvent"),
+                &qos,
+            )
+            .map_err(|e| NodeError::dds("creating /parameter_events", e))?;
+        let publisher = node
+            .create_publisher(&topic, Some(qos))
+            .map_err(|e| NodeError::dds("publishing on /parameter_events", e))?;
+        Ok(Self {
+            publisher: Mutex::new(publisher),
+            changed,
+            clock,
+            fqn: fqn.to_string(),
+        })
+    }
+
+    /// Counts one accepted set of `changed` and tells `/parameter_events`.
+    pub fn changed(&self, changed: Vec<raw::Parameter>) {
         if changed.is_empty() {
             return;
         }
         self.changed.fetch_add(1, Ordering::Release);
-        // A lost event must not stop the node; the set itself has taken effect.
-        let _ = self.events.publish(raw::ParameterEvent {
-            stamp: Time::now(),
+        let stamp = Time::from_nanos(self.clock.now().as_nanos());
+        let event = raw::ParameterEvent {
+            stamp,
             node: self.fqn.clone(),
             new_parameters: Vec::new(),
             changed_parameters: changed,
             deleted_parameters: Vec::new(),
-        });
+        };
+        // A lost event must not stop the node; the set itself has taken effect.
+        let publisher = self.publisher.lock().unwrap_or_else(|p| p.into_inner());
+        let _ = publisher.publish(event);
+    }
+
+    /// `name` was set to `value` by the node itself.
+    pub fn set_by_node(&self, name: &str, value: &ParameterValue) {
+        self.changed(vec![raw::Parameter {
+            name: name.to_string(),
+            value: raw_value(value),
+        }]);
     }
 }
 

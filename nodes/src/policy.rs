@@ -144,13 +144,11 @@ fn weights_fit(w: &PolicyWeights, agent: usize, obs_dim: usize) -> Result<(), St
     Ok(())
 }
 
-/// The `cmd_vel` answering the observation of `stamp`: velocity `linear`, world frame.
-fn command(stamp: maddpg_msgs::builtin_interfaces::Time, linear: Vector3) -> TwistStamped {
+/// The `cmd_vel` answering the observation with `header`: velocity `linear` in the
+/// observation's frame (the simulator's world frame), with its stamp.
+fn command(header: &Header, linear: Vector3) -> TwistStamped {
     TwistStamped {
-        header: Header {
-            stamp,
-            frame_id: maddpg_msgs::convert::WORLD_FRAME.to_string(),
-        },
+        header: header.clone(),
         twist: Twist {
             linear,
             angular: Vector3::default(),
@@ -255,16 +253,14 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
     let mut stats = PolicyStats::default();
     let mut input = vec![0.0f32; obs_dim];
     let mut version = None;
-    // The stamp and velocity of the last command, to repeat it for a resent observation.
-    let mut last_command: Option<(maddpg_msgs::builtin_interfaces::Time, Vector3)> = None;
-    node.log(&format!(
-        "driving {name} of {game}; weights from {}",
-        if file.is_empty() {
-            format!("/{ns}/policy_weights")
-        } else {
-            file.clone()
-        }
-    ));
+    // The header and velocity of the last command, to repeat it for a resent observation.
+    let mut last_command: Option<(Header, Vector3)> = None;
+    let source = if file.is_empty() {
+        format!("/{ns}/policy_weights")
+    } else {
+        file.clone()
+    };
+    node.log(&format!("driving {name} of {game}; weights from {source}"));
     let mut explore = p.explore;
     let mut params_seen = node.params_generation();
     let mut diagnostics = Diagnostics::new(&node)?;
@@ -272,7 +268,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
     while !stop.load(Ordering::Relaxed) {
         if diagnostics.due() {
             let (refused, _) = refusals.grew(stats.rejected, std::time::Instant::now());
-            let health = policy_health(&stats, version, policy.is_some(), refused, &file, &ns);
+            let health = policy_health(&stats, version, policy.is_some(), refused, &source);
             diagnostics.send(node.now(), &health, &format!("driving {name}"));
         }
         while let Ok(Some((w, _))) = weights.take() {
@@ -321,8 +317,11 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
             }
             // The lock-step simulator sends an observation again when our command was
             // lost: answer it with the same command.
-            if let Some((stamp, linear)) = last_command.filter(|(s, _)| *s == obs.header.stamp) {
-                node.write(&mut cmd_vel, command(stamp, linear))?;
+            if let Some((header, linear)) = last_command
+                .as_ref()
+                .filter(|(h, _)| h.stamp == obs.header.stamp)
+            {
+                node.write(&mut cmd_vel, command(header, *linear))?;
                 stats.repeated += 1;
                 answered = true;
                 continue;
@@ -336,8 +335,8 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
             };
             let v = Control(Vec2::new(f64::from(u[0]), f64::from(u[1]))).to_velocity(command_speed);
             let linear = Vector3::planar(v.x, v.y);
-            last_command = Some((obs.header.stamp, linear));
-            node.write(&mut cmd_vel, command(obs.header.stamp, linear))?;
+            node.write(&mut cmd_vel, command(&obs.header, linear))?;
+            last_command = Some((obs.header, linear));
             stats.commands += 1;
             answered = true;
         }
@@ -356,22 +355,17 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
     Ok(stats)
 }
 
-/// A policy node's health: its weights and what it refused; `refused` since the last report.
+/// A policy node's health: its weights (from `source`) and what it refused; `refused`
+/// since the last report.
 fn policy_health(
     stats: &PolicyStats,
     version: Option<u64>,
     has_policy: bool,
     refused: u64,
-    file: &str,
-    ns: &str,
+    source: &str,
 ) -> Health {
     let mut h = Health::new();
-    let source = if file.is_empty() {
-        format!("/{ns}/policy_weights")
-    } else {
-        file.to_string()
-    };
-    h.value("weights from", &source)
+    h.value("weights from", source)
         .value(
             "weights version",
             version.map_or("none".to_string(), |v| v.to_string()),
@@ -414,11 +408,11 @@ mod tests {
             rejected: 3,
             ..PolicyStats::default()
         };
-        let h = policy_health(&stats, None, false, 0, "", "uav");
+        let h = policy_health(&stats, None, false, 0, "/uav/policy_weights");
         assert_eq!(h.level(), crate::diagnostics::Level::Error);
         let s = h.status("/uav/policy", "driving");
         assert!(s.message.contains("/uav/policy_weights"), "{}", s.message);
-        let h = policy_health(&stats, Some(4), true, 1, "", "uav");
+        let h = policy_health(&stats, Some(4), true, 1, "/uav/policy_weights");
         assert_eq!(h.level(), crate::diagnostics::Level::Warn);
         let s = h.status("/uav/policy", "driving");
         let value = |k: &str| {
@@ -429,7 +423,7 @@ mod tests {
         };
         assert_eq!(value("weights version").as_deref(), Some("4"));
         assert_eq!(value("refused messages").as_deref(), Some("3"));
-        let h = policy_health(&stats, Some(4), true, 0, "", "uav");
+        let h = policy_health(&stats, Some(4), true, 0, "/uav/policy_weights");
         assert_eq!(h.level(), crate::diagnostics::Level::Ok);
     }
 

@@ -6,15 +6,13 @@
 //! As the parameter services do, a reply waits until the caller's reply reader is known
 //! (or [`HOLD_MAX`] has passed): written before that it would reach no one.
 
-use std::time::Instant;
-
 use maddpg_msgs::std_srvs::{SetBoolRequest, SetBoolResponse, TriggerRequest, TriggerResponse};
 use maddpg_msgs::{RosMessage, StepRequest, StepResponse};
 use ros2_client::{Name, RmwRequestId, Server, ServiceMapping, ServiceTypeName};
 use serde::{Deserialize, Serialize};
 
 use crate::dds::{NodeError, RosNode};
-use crate::param_services::{HOLD_MAX, ReplyReaders, reply_topic};
+use crate::param_services::HeldReplies;
 
 /// A message of ours as ros2-client's services carry it.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -90,12 +88,6 @@ pub struct Pending {
     service: Service,
 }
 
-struct Held {
-    pending: Pending,
-    reply: ControlReply,
-    since: Instant,
-}
-
 /// The three servers of one simulator.
 pub struct SimControl {
     reset: Server<Wire<TriggerRequest>, Wire<TriggerResponse>>,
@@ -103,7 +95,7 @@ pub struct SimControl {
     step: Server<Wire<StepRequest>, Wire<StepResponse>>,
     participant: rustdds::DomainParticipant,
     fqn: String,
-    held: Vec<Held>,
+    held: HeldReplies<(Service, ControlReply)>,
 }
 
 fn server<Req, Resp>(
@@ -141,7 +133,7 @@ impl SimControl {
             step: server(node, "step", "maddpg_msgs", "Step")?,
             participant: node.participant(),
             fqn: node.fqn(),
-            held: Vec::new(),
+            held: HeldReplies::new(),
         })
     }
 
@@ -174,11 +166,8 @@ impl SimControl {
 
     /// Answers `pending` with `reply`, once its caller can hear it.
     pub fn reply(&mut self, pending: Pending, reply: ControlReply) {
-        self.held.push(Held {
-            pending,
-            reply,
-            since: Instant::now(),
-        });
+        let service = pending.service;
+        self.held.push(pending.id, service.name(), (service, reply));
         self.send_ready();
     }
 
@@ -188,15 +177,8 @@ impl SimControl {
         if self.held.is_empty() {
             return;
         }
-        let known = ReplyReaders::of(&self.participant);
-        let now = Instant::now();
-        for h in std::mem::take(&mut self.held) {
-            let topic = reply_topic(&self.fqn, h.pending.service.name());
-            if known.knows(&h.pending.id, &topic) || now.duration_since(h.since) >= HOLD_MAX {
-                self.send(h.pending, h.reply);
-            } else {
-                self.held.push(h);
-            }
+        for (id, (service, reply)) in self.held.ready(&self.participant, &self.fqn) {
+            self.send(Pending { id, service }, reply);
         }
     }
 

@@ -466,9 +466,24 @@ struct Stepping {
     left: u32,
 }
 
+/// Where a simulator stands when it reports: what its status would say now.
+struct Moment<'a> {
+    stamp: Time,
+    state: NodeState,
+    stats: &'a SimulatorStats,
+    /// Transitions sent (the status's count of them).
+    published: u64,
+    agents: &'a [AgentLink],
+    intake: &'a TrainerIntake,
+    /// Agents whose first command it still waits for.
+    late: &'a [&'a str],
+}
+
 /// What a simulator's health report tells of its commands and steps.
 struct Counts<'a> {
     stats: &'a SimulatorStats,
+    /// Transitions sent (the open batch is not).
+    published: u64,
     /// Agents driven with zero for want of a fresh command.
     silent: &'a [&'a str],
     /// Steps per second over the last report period.
@@ -482,21 +497,21 @@ struct Counts<'a> {
 /// A simulator's health from its counts and the trainer's intake (`training`: it feeds
 /// a trainer, so a trainer it does not hear is an error).
 fn simulator_health(
-    paused: bool,
+    state: NodeState,
     counts: &Counts,
     intake: &TrainerIntake,
     training: bool,
 ) -> Health {
     let Counts {
         stats,
+        published,
         silent,
         rate,
         missed,
         bad,
     } = *counts;
     let mut h = Health::new();
-    let unconfirmed = intake.unconfirmed(stats.steps);
-    h.value("state", if paused { "paused" } else { "running" })
+    h.value("state", state)
         .value("steps", stats.steps)
         .value("episodes", stats.episodes)
         .value("steps per second", format!("{rate:.1}"))
@@ -505,7 +520,7 @@ fn simulator_health(
         .value("refused commands", stats.refused_commands)
         .value("clamped commands", stats.clamped_commands)
         .value("silent agents", silent.join(", "))
-        .value("transitions unconfirmed", unconfirmed);
+        .value("transitions unconfirmed", intake.unconfirmed(published));
     if !silent.is_empty() {
         h.warn(format!("{} silent: driven with zero", silent.join(", ")));
     }
@@ -576,50 +591,42 @@ impl SimulatorHealth {
         self.out.send(live.stamp(node, 0), &h, "");
     }
 
-    fn report_if_due(
-        &mut self,
-        node: &RosNode,
-        live: &Live,
-        sim_step: u64,
-        stats: &SimulatorStats,
-        agents: &[AgentLink],
-        intake: &TrainerIntake,
-    ) {
+    fn report_if_due(&mut self, now: &Moment) {
         if self.out.due() {
-            self.report(node, live, sim_step, stats, agents, intake);
+            self.report(now);
         }
     }
 
-    fn report(
-        &mut self,
-        node: &RosNode,
-        live: &Live,
-        sim_step: u64,
-        stats: &SimulatorStats,
-        agents: &[AgentLink],
-        intake: &TrainerIntake,
-    ) {
-        let now = Instant::now();
-        let (_, rate) = self.steps.grew(stats.steps, now);
-        let (missed, _) = self.missed.grew(stats.missed_commands, now);
+    fn report(&mut self, now: &Moment) {
+        let at = Instant::now();
+        let stats = now.stats;
+        let (_, rate) = self.steps.grew(stats.steps, at);
+        let (missed, _) = self.missed.grew(stats.missed_commands, at);
         let (bad, _) = self
             .bad
-            .grew(stats.refused_commands + stats.clamped_commands, now);
-        let silent: Vec<&str> = agents
+            .grew(stats.refused_commands + stats.clamped_commands, at);
+        let silent: Vec<&str> = now
+            .agents
             .iter()
             .filter(|a| a.commands.silent())
             .map(|a| a.name.as_str())
             .collect();
         let counts = Counts {
             stats,
+            published: now.published,
             silent: &silent,
             rate,
             missed,
             bad,
         };
-        let h = simulator_health(live.paused, &counts, intake, self.wait_for_trainer);
-        let ok = if live.paused { "paused" } else { "stepping" };
-        self.out.send(live.stamp(node, sim_step), &h, ok);
+        let mut h = simulator_health(now.state, &counts, now.intake, self.wait_for_trainer);
+        if !now.late.is_empty() {
+            h.error(format!(
+                "waiting for the first command from {} (a policy answers once it has weights)",
+                now.late.join(", ")
+            ));
+        }
+        self.out.send(now.stamp, &h, &now.state.to_string());
     }
 }
 
@@ -810,7 +817,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             cmd_vel,
             odom,
             commands: AgentCommands::new(env.game().world().command_speed(i)),
-            heading: Heading::default(),
+            heading: Heading::new(env.game().world().params.dt),
         });
     }
     let clock: Publisher<Clock> = node.publisher("clock", qos::best_effort(1))?;
@@ -833,6 +840,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
 
     let mut tape = Tape::open(&node, &p.record, &agents, plain_commands)?;
     let mut live = Live::new(&p, node.uses_sim_time());
+    node.set_own_sim_time(stamp_of(0));
     // Once, latched: a tool that joins at any time gets the tree's fixed part.
     let statics = TFMessage {
         transforms: agents
@@ -884,6 +892,20 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                 &node.params().read::<SimulatorParams>()?,
                 node.uses_sim_time(),
             );
+            // `paused` set false from outside ends a ~/step as ~/pause false does.
+            if !live.paused
+                && let Some(s) = stepping.take()
+            {
+                let why = format!(
+                    "resumed (paused set false) after {} of {} steps",
+                    s.asked - s.left,
+                    s.asked
+                );
+                control.reply(
+                    s.pending,
+                    ControlReply::refused(why, game_stream.sim_step()),
+                );
+            }
         }
         let max_episodes = live.episodes;
         if max_episodes > 0 && stats.episodes >= max_episodes {
@@ -971,14 +993,19 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             control.reply(pending, reply);
         }
         control.send_ready();
-        health.report_if_due(
-            &node,
-            &live,
-            game_stream.sim_step(),
-            &stats,
-            &agents,
-            &intake,
-        );
+        health.report_if_due(&Moment {
+            stamp: live.stamp(&node, game_stream.sim_step()),
+            state: if live.paused && stepping.is_none() {
+                NodeState::Paused
+            } else {
+                NodeState::Running
+            },
+            stats: &stats,
+            published,
+            agents: &agents,
+            intake: &intake,
+            late: &[],
+        });
         if live.paused && stepping.is_none() {
             // The real-time schedule and the agents' commands start afresh when the game
             // goes on, as at the first step.
@@ -1040,7 +1067,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         };
         if realtime {
             let period = live.period;
-            publish_observations(&node, env, &mut agents, &meta, &mut tape)?;
+            publish_observations(&node, env, &mut agents, &meta, &frames.world, &mut tape)?;
             // From the previous step's time, so a new rate applies at once; a simulator
             // far behind (stopped in a debugger, say) starts afresh instead of racing.
             let now = Instant::now();
@@ -1076,7 +1103,29 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             }
         } else {
             let patience = if first { startup_timeout } else { timeout };
-            lockstep_commands(
+            // A wait of up to `startup_timeout` still reports and answers held replies.
+            let sim_step = game_stream.sim_step();
+            let mut upkeep = |stats: &SimulatorStats, agents: &[AgentLink]| {
+                control.send_ready();
+                if !health.out.due() {
+                    return;
+                }
+                let late: Vec<&str> = agents
+                    .iter()
+                    .filter(|a| first && !a.commands.answered())
+                    .map(|a| a.name.as_str())
+                    .collect();
+                health.report(&Moment {
+                    stamp: live.stamp(&node, sim_step),
+                    state: NodeState::Running,
+                    stats,
+                    published,
+                    agents,
+                    intake: &intake,
+                    late: &late,
+                });
+            };
+            let waited = lockstep_commands(
                 &node,
                 env,
                 &mut agents,
@@ -1088,7 +1137,15 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                 stop,
                 &mut stats,
                 &mut tape,
-            )?;
+                &mut upkeep,
+            );
+            if let Err(e) = waited {
+                if let Some(s) = stepping.take() {
+                    let why = format!("the simulator stopped: {e}");
+                    control.reply(s.pending, ControlReply::refused(why, sim_step));
+                }
+                return Err(e);
+            }
             for (c, a) in controls.iter_mut().zip(&agents) {
                 *c = a.commands.lockstep_control();
             }
@@ -1105,6 +1162,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             publish(&transitions, batch, "/maddpg/transitions")?;
         }
         let (env, sim_step) = (game_stream.env(), game_stream.sim_step());
+        node.set_own_sim_time(stamp_of(sim_step));
         for (i, a) in agents.iter_mut().enumerate() {
             a.heading.follow(env.game().world().bodies[i].vel);
         }
@@ -1194,7 +1252,15 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                 "refused: the run is over; the simulator waits for the trainer to take its last transitions",
                 stats.steps,
             );
-            health.report_if_due(&node, &live, stats.steps, &stats, &agents, &intake);
+            health.report_if_due(&Moment {
+                stamp: live.stamp(&node, stats.steps),
+                state: NodeState::Running,
+                stats: &stats,
+                published: stats.steps,
+                agents: &agents,
+                intake: &intake,
+                late: &[],
+            });
             if intake.over || intake.all_taken(stats.steps) {
                 break;
             }
@@ -1232,7 +1298,15 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         intake.unconfirmed(stats.steps),
     )?;
     // The last report beside the last status, with the same counts.
-    health.report(&node, &live, stats.steps, &stats, &agents, &intake);
+    health.report(&Moment {
+        stamp: live.stamp(&node, stats.steps),
+        state,
+        stats: &stats,
+        published: stats.steps,
+        agents: &agents,
+        intake: &intake,
+        late: &[],
+    });
     let linger = Instant::now();
     while linger.elapsed() < crate::dds::FINAL_LINGER {
         refuse_controls(
@@ -1379,10 +1453,12 @@ impl GameStream {
     /// the ended episode's number, and its open batch to send. A reset episode has no
     /// `Episode` message and its last transition no `episode_over`: it did not end in the game.
     pub fn reset_episode(&mut self) -> (u64, Option<TransitionBatch>) {
-        self.start_next_episode_if_ended();
-        let episode = self.env.episode();
-        self.ended = true;
-        (episode, self.flush())
+        // An episode that has just ended in the game is not ended twice: its successor
+        // begins next anyway, and skipping one would play another seed's episode.
+        if !self.ended {
+            self.ended = true;
+        }
+        (self.env.episode(), self.flush())
     }
 
     /// Steps batched but not sent yet.
@@ -1706,11 +1782,14 @@ fn wait_for_graph(
 }
 
 /// Publishes the observation of every agent that has not answered this step yet.
+/// Its positions and velocities are in `world` (`world_frame`), which a policy's answer
+/// names again.
 fn publish_observations(
     node: &RosNode,
     env: &Env,
     agents: &mut [AgentLink],
     meta: &StepMeta,
+    world: &str,
     tape: &mut Tape,
 ) -> Result<(), NodeError> {
     for (i, a) in agents
@@ -1718,7 +1797,9 @@ fn publish_observations(
         .enumerate()
         .filter(|(_, a)| !a.commands.answered())
     {
-        let msg = AgentObservation::from_observation(&env.game().observation(AgentId(i)), meta);
+        let mut msg = AgentObservation::from_observation(&env.game().observation(AgentId(i)), meta);
+        msg.header.frame_id.clear();
+        msg.header.frame_id.push_str(world);
         tape.put(|t| t.observations[i], &msg);
         // A subscriber that stopped acknowledging (a killed policy node, until its lease
         // runs out; a hung tool) costs a remade publisher, and the step goes on.
@@ -1844,11 +1925,12 @@ fn lockstep_commands(
     stop: &AtomicBool,
     stats: &mut SimulatorStats,
     tape: &mut Tape,
+    upkeep: &mut dyn FnMut(&SimulatorStats, &[AgentLink]),
 ) -> Result<(), NodeError> {
     for a in agents.iter_mut() {
         a.commands.await_answer();
     }
-    publish_observations(node, env, agents, meta, tape)?;
+    publish_observations(node, env, agents, meta, &rules.frames.world, tape)?;
     let start = Instant::now();
     let mut last_publish = start;
     loop {
@@ -1856,6 +1938,7 @@ fn lockstep_commands(
         if agents.iter().all(|a| a.commands.answered()) || stop.load(Ordering::Relaxed) {
             return Ok(());
         }
+        upkeep(stats, agents);
         let waited = start.elapsed();
         if waited >= patience {
             let late: Vec<&str> = agents
@@ -1876,7 +1959,7 @@ fn lockstep_commands(
         // Our policies read observations best effort (no acknowledgement per step), and at
         // start a policy may still be waiting for its weights: ask the silent ones again.
         if last_publish.elapsed() > RESEND_AFTER {
-            publish_observations(node, env, agents, meta, tape)?;
+            publish_observations(node, env, agents, meta, &rules.frames.world, tape)?;
             last_publish = Instant::now();
         }
         waiter.wait((patience - waited).min(RESEND_AFTER));
@@ -2014,7 +2097,7 @@ mod tests {
             &twist(0.5, 0.0, stamp_of(2)),
             Some(step),
             WORLD,
-            &Heading::default(),
+            &Heading::new(0.1),
             now,
             &mut stats,
         );
@@ -2022,7 +2105,7 @@ mod tests {
             &twist(f64::NAN, 0.0, step),
             Some(step),
             WORLD,
-            &Heading::default(),
+            &Heading::new(0.1),
             now,
             &mut stats,
         );
@@ -2032,7 +2115,7 @@ mod tests {
             &twist(2.0, 0.0, step),
             Some(step),
             WORLD,
-            &Heading::default(),
+            &Heading::new(0.1),
             now,
             &mut stats,
         );
@@ -2064,7 +2147,7 @@ mod tests {
             &twist(0.5, 0.0, stamp_of(0)),
             None,
             WORLD,
-            &Heading::default(),
+            &Heading::new(0.1),
             t0,
             &mut stats,
         );
@@ -2089,7 +2172,7 @@ mod tests {
             &twist(0.5, 0.0, stamp_of(0)),
             None,
             WORLD,
-            &Heading::default(),
+            &Heading::new(0.1),
             at(310),
             &mut stats,
         );
@@ -2283,13 +2366,14 @@ mod tests {
         };
         let counts = |silent, missed, bad| Counts {
             stats: &stats,
+            published: 40,
             silent,
             rate: 100.0,
             missed,
             bad,
         };
         let intake = TrainerIntake::default();
-        let quiet = simulator_health(false, &counts(&[], 0, 0), &intake, false);
+        let quiet = simulator_health(NodeState::Running, &counts(&[], 0, 0), &intake, false);
         assert_eq!(quiet.level(), crate::diagnostics::Level::Ok);
         let s = quiet.status("/simulator", "stepping");
         let value = |k: &str| {
@@ -2300,14 +2384,14 @@ mod tests {
         };
         assert_eq!(value("refused commands").as_deref(), Some("2"));
         assert_eq!(value("steps per second").as_deref(), Some("100.0"));
-        let h = simulator_health(false, &counts(&["uav"], 0, 2), &intake, false);
+        let h = simulator_health(NodeState::Running, &counts(&["uav"], 0, 2), &intake, false);
         assert_eq!(h.level(), crate::diagnostics::Level::Warn);
         let message = h.status("/simulator", "").message;
         assert!(
             message.contains("uav silent") && message.contains("2 commands refused"),
             "{message}"
         );
-        let h = simulator_health(false, &counts(&[], 0, 0), &intake, true);
+        let h = simulator_health(NodeState::Running, &counts(&[], 0, 0), &intake, true);
         assert_eq!(h.level(), crate::diagnostics::Level::Error);
         assert!(
             h.status("/simulator", "")
@@ -2327,7 +2411,7 @@ mod tests {
         let base = CommandFrame::of("", CommandFrame::BaseLink, "world", "uav/base_link");
         assert_eq!(base, Some(CommandFrame::BaseLink));
         // A base_link command turns with the heading: (1, 0) on an agent heading along y.
-        let mut heading = Heading::default();
+        let mut heading = Heading::new(0.1);
         heading.follow(Vec2::new(0.0, 0.5));
         let Command::Taken(c) = judge_command(
             &cmd(5, 1.0, 0.0),
@@ -2360,6 +2444,16 @@ mod tests {
         let next = g.meta();
         assert_eq!((next.episode, next.step), (start + 1, 0));
         assert_eq!(g.unsent(), 0);
+        // A reset just after an episode ended in the game skips nothing.
+        let mut g = simple_stream();
+        let mut steps = 0;
+        while g.step(&[Control::ZERO], 25).episode.is_none() {
+            steps += 1;
+            assert!(steps < 100, "simple's episodes end");
+        }
+        let (ended, _) = g.reset_episode();
+        assert_eq!(ended, start);
+        assert_eq!((g.meta().episode, g.meta().step), (start + 1, 0));
     }
 
     #[test]
@@ -2404,7 +2498,7 @@ mod tests {
                 &cmd(5, f64::NAN, 0.0),
                 now,
                 WORLD,
-                &Heading::default(),
+                &Heading::new(0.1),
                 speed
             ),
             Command::Refused
@@ -2414,7 +2508,7 @@ mod tests {
                 &cmd(5, 0.0, f64::INFINITY),
                 None,
                 WORLD,
-                &Heading::default(),
+                &Heading::new(0.1),
                 speed
             ),
             Command::Refused
@@ -2422,18 +2516,18 @@ mod tests {
         // Late, repeated or from the future: only the awaited step's stamp counts.
         for sec in [4, 6, 0, i32::MAX] {
             assert_eq!(
-                judge_command(&cmd(sec, 1.0, 0.0), now, WORLD, &Heading::default(), speed),
+                judge_command(&cmd(sec, 1.0, 0.0), now, WORLD, &Heading::new(0.1), speed),
                 Command::Stale
             );
         }
         let Command::Taken(c) =
-            judge_command(&cmd(5, 1.0, -2.0), now, WORLD, &Heading::default(), speed)
+            judge_command(&cmd(5, 1.0, -2.0), now, WORLD, &Heading::new(0.1), speed)
         else {
             panic!("an in-range command is taken");
         };
         assert_eq!((c.0.x, c.0.y), (0.5, -1.0));
         let Command::Clamped(c) =
-            judge_command(&cmd(9, 1e9, -0.5), None, WORLD, &Heading::default(), speed)
+            judge_command(&cmd(9, 1e9, -0.5), None, WORLD, &Heading::new(0.1), speed)
         else {
             panic!("a too-fast command is clamped");
         };

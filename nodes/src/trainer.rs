@@ -227,7 +227,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeError
                 let taken = match core.take(tr, &writer, heard) {
                     Ok(t) => t,
                     Err(e) => {
-                        health.failed(&node, &core, &e);
+                        health.failed(&node, &core.status(None), &e);
                         return Err(e);
                     }
                 };
@@ -259,9 +259,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<TrainerSummary, NodeError
     let (summary, last_status, last_version) = match core.finish() {
         Ok(done) => done,
         Err(e) => {
-            health
-                .out
-                .send(node.now(), &trainer_health(&status, 0, true), "");
+            health.failed(&node, &status, &e);
             return Err(e);
         }
     };
@@ -630,16 +628,13 @@ impl TrainerHealth {
         self.out.send(node.now(), &health, "training");
     }
 
-    /// Tells that the trainer stops on `error`.
-    fn failed<W: PartialEq + Clone>(
-        &mut self,
-        node: &RosNode,
-        core: &TrainerCore<W>,
-        error: &NodeError,
-    ) {
-        let mut health = trainer_health(&core.status(None), 0, self.heard_any);
+    /// Tells, with its last `status`, that the trainer stops on `error`.
+    fn failed(&mut self, node: &RosNode, status: &TrainingStatus, error: &NodeError) {
+        let mut health = trainer_health(status, 0, self.heard_any);
         health.error(format!("stopped: {error}"));
         self.out.send(node.now(), &health, "");
+        // Long enough for a reader that lost the report to ask for it again.
+        std::thread::sleep(crate::dds::FINAL_LINGER);
     }
 }
 
@@ -694,6 +689,40 @@ fn status_message(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn trainer_health_has_its_status_counts_and_warns_until_it_hears_a_simulator() {
+        let status = TrainingStatus {
+            episodes: 40,
+            train_step: 391,
+            updates: 24,
+            buffer_len: 391,
+            rejected_messages: 2,
+            state: "running".into(),
+            ..TrainingStatus::default()
+        };
+        let h = trainer_health(&status, 0, true);
+        assert_eq!(h.level(), crate::diagnostics::Level::Ok);
+        let s = h.status("/trainer", "training");
+        let value = |k: &str| {
+            s.values
+                .iter()
+                .find(|v| v.key == k)
+                .map(|v| v.value.clone())
+        };
+        assert_eq!(value("updates").as_deref(), Some("24"));
+        assert_eq!(value("replay size").as_deref(), Some("391"));
+        assert_eq!(value("rejected messages").as_deref(), Some("2"));
+        assert_eq!(s.message, "training");
+        let h = trainer_health(&status, 0, false);
+        assert!(
+            h.status("/trainer", "")
+                .message
+                .contains("no transitions yet")
+        );
+        let h = trainer_health(&status, 2, true);
+        assert_eq!(h.level(), crate::diagnostics::Level::Warn);
+    }
     use crate::ParameterValue;
     use crate::names::NodeIdentity;
 

@@ -256,3 +256,34 @@ impl Drop for Reaped {
         }
     }
 }
+
+/// A small tmpfs mounted at a folder (root only: the tests using it are ignored for
+/// anyone else by build.rs's `not_root`), unmounted when dropped.
+#[allow(dead_code)] // not every test file fills a disk
+pub struct SmallDisk(pub PathBuf);
+
+#[allow(dead_code)]
+impl SmallDisk {
+    /// Mounts a tmpfs of `size` (`3300k`) at `dir/mnt`.
+    pub fn mount(dir: &Path, size: &str) -> Self {
+        let mnt = dir.join("mnt");
+        std::fs::create_dir_all(&mnt).unwrap();
+        let mounted = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(&mnt)
+            .status()
+            .is_ok_and(|s| s.success());
+        assert!(
+            mounted,
+            "cannot mount a tmpfs at {}: this test needs root with mount allowed",
+            mnt.display()
+        );
+        Self(mnt)
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}

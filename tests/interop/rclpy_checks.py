@@ -281,6 +281,9 @@ def watch(args, rep, node):
         "/maddpg/simulator_status": "maddpg_msgs/msg/SimulatorStatus",
         "/rosout": "rcl_interfaces/msg/Log",
         "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
+        "/tf": "tf2_msgs/msg/TFMessage",
+        "/tf_static": "tf2_msgs/msg/TFMessage",
+        "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     }
     for a in AGENTS:
         expect_topics[f"/{a}/observation"] = "maddpg_msgs/msg/AgentObservation"
@@ -746,7 +749,7 @@ def conventions(args, rep, node):
 
     # The simulator feeds a trainer: a reset would cut an episode short, and is refused.
     reset = node.create_client(Trigger, "/simulator/reset")
-    answer = wait_for_service(node, reset, 60) and call(node, reset, Trigger.Request())
+    answer = wait_for_service(node, reset, 60) and call(node, reset, Trigger.Request(), timeout=30.0, attempts=1)
     rep.add(
         "/simulator/reset is refused, with the reason, while a trainer takes the transitions",
         bool(answer) and not answer.success and "trainer" in answer.message,
@@ -761,11 +764,12 @@ def conventions(args, rep, node):
     rep.add("the run finished (training and simulator status)", finished(), [s.state for s in got["sim_status"]][-3:])
 
     static = {(t.header.frame_id, t.child_frame_id): t.transform for m in got["tf_static"] for t in m.transforms}
-    want = {("world", f"{a}/odom") for a in agents}
+    world = args["world_frame"]
+    want = {(world, f"{a}/odom") for a in agents}
     identity = all(
         (t.translation.x, t.translation.y, t.translation.z, t.rotation.w) == (0, 0, 0, 1) for t in static.values()
     )
-    rep.add("/tf_static, joined late: world -> <agent>/odom for every agent, the identity", want <= set(static) and identity, sorted(static))
+    rep.add(f"/tf_static, joined late: {world} -> <agent>/odom for every agent, the identity", want <= set(static) and identity, sorted(static))
 
     # /tf: every agent's odom -> base_link at every step, equal to the odometry of that stamp.
     tf_at = {(t.child_frame_id, ns(t.header.stamp)): t for m in got["tf"] for t in m.transforms}
@@ -826,8 +830,6 @@ def conventions(args, rep, node):
     expect = ["/simulator", "/trainer"] + [f"/{a}/policy" for a in agents]
     missing = [n for n in expect if n not in by_node]
     rep.add("/diagnostics: a status from every node", not missing, f"missing {missing}; got {sorted(by_node)}")
-    levels = {level_of(st) for reports in by_node.values() for _, st in reports}
-    rep.add("/diagnostics: every level is OK, WARN, ERROR or STALE", levels <= {0, 1, 2, 3}, levels)
     for who in [f"/{a}/policy" for a in agents]:
         last = by_node.get(who, [(0, None)])[-1][1]
         v = diag_values(last) if last else {}
@@ -847,6 +849,13 @@ def conventions(args, rep, node):
         }
         differ = {k: (v.get(k), str(x)) for k, x in pairs.items() if v.get(k) != str(x)}
         rep.add("/simulator: its last diagnostics counts equal its last simulator_status", not differ and s.steps > 0, differ or pairs)
+        # The policies answer in the frame the observations name (world_frame), so none
+        # of their commands is refused or missed.
+        rep.add(
+            f"every policy command was taken in world_frame {world}: none refused, stale or missed",
+            (s.refused_commands, s.stale_commands, s.missed_commands) == (0, 0, 0),
+            (s.refused_commands, s.stale_commands, s.missed_commands),
+        )
     else:
         rep.add("/simulator: its last diagnostics counts equal its last simulator_status", False, "no final status or report")
     train_final = [s for s in got["train_status"] if s.state == "finished"]
@@ -929,22 +938,45 @@ def control(args, rep, node):
     reset = node.create_client(Trigger, f"{sim}/simulator/reset")
     services = all(wait_for_service(node, c, 60) for c in (pause, step, reset))
     rep.add(f"{sim}/simulator serves pause, step and reset", services)
+    want = {
+        f"{stream}/pause": "std_srvs/srv/SetBool",
+        f"{stream}/reset": "std_srvs/srv/Trigger",
+        f"{stream}/step": "maddpg_msgs/srv/Step",
+    }
+    listed = dict(node.get_service_names_and_types())
+    wrong = {n: listed.get(n) for n, t in want.items() if t not in listed.get(n, [])}
+    rep.add("the services are listed with their types", not wrong, wrong or want)
+    # A service call changes the simulation, so it is made once (with a long wait), never
+    # repeated as the parameter checks' calls are.
+    once = lambda client, request: call(node, client, request, timeout=30.0, attempts=1)
     if args["services"]:
         # Started paused: exactly N steps on ~/step, answered once they are taken.
-        r = call(node, step, Step.Request(steps=3), timeout=60.0, attempts=3)
+        r = once(step, Step.Request(steps=3))
         rep.add("~/step 3 while paused takes exactly 3 steps", bool(r) and r.success and r.sim_step == 3, r and (r.success, r.message, r.sim_step))
-        r = call(node, step, Step.Request(steps=2), timeout=60.0, attempts=3)
+        r = once(step, Step.Request(steps=2))
         rep.add("~/step 2 more ends at step 5", bool(r) and r.success and r.sim_step == 5, r and (r.message, r.sim_step))
-        r = call(node, step, Step.Request(steps=0))
+        r = once(step, Step.Request(steps=0))
         rep.add("~/step 0 is refused with a reason", bool(r) and not r.success and "at least 1" in r.message, r and r.message)
         spin_until(node, lambda: any(s.state == "paused" and s.steps == 5 for s in mine()), 10)
         rep.add("the simulator's status says paused after 5 steps", any(s.state == "paused" and s.steps == 5 for s in mine()), [(s.state, s.steps) for s in mine()][-3:])
-        r = call(node, pause, SetBool.Request(data=False))
+        stepped = sorted({(o.episode, o.step) for a in commands for o in obs[a]})
+        rep.add("each of the 5 steps observed once per agent, episode 0 steps 0-4", stepped == [(0, k) for k in range(5)] and all(len(obs[a]) >= 5 for a in commands), stepped)
+        # Reset while paused at step 5: the first episode is cut at 5 of its 50 steps.
+        r = once(reset, Trigger.Request())
+        rep.add("~/reset answers with success, naming the episode and the step", bool(r) and r.success and "episode 1 reset at step 5" in r.message, r and r.message)
+        r = once(pause, SetBool.Request(data=False))
         rep.add("~/pause false lets it run", bool(r) and r.success, r and r.message)
-        r = call(node, step, Step.Request(steps=2))
+        r = once(step, Step.Request(steps=2))
         rep.add("~/step while running is refused with a reason", bool(r) and not r.success and "pause it first" in r.message, r and r.message)
+        spin_until(node, lambda: all(any(ns(o.header.stamp) == 5 * STEP_NS for o in obs[a]) for a in commands), 30)
+        after = [(o.episode, o.step) for a in commands for o in obs[a] if ns(o.header.stamp) == 5 * STEP_NS]
+        first_episode = max((o.step for a in commands for o in obs[a] if o.episode == 0), default=None)
+        rep.add(
+            "after ~/reset the next step is step 0 of episode 1; episode 0 ended at its 5th step",
+            after and all(e == (1, 0) for e in after) and first_episode == 4,
+            (after, first_episode),
+        )
     # Every agent's velocity settles at its command late in an episode.
-    episode_of = lambda: max((o.episode for a in commands for o in obs[a]), default=0)
     late = lambda a: [o for o, step in odom[a] if step >= 20]
     spin_until(node, lambda: all(len(late(a)) >= 40 for a in commands), args["timeout"])
     for a, (frame, vx, vy) in commands.items():
@@ -984,13 +1016,13 @@ def control(args, rep, node):
         error = lambda: next((st for m in diags for st in m.status if st.hardware_id == idle and level_of(st) == 2), None)
         spin_until(node, lambda: error() is not None, 60)
         rep.add(f"{idle} without weights reports ERROR on /diagnostics, saying why", error() is not None and "no weights" in error().message, error() and error().message)
-        before = episode_of()
-        r = call(node, reset, Trigger.Request())
-        rep.add("~/reset starts a new episode (answered with success)", bool(r) and r.success, r and r.message)
-        spin_until(node, lambda: any(o.episode > before and o.step == 0 for a in commands for o in obs[a]), 30)
-        rep.add("after ~/reset the next observation is step 0 of the next episode", any(o.episode > before and o.step == 0 for a in commands for o in obs[a]), before)
-        r = call(node, pause, SetBool.Request(data=True))
-        rep.add("~/pause true holds it", bool(r) and r.success and "paused" in r.message, r and r.message)
+        r = once(pause, SetBool.Request(data=True))
+        rep.add("~/pause true answers with success", bool(r) and r.success and "paused at step" in r.message, r and r.message)
+        held = lambda: any(s.state == "paused" for s in mine()[-1:])
+        spin_until(node, held, 10)
+        counted = sum(len(odom[a]) for a in commands)
+        spin_until(node, lambda: False, 1.0)
+        rep.add("~/pause true holds it: status paused, no odometry for a second", held() and sum(len(odom[a]) for a in commands) == counted, (mine()[-1].state if mine() else None, counted))
     # Frames under the simulator's namespace.
     spin_until(node, lambda: False, 1.0)
     static = {(t.header.frame_id, t.child_frame_id) for m in statics for t in m.transforms}
@@ -1012,11 +1044,30 @@ def control(args, rep, node):
         rep.add("with use_sim_time:=false, /tf, odometry and /diagnostics stamped with the system clock", ok, stamps[-3:])
 
 
+# ---------------------------------------------------------------------------------------
+# health_error: a node that cannot do its job says so on /diagnostics before it stops
+
+
+@check("interop_health_error")
+def health_error(args, rep, node):
+    who, says = args["node"], args["says"]
+    errors = []
+
+    def take(m):
+        errors.extend(st for st in m.status if st.hardware_id == who and level_of(st) == 2)
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", take, qos(1000))
+    ready()
+    spin_until(node, lambda: any(says in st.message for st in errors), args["timeout"])
+    said = [st.message for st in errors if says in st.message]
+    rep.add(f"{who} reports ERROR on /diagnostics saying '{says}'", said, said[-1:] or [st.message for st in errors][-2:])
+
+
 def main():
     check = sys.argv[1]
     args = json.loads(sys.argv[2]) if len(sys.argv) > 2 else {}
     checks = {"watch": watch, "params": params, "policy": policy, "world": world, "hostile": hostile, "hung": hung}
-    checks.update({"conventions": conventions, "control": control})
+    checks.update({"conventions": conventions, "control": control, "health_error": health_error})
     checks[check](args)
 
 

@@ -21,4 +21,4 @@ pub use game::{
     AgentId, Game, GameName, GameObservation, GameSpec, Observation, StepEvent, StepReport,
     TrainingDefaults, UnknownAgent, UnknownGame,
 };
-pub use physics::{Body, Control, PhysicsParams, Vec2, World};
+pub use physics::{Body, Control, PhysicsParams, Vec2, World, wrap_angle};

@@ -10,6 +10,13 @@ use serde::{Deserialize, Serialize};
 /// A planar vector in world units (positions in m, velocities in m/s, forces in N).
 pub type Vec2 = Vector2<f64>;
 
+/// `angle` (radians) in (-pi, pi]: a heading, a turn taken the short way round.
+pub fn wrap_angle(angle: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let a = angle.rem_euclid(TAU);
+    if a > PI { a - TAU } else { a }
+}
+
 /// The force scale the original uses for a body without its own `accel`.
 pub const DEFAULT_ACCEL: f64 = 5.0;
 
