@@ -3,7 +3,8 @@
 //! silently. libtest has no run-time skip; a `cfg` from here is how a test says so.
 //!
 //! - `no_jazzy`: `JAZZY_VENV` (a ROS 2 Jazzy venv, `scripts/jazzy-venv`) is not set, so
-//!   the rclpy interop suite (`tests/interop.rs`) cannot run.
+//!   the rclpy interop suite (`tests/interop.rs`) and the onnxruntime check of the ONNX
+//!   models (`tests/onnx.rs`) cannot run.
 //! - `no_numpy`: neither that venv's Python nor `python3` imports numpy, so the numpy
 //!   policy example (`tests/policy_example.rs`) cannot run.
 //! - `not_root`: the build does not run as root, so the full-disk test (`tests/cli.rs`),

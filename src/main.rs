@@ -4,6 +4,7 @@ mod act_cmd;
 mod benchmark_cmd;
 mod eval_cmd;
 mod exit;
+mod export_cmd;
 mod graph_cmd;
 mod render_cmd;
 mod reproduce_cmd;
@@ -39,6 +40,8 @@ enum Command {
     Reproduce(reproduce_cmd::ReproduceArgs),
     /// One agent's deterministic control for one observation, from a policy file (JSON).
     Act(act_cmd::ActArgs),
+    /// Write a run's actors as ONNX models, policy/<agent>.onnx (training writes them too).
+    Export(export_cmd::ExportArgs),
     /// Train (or deploy) through the ROS 2 graph: trainer, simulator and one policy node per
     /// agent as separate processes on the local DDS domain, from a preset in params/.
     Launch(graph_cmd::LaunchArgs),
@@ -76,6 +79,7 @@ fn main() -> ExitCode {
         Command::Benchmark(args) => benchmark_cmd::benchmark(args),
         Command::Reproduce(args) => reproduce_cmd::run(args),
         Command::Act(args) => act_cmd::act(args),
+        Command::Export(args) => export_cmd::export(args),
         Command::Launch(args) => graph_cmd::launch(args),
         Command::Node(args) => graph_cmd::node(args),
     };

@@ -302,6 +302,7 @@ fn a_short_run_writes_its_folder_and_resumes_without_gap_or_duplicate() {
         "simple_agrewards.pkl",
         "checkpoint.json",
         "policy.safetensors",
+        "policy/agent_0.onnx",
     ] {
         assert!(run.join(f).is_file(), "missing {f}");
     }
@@ -623,7 +624,9 @@ fn a_run_stopped_before_its_first_checkpoint_resumes_from_the_start() {
     // What a kill before the first block leaves: the folder and its params.yaml.
     for f in std::fs::read_dir(&run).unwrap() {
         let f = f.unwrap().path();
-        if f.file_name().unwrap() != "params.yaml" {
+        if f.is_dir() {
+            std::fs::remove_dir_all(f).unwrap();
+        } else if f.file_name().unwrap() != "params.yaml" {
             std::fs::remove_file(f).unwrap();
         }
     }

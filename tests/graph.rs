@@ -235,6 +235,9 @@ fn a_short_lockstep_training_run_writes_its_folder_and_weights_reach_every_polic
         "curve.png",
         "checkpoint.json",
         "policy.safetensors",
+        "policy/poacher.onnx",
+        "policy/ranger.onnx",
+        "policy/uav.onnx",
         "ranger_poacher_uav_rewards.pkl",
     ] {
         assert!(run.join(f).is_file(), "{f} missing; log:\n{log}");

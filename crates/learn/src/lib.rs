@@ -5,6 +5,7 @@
 pub mod curve;
 pub mod files;
 pub mod maddpg;
+pub mod onnx;
 #[cfg(feature = "figures")]
 pub mod plot;
 pub mod policy_file;

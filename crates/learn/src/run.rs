@@ -10,6 +10,7 @@
 //! shaped_curve.csv         with reward 'shaped': the curve of the reward trained on
 //! checkpoint.json          learner (weights, Adam, RNG), curve and counters; `--resume` reads it
 //! policy.safetensors       the actors, for other stacks (see `policy_file`)
+//! policy/<agent>.onnx      each actor as an ONNX model (see `onnx`)
 //! ```
 
 use std::collections::BTreeMap;
@@ -527,15 +528,21 @@ pub fn write_progress(
     write_curves(dir, params, learning)
 }
 
-/// Writes a finished run: curves, checkpoint and the policy file.
+/// Writes a finished run: curves, checkpoint, the policy file and each actor as ONNX.
 pub fn write_final(dir: &Path, params: &TrainParams, learning: &Learning) -> Result<(), RunError> {
     write_progress(dir, params, learning)?;
     let policy = dir.join("policy.safetensors");
-    Ok(crate::policy_file::write_policy_file(
-        &policy,
-        params.scenario,
-        learning.learner(),
-    )?)
+    let learner = learning.learner();
+    crate::policy_file::write_policy_file(&policy, params.scenario, learner)?;
+    let actors = (0..params.scenario.obs_dims().len())
+        .map(|i| learner.policy(i).cloned())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|source| RunError::Learner {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+    crate::onnx::write_models(dir, params.scenario, &actors)?;
+    Ok(())
 }
 
 /// Trains `params` into `dir` (continuing `resume` when given): writes `params.yaml` first,

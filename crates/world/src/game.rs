@@ -37,6 +37,9 @@ pub struct GameSpec {
     pub original_names: &'static [&'static str],
     /// Each agent's observation length (the network input), in id order.
     pub obs_dims: &'static [usize],
+    /// What the network input holds, in order (as `GameObservation::encode` writes it),
+    /// for files and models that carry a policy out of this project.
+    pub obs_layout: &'static str,
     /// Agents, from id 0, of the adversary team (the poacher): the default of the
     /// training parameter `num_adversaries`.
     pub num_adversaries: usize,

@@ -18,6 +18,7 @@ pub static SPEC: GameSpec = GameSpec {
     agent_names: &["agent_0"],
     original_names: &["agent 0"],
     obs_dims: &[OBS_DIM],
+    obs_layout: "own velocity x, y (m/s); the landmark's position relative to own x, y (m); world frame",
     num_adversaries: 0,
     same_reward_as: &[None],
     ends_early: false,

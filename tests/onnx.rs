@@ -1,0 +1,138 @@
+//! The ONNX models of a run folder, checked with tools we did not write: `onnx.checker`
+//! and onnxruntime (PyPI wheels in `$JAZZY_VENV`, `tests/onnx/check_models.py`) agree
+//! with `maddpg act` for every agent, both heads, both games; `maddpg export` writes the
+//! same files for a run. (The Rust runtime's check is `crates/learn/tests/onnx_tract.rs`.)
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::{maddpg, scratch, text, train};
+
+fn venv_python() -> PathBuf {
+    match std::env::var_os("JAZZY_VENV") {
+        Some(v) => PathBuf::from(v).join("bin/python"),
+        None => panic!(
+            "JAZZY_VENV is not set: make the venv with scripts/jazzy-venv (it installs onnx and onnxruntime) and export JAZZY_VENV=target/jazzy-venv"
+        ),
+    }
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Runs the Python check on `run` and asserts every result; its timings.
+fn check_models(run: &Path) -> serde_json::Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/onnx/check_models.py");
+    let out = Command::new(venv_python())
+        .arg(script)
+        .arg(run)
+        .arg(env!("CARGO_BIN_EXE_maddpg"))
+        .output()
+        .expect("the venv's python runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let report: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|e| {
+        panic!(
+            "no report ({e}):\n{stdout}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        )
+    });
+    let results = report["results"].as_array().expect("results");
+    for r in results {
+        println!(
+            "{} {}: {}",
+            if r[1].as_bool() == Some(true) {
+                "PASS"
+            } else {
+                "FAIL"
+            },
+            r[0].as_str().unwrap_or_default(),
+            r[2].as_str().unwrap_or_default()
+        );
+    }
+    assert!(
+        out.status.success() && results.len() > 5,
+        "{}: checks failed",
+        run.display()
+    );
+    report["timings"].clone()
+}
+
+#[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (onnx and onnxruntime): scripts/jazzy-venv makes it"
+)]
+fn every_runs_onnx_models_agree_with_maddpg_act_under_onnxruntime() {
+    let dir = scratch("onnx");
+    for (game, head) in [
+        ("ranger_poacher_uav", "gumbel"),
+        ("ranger_poacher_uav", "tanh"),
+        ("simple", "gumbel"),
+        ("simple", "tanh"),
+    ] {
+        let run = dir.join(format!("{game}-{head}"));
+        let head_param = format!("actor_head={head}");
+        train(
+            &run,
+            &[
+                "--scenario",
+                game,
+                "--episodes",
+                "20",
+                "--max-episode-len",
+                "10",
+                "--batch-size",
+                "16",
+                "--save-rate",
+                "10",
+                "-p",
+                &head_param,
+                "--quiet",
+            ],
+        );
+        let timings = check_models(&run);
+        println!("{game} {head}: {timings}");
+    }
+}
+
+#[test]
+fn export_writes_the_models_training_wrote() {
+    let dir = scratch("onnx-export");
+    let run = dir.join("run");
+    train(
+        &run,
+        &[
+            "--episodes",
+            "20",
+            "--max-episode-len",
+            "10",
+            "--batch-size",
+            "16",
+            "--save-rate",
+            "10",
+            "--quiet",
+        ],
+    );
+    let out = dir.join("exported");
+    let o = maddpg(&["export", path(&run), "--out", path(&out)]);
+    assert!(o.status.success(), "{}", text(&o));
+    for agent in ["poacher", "ranger", "uav"] {
+        let trained = std::fs::read(run.join(format!("policy/{agent}.onnx"))).unwrap();
+        let exported = std::fs::read(out.join(format!("policy/{agent}.onnx"))).unwrap();
+        assert_eq!(
+            trained, exported,
+            "{agent}: export writes what training wrote"
+        );
+        assert!(text(&o).contains(&format!("{agent}.onnx")), "{}", text(&o));
+    }
+    // An older run without the models: export into the run folder itself.
+    std::fs::remove_dir_all(run.join("policy")).unwrap();
+    let o = maddpg(&["export", path(&run.join("policy.safetensors"))]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(run.join("policy/uav.onnx").is_file());
+    let o = maddpg(&["export", path(&dir.join("no-such-run"))]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+}
