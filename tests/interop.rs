@@ -797,3 +797,75 @@ fn a_trainer_whose_disk_fills_says_error_on_diagnostics_before_it_stops() {
     assert_eq!(status.code(), Some(1), "a failure while running:\n{log}");
     rclpy.assert_all(Duration::from_secs(60), &log);
 }
+
+#[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
+fn the_onnx_example_node_drives_the_uav_as_the_rust_policy_would() {
+    let venv = venv();
+    let _g = lock();
+    let dir = scratch("interop-onnx-node");
+    let run = small_run(&dir);
+    let pairs_file = dir.join("uav-answers.json");
+    let rclpy = Rclpy::start(
+        &venv,
+        66,
+        "answers",
+        json!({"agent": "uav", "out": path(&pairs_file), "timeout": 240}),
+        &dir,
+    );
+    let rust = spawn_policies(66, &run, &["poacher", "ranger"]);
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/onnx_policy_node.py");
+    let mut uav = spawn(
+        dds_env(&mut Command::new(venv.join("bin/python")), 66)
+            .arg(&example)
+            .arg(run.join("policy/uav.onnx"))
+            .args(["--ros-args", "-r", "__node:=onnx_policy"])
+            .env("AMENT_PREFIX_PATH", &venv)
+            .env("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4"),
+    );
+    uav.wait_for("driving uav", STARTUP);
+    let (sim_status, sim_log) = spawn(
+        maddpg_cmd(66)
+            .args(["node", "simulator", "--ros-args"])
+            .args(["-p", "mode:=lockstep", "-p", "episodes:=2"])
+            .args(["-p", "command_timeout:=2.0", "-p", "visualization_every:=0"]),
+    )
+    .wait();
+    let results = rclpy.assert_all(Duration::from_secs(60), &sim_log);
+    let logs: Vec<String> = rust.into_iter().map(stop).collect();
+    let context = format!("{sim_log}\n{}\n{}", logs.join("\n"), stop(uav));
+    assert!(sim_status.success(), "{context}");
+    assert!(
+        sim_log.contains("2 episodes") && sim_log.contains("0 commands missed"),
+        "the example answered every step:\n{context}"
+    );
+    // Every command the example sent is the Rust policy's for the same observation.
+    let pairs: Vec<Value> =
+        serde_json::from_str(&std::fs::read_to_string(&pairs_file).unwrap()).unwrap();
+    let set = maddpg_learn::policy_file::read_policy_file(&run).unwrap();
+    let speed = GameName::RangerPoacherUav.build().world().command_speed(2);
+    let mut worst = 0.0f64;
+    for p in &pairs {
+        let obs: AgentObservation = serde_json::from_value(p["observation"].clone()).unwrap();
+        let input: Vec<f32> = obs.encode().unwrap().iter().map(|&v| v as f32).collect();
+        let u = set.control("uav", &input).unwrap();
+        for (d, &ud) in u.iter().enumerate() {
+            let sent = p["command"][d].as_f64().unwrap();
+            worst = worst.max((sent - f64::from(ud) * speed).abs());
+        }
+        assert_eq!(p["frame"], "world", "answered in the observation's frame");
+    }
+    println!(
+        "{} commands; largest difference from the Rust policy: {worst:e} m/s ({} checks)",
+        pairs.len(),
+        results.len()
+    );
+    assert!(
+        pairs.len() >= 50 && worst <= 1e-5,
+        "{worst} over {} pairs",
+        pairs.len()
+    );
+}

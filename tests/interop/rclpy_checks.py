@@ -1063,11 +1063,40 @@ def health_error(args, rep, node):
     rep.add(f"{who} reports ERROR on /diagnostics saying '{says}'", said, said[-1:] or [st.message for st in errors][-2:])
 
 
+# ---------------------------------------------------------------------------------------
+# answers: one agent's observations and the commands answering them, written out for the
+# Rust side to check against its own policy (the ONNX node example drives the agent)
+
+
+@check("interop_answers")
+def answers(args, rep, node):
+    root = Path(__file__).resolve().parents[2]
+    sys.path[:0] = [str(root / "msgs" / "tests")]
+    from cdr_check import to_plain  # a message as serde's JSON of the Rust struct
+
+    agent = args["agent"]
+    obs, cmds, status = {}, {}, []
+    node.create_subscription(AgentObservation, f"/{agent}/observation", lambda m: obs.setdefault(ns(m.header.stamp), m), qos(1000))
+    node.create_subscription(TwistStamped, f"/{agent}/cmd_vel", lambda m: cmds.setdefault(ns(m.header.stamp), m), qos(1000))
+    node.create_subscription(SimulatorStatus, "/maddpg/simulator_status", lambda m: status.append(m.state), qos(100))
+    ready()
+    spin_until(node, lambda: "finished" in status, args["timeout"])
+    spin_until(node, lambda: False, 1.0)
+    rep.add("the simulator finished", "finished" in status, status[-3:])
+    pairs = [
+        {"observation": to_plain(obs[t]), "command": [c.twist.linear.x, c.twist.linear.y], "frame": c.header.frame_id}
+        for t, c in sorted(cmds.items())
+        if t in obs
+    ]
+    Path(args["out"]).write_text(json.dumps(pairs))
+    rep.add(f"every {agent} command answers an observation seen", pairs and len(pairs) == len(cmds), f"{len(pairs)} pairs of {len(cmds)} commands, {len(obs)} observations")
+
+
 def main():
     check = sys.argv[1]
     args = json.loads(sys.argv[2]) if len(sys.argv) > 2 else {}
     checks = {"watch": watch, "params": params, "policy": policy, "world": world, "hostile": hostile, "hung": hung}
-    checks.update({"conventions": conventions, "control": control, "health_error": health_error})
+    checks.update({"conventions": conventions, "control": control, "health_error": health_error, "answers": answers})
     checks[check](args)
 
 
