@@ -869,3 +869,73 @@ fn the_onnx_example_node_drives_the_uav_as_the_rust_policy_would() {
         pairs.len()
     );
 }
+
+#[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
+fn a_policy_fed_odometry_and_poses_answers_as_one_fed_the_observation() {
+    let venv = venv();
+    let _g = lock();
+    let dir = scratch("interop-odometry-inputs");
+    let run = small_run(&dir);
+    // A real state: the game after some steps, as rclpy will publish it.
+    let mut env = Env::new(GameName::RangerPoacherUav, 9, 50);
+    for _ in 0..12 {
+        env.step(&[maddpg_world::Control(maddpg_world::Vec2::new(0.4, 0.6)); 3]);
+    }
+    let world = env.game().world();
+    let agents: Vec<[[f64; 2]; 2]> = world.bodies[..3]
+        .iter()
+        .map(|b| [[b.pos.x, b.pos.y], [b.vel.x, b.vel.y]])
+        .collect();
+    let landmarks: Vec<[f64; 2]> = world
+        .landmarks()
+        .iter()
+        .map(|b| [b.pos.x, b.pos.y])
+        .collect();
+    let meta = StepMeta {
+        stamp: Default::default(),
+        episode: 0,
+        step: 12,
+        stream_id: "rclpy".into(),
+    };
+    let obs = AgentObservation::from_observation(&env.game().observation(AgentId(2)), &meta);
+    let node = |args: &[&str]| {
+        spawn(
+            maddpg_cmd(67)
+                .args(["node", "policy", "--ros-args"])
+                .args(["-p", &format!("weights_file:={}", path(&run))])
+                .args(["-p", "explore:=false"])
+                .args(args),
+        )
+    };
+    let mut fed_odometry = node(&[
+        "-r",
+        "__ns:=/uav",
+        "-p",
+        "inputs:=odometry",
+        "-p",
+        "rate:=20.0",
+    ]);
+    let mut fed_observation = node(&["-r", "__ns:=/ref/uav", "-p", "agent:=uav"]);
+    fed_odometry.wait_for("driving", STARTUP);
+    fed_observation.wait_for("driving", STARTUP);
+    let rclpy = Rclpy::start(
+        &venv,
+        67,
+        "odometry_inputs",
+        json!({
+            "agent": "uav",
+            "state": {"agents": agents, "landmarks": landmarks},
+            "observation": serde_json::to_value(&obs).unwrap(),
+            "timeout": 120,
+        }),
+        &dir,
+    );
+    let results = rclpy.assert_all(Duration::from_secs(180), "");
+    let logs = format!("{}\n{}", stop(fed_odometry), stop(fed_observation));
+    assert!(results.len() >= 3, "{logs}");
+    assert_eq!(logs.matches("0 messages refused").count(), 2, "{logs}");
+}

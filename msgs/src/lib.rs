@@ -165,6 +165,7 @@ pub fn all_messages() -> Vec<MessageInfo> {
         MessageInfo::of::<Vector3>(),
         MessageInfo::of::<Quaternion>(),
         MessageInfo::of::<Pose>(),
+        MessageInfo::of::<PoseArray>(),
         MessageInfo::of::<Twist>(),
         MessageInfo::of::<TwistStamped>(),
         MessageInfo::of::<PoseWithCovariance>(),

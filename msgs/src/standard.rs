@@ -175,6 +175,17 @@ pub mod geometry_msgs {
     }
 
     ros_message! {
+        /// Poses in one frame (this project's `/world/animals`).
+        #[derive(Default)]
+        pub struct PoseArray: "geometry_msgs" / "PoseArray" {
+            /// Stamp and frame.
+            pub header: Header => "std_msgs/Header",
+            /// The poses.
+            pub poses: Vec<Pose> => "geometry_msgs/Pose[]",
+        }
+    }
+
+    ros_message! {
         /// A velocity: linear in m/s, angular in rad/s.
         #[derive(Copy, Default)]
         pub struct Twist: "geometry_msgs" / "Twist" {

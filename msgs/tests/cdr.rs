@@ -13,8 +13,8 @@ use cdr_encoding::{from_bytes, to_vec};
 use maddpg_msgs::builtin_interfaces::{Duration, Time};
 use maddpg_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use maddpg_msgs::geometry_msgs::{
-    Point, Pose, PoseWithCovariance, Quaternion, Transform, TransformStamped, Twist, TwistStamped,
-    TwistWithCovariance, Vector3,
+    Point, Pose, PoseArray, PoseWithCovariance, Quaternion, Transform, TransformStamped, Twist,
+    TwistStamped, TwistWithCovariance, Vector3,
 };
 use maddpg_msgs::nav_msgs::Odometry;
 use maddpg_msgs::rosgraph_msgs::Clock;
@@ -371,6 +371,16 @@ fn cases() -> Vec<Case> {
                     action: Marker::DELETEALL,
                     ..Marker::default()
                 },
+            ],
+        }),
+        case(PoseArray {
+            header: header(4, "world"),
+            poses: vec![
+                Pose {
+                    position: Point::planar(0.5, -0.75),
+                    orientation: Quaternion::default(),
+                },
+                Pose::default(),
             ],
         }),
         case(Transform {

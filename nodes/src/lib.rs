@@ -24,6 +24,7 @@ pub mod reference;
 pub mod ros_args;
 pub mod sim_control;
 pub mod simulator;
+pub mod standard_inputs;
 pub mod trainer;
 pub mod untrusted;
 pub mod weights;

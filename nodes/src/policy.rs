@@ -19,6 +19,7 @@ use ros2_client::Subscription;
 
 use crate::dds::{NodeError, RosNode, Waiter, Writer, qos};
 use crate::diagnostics::{Diagnostics, Health, Since};
+use crate::standard_inputs::StandardInputs;
 use crate::{NodeStartup, ParamTable};
 
 maddpg_params::params! {
@@ -42,6 +43,18 @@ maddpg_params::params! {
         /// Exploration noise of a tanh actor head
         #[param(range(0.0, 10.0), read_only)]
         tanh_noise_std: f64 = 0.1,
+        /// What the observation is built from: observation (maddpg_msgs/AgentObservation on <agent>/observation, answered one by one) or odometry (the standard messages a stack already has: every agent's nav_msgs/Odometry and the animals' geometry_msgs/PoseArray, answered at `rate` with the newest own odometry's stamp)
+        #[param(choices("observation", "odometry"), read_only)]
+        inputs: String = "observation".into(),
+        /// With inputs odometry: each agent's nav_msgs/Odometry topic, in id order; empty: /<agent>/odom
+        #[param(read_only)]
+        odom_topics: Vec<String> = Vec::new(),
+        /// With inputs odometry: the animals' geometry_msgs/PoseArray topic (simple: its landmark)
+        #[param(read_only)]
+        animals_topic: String = "/world/animals".into(),
+        /// With inputs odometry: answers per second
+        #[param(range(0.1, 1000.0))]
+        rate: f64 = 10.0,
     }
 }
 
@@ -113,6 +126,12 @@ pub fn network_input(
         ));
     }
     let v = obs.encode().map_err(|e| e.to_string())?;
+    fill_input(&v, input)
+}
+
+/// Writes the network input `v` into `input` as f32: refused when its length differs or
+/// a value is not finite as the f32 the network takes.
+pub fn fill_input(v: &[f64], input: &mut [f32]) -> Result<(), String> {
     if v.len() != input.len() {
         return Err(format!(
             "an observation of {} values; the agent needs {}",
@@ -120,7 +139,7 @@ pub fn network_input(
             input.len()
         ));
     }
-    for (d, s) in input.iter_mut().zip(&v) {
+    for (d, s) in input.iter_mut().zip(v) {
         *d = *s as f32;
     }
     match input.iter().position(|x| !x.is_finite()) {
@@ -241,12 +260,25 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
     };
     let mut observations: Subscription<AgentObservation> =
         node.subscription(&format!("{base}observation"), qos::best_effort(10))?;
+    let mut waiter = Waiter::new()?;
+    let mut standard = if p.inputs == "odometry" {
+        Some(StandardInputs::open(
+            &node,
+            game,
+            agent,
+            &p.odom_topics,
+            &p.animals_topic,
+            &waiter,
+            2,
+        )?)
+    } else {
+        None
+    };
     // One trainer serves every stream: its weights are at the root, whatever the namespace.
     let mut weights: Subscription<PolicyWeights> =
         node.subscription(&format!("/{ns}/policy_weights"), qos::latched())?;
     let cmd_topic = node.resolve(&format!("{base}cmd_vel"));
     let mut cmd_vel: Writer<TwistStamped> = node.writer(&cmd_topic, qos::reliable(10))?;
-    let mut waiter = Waiter::new()?;
     waiter.register(&mut observations, 0)?;
     waiter.register(&mut weights, 1)?;
     let mut rng = ChaCha8Rng::seed_from_u64(p.seed.wrapping_add(agent as u64));
@@ -262,6 +294,8 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
     };
     node.log(&format!("driving {name} of {game}; weights from {source}"));
     let mut explore = p.explore;
+    let mut period = Duration::from_secs_f64(1.0 / p.rate);
+    let mut next_answer = std::time::Instant::now();
     let mut params_seen = node.params_generation();
     let mut diagnostics = Diagnostics::new(&node)?;
     let mut refusals = Since::default();
@@ -298,10 +332,43 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
             policy = Some(p);
             stats.weights += 1;
         }
-        // A set of `explore` (from rclpy, say) applies from the next observation on.
+        // A set of `explore` or `rate` (from rclpy, say) applies from the next answer on.
         if node.params_generation() != params_seen {
             params_seen = node.params_generation();
-            explore = node.params().read::<PolicyParams>()?.explore;
+            let now = node.params().read::<PolicyParams>()?;
+            explore = now.explore;
+            period = Duration::from_secs_f64(1.0 / now.rate);
+        }
+        if let Some(inputs) = standard.as_mut() {
+            inputs.take();
+            let wait = next_answer.saturating_duration_since(std::time::Instant::now());
+            if !wait.is_zero() {
+                waiter.wait(wait.min(Duration::from_millis(100)));
+                continue;
+            }
+            next_answer = std::time::Instant::now() + period;
+            let (Some(p), Some((header, obs))) = (policy.as_mut(), inputs.observation()) else {
+                continue;
+            };
+            if let Err(e) = fill_input(&obs.to_vec(), &mut input) {
+                let what = format!("refused the odometry and poses for {name}: {e}");
+                node.warn_refusal(&mut stats.rejected, &what);
+                continue;
+            }
+            let u = match p.act(&input, explore, &mut rng) {
+                Ok(a) => a.control(),
+                Err(e) => {
+                    let what = format!("refused the odometry and poses for {name}: {e}");
+                    node.warn_refusal(&mut stats.rejected, &what);
+                    continue;
+                }
+            };
+            let v = Control(Vec2::new(f64::from(u[0]), f64::from(u[1]))).to_velocity(command_speed);
+            // Stamped with the newest own odometry, in its frame (the agent's odom, which
+            // the simulator takes as the world frame).
+            node.write(&mut cmd_vel, command(&header, Vector3::planar(v.x, v.y)))?;
+            stats.commands += 1;
+            continue;
         }
         let mut answered = false;
         while let Ok(Some((obs, _))) = observations.take() {

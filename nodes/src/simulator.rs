@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use maddpg_learn::settings::{RewardChoice, TrainParams};
 use maddpg_learn::train::game_stream;
 use maddpg_msgs::builtin_interfaces::Time;
-use maddpg_msgs::geometry_msgs::{Pose, Twist, TwistStamped, Vector3};
+use maddpg_msgs::geometry_msgs::{Pose, PoseArray, Twist, TwistStamped, Vector3};
 use maddpg_msgs::nav_msgs::Odometry;
 use maddpg_msgs::rosgraph_msgs::Clock;
 use maddpg_msgs::std_msgs::{ColorRGBA, Header};
@@ -249,13 +249,14 @@ pub enum CommandFrame {
 }
 
 impl CommandFrame {
-    /// The frame of a command whose header names `frame_id`: the world or the agent's
-    /// base_link by name, `default` when empty, `None` (refused) for any other frame.
-    pub fn of(frame_id: &str, default: CommandFrame, world: &str, base_link: &str) -> Option<Self> {
+    /// The frame of a command whose header names `frame_id`, for an agent with these
+    /// frames: the world or its odom (the same, REP 105's static identity here), or its
+    /// base_link; `default` when empty; `None` (refused) for any other frame.
+    pub fn of(frame_id: &str, default: CommandFrame, frames: &Frames, agent: &str) -> Option<Self> {
         match frame_id {
             "" => Some(default),
-            f if f == world => Some(Self::World),
-            f if f == base_link => Some(Self::BaseLink),
+            f if f == frames.world || f == frames.odom(agent) => Some(Self::World),
+            f if f == frames.base_link(agent) => Some(Self::BaseLink),
             _ => None,
         }
     }
@@ -822,6 +823,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
     }
     let clock: Publisher<Clock> = node.publisher("clock", qos::best_effort(1))?;
     let mut markers: Writer<MarkerArray> = node.writer("world/markers", qos::reliable(1))?;
+    let mut animals: Writer<PoseArray> = node.writer("world/animals", qos::reliable(1))?;
     // tf2's QoS: the dynamic broadcaster's reliable depth 100, the static one's latched.
     let mut tf: Writer<TFMessage> = node.writer("/tf", qos::reliable(100))?;
     let tf_static: Publisher<TFMessage> = node.publisher("/tf_static", qos::latched())?;
@@ -1175,6 +1177,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                 &mut agents,
                 &mut markers,
                 &mut tf,
+                &mut animals,
                 live.stamp(&node, sim_step),
                 &mut tape,
             )?;
@@ -1857,8 +1860,8 @@ fn take_commands(
             let frame = CommandFrame::of(
                 &cmd.header.frame_id,
                 rules.default_frame,
-                &rules.frames.world,
-                &rules.frames.base_link(&a.namespace),
+                rules.frames,
+                &a.namespace,
             );
             a.commands
                 .receive(&cmd, stamp, frame, &a.heading, Instant::now(), stats);
@@ -1975,6 +1978,7 @@ fn publish_visualization(
     agents: &mut [AgentLink],
     markers: &mut Writer<MarkerArray>,
     tf: &mut Writer<TFMessage>,
+    animals: &mut Writer<PoseArray>,
     stamp: Time,
     tape: &mut Tape,
 ) -> Result<(), NodeError> {
@@ -1994,6 +1998,19 @@ fn publish_visualization(
     let tree = TFMessage { transforms };
     tape.put(|t| t.tf, &tree);
     node.write(tf, tree)?;
+    // The animals (simple: its landmark) as poses, what a stack's perception would give.
+    let landmarks = PoseArray {
+        header: header(),
+        poses: world
+            .landmarks()
+            .iter()
+            .map(|b| Pose {
+                position: maddpg_msgs::geometry_msgs::Point::planar(b.pos.x, b.pos.y),
+                ..Default::default()
+            })
+            .collect(),
+    };
+    node.write(animals, landmarks)?;
     let scene = env.game().scene();
     let array = MarkerArray {
         markers: scene
@@ -2402,13 +2419,17 @@ mod tests {
 
     #[test]
     fn a_frame_is_the_world_base_link_or_refused() {
-        let of = |f| CommandFrame::of(f, CommandFrame::World, "world", "s2/uav/base_link");
+        let s2 = Frames::new("/s2", "world", "odom", "base_link");
+        let of = |f| CommandFrame::of(f, CommandFrame::World, &s2, "uav");
         assert_eq!(of(""), Some(CommandFrame::World));
         assert_eq!(of("world"), Some(CommandFrame::World));
+        assert_eq!(of("s2/uav/odom"), Some(CommandFrame::World));
         assert_eq!(of("s2/uav/base_link"), Some(CommandFrame::BaseLink));
         assert_eq!(of("uav/base_link"), None, "another simulator's frame");
+        assert_eq!(of("s2/ranger/odom"), None, "another agent's frame");
         assert_eq!(of("map"), None);
-        let base = CommandFrame::of("", CommandFrame::BaseLink, "world", "uav/base_link");
+        let root = Frames::new("/", "world", "odom", "base_link");
+        let base = CommandFrame::of("", CommandFrame::BaseLink, &root, "uav");
         assert_eq!(base, Some(CommandFrame::BaseLink));
         // A base_link command turns with the heading: (1, 0) on an agent heading along y.
         let mut heading = Heading::new(0.1);

@@ -1092,11 +1092,82 @@ def answers(args, rep, node):
     rep.add(f"every {agent} command answers an observation seen", pairs and len(pairs) == len(cmds), f"{len(pairs)} pairs of {len(cmds)} commands, {len(obs)} observations")
 
 
+# ---------------------------------------------------------------------------------------
+# odometry_inputs: a policy node fed the standard messages a stack has (every agent's
+# odometry, the animals' poses) answers as one fed the observation of the same state
+
+
+@check("interop_odometry_inputs")
+def odometry_inputs(args, rep, node):
+    root = Path(__file__).resolve().parents[2]
+    sys.path[:0] = [str(root / "msgs" / "tests")]
+    from cdr_check import from_plain
+    from geometry_msgs.msg import Pose, PoseArray
+
+    agent, state = args["agent"], args["state"]
+    stamp_ns = 4_200_000_000
+    odom_pubs = {a: node.create_publisher(Odometry, f"/{a}/odom", qos(10)) for a in AGENTS}
+    animals_pub = node.create_publisher(PoseArray, "/world/animals", qos(10))
+    obs_pub = node.create_publisher(AgentObservation, f"/ref/{agent}/observation", qos(10))
+    got = {}
+    node.create_subscription(TwistStamped, f"/{agent}/cmd_vel", lambda m: got.setdefault("odometry", m), qos(10))
+    node.create_subscription(TwistStamped, f"/ref/{agent}/cmd_vel", lambda m: got.setdefault("observation", m), qos(10))
+    obs_msg = from_plain(AgentObservation, args["observation"])
+    ready()
+
+    def odometry(a, k):
+        (px, py), (vx, vy) = state["agents"][k]
+        # Any heading will do: the twist is in base_link, turned by it.
+        yaw = 0.4 + 1.1 * k
+        m = Odometry()
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        m.header.frame_id, m.child_frame_id = f"{a}/odom", f"{a}/base_link"
+        m.pose.pose.position.x, m.pose.pose.position.y = px, py
+        m.pose.pose.orientation.z, m.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        c, s_ = math.cos(yaw), math.sin(yaw)
+        m.twist.twist.linear.x, m.twist.twist.linear.y = c * vx + s_ * vy, -s_ * vx + c * vy
+        return m
+
+    animals = PoseArray()
+    animals.header.frame_id = "world"
+    for x, y in state["landmarks"]:
+        p = Pose()
+        p.position.x, p.position.y = x, y
+        animals.poses.append(p)
+
+    def publish_all():
+        for k, a in enumerate(AGENTS):
+            odom_pubs[a].publish(odometry(a, k))
+        animals_pub.publish(animals)
+        obs_pub.publish(obs_msg)
+        return False
+
+    end = time.time() + args["timeout"]
+    while time.time() < end and len(got) < 2:
+        publish_all()
+        spin_until(node, lambda: len(got) == 2, 0.2)
+    a, b = got.get("odometry"), got.get("observation")
+    rep.add("both policy nodes answered", a is not None and b is not None, sorted(got))
+    if a is not None and b is not None:
+        diff = max(abs(a.twist.linear.x - b.twist.linear.x), abs(a.twist.linear.y - b.twist.linear.y))
+        rep.add(
+            "the odometry-fed command equals the observation-fed one for the same state",
+            diff <= 1e-6 and math.hypot(b.twist.linear.x, b.twist.linear.y) > 0,
+            f"{(a.twist.linear.x, a.twist.linear.y)} vs {(b.twist.linear.x, b.twist.linear.y)}: {diff:.2e}",
+        )
+        rep.add(
+            "it is stamped with the newest odometry, in the agent's odom frame",
+            ns(a.header.stamp) == stamp_ns and a.header.frame_id == f"{agent}/odom",
+            (ns(a.header.stamp), a.header.frame_id),
+        )
+
+
 def main():
     check = sys.argv[1]
     args = json.loads(sys.argv[2]) if len(sys.argv) > 2 else {}
     checks = {"watch": watch, "params": params, "policy": policy, "world": world, "hostile": hostile, "hung": hung}
     checks.update({"conventions": conventions, "control": control, "health_error": health_error, "answers": answers})
+    checks["odometry_inputs"] = odometry_inputs
     checks[check](args)
 
 

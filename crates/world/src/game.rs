@@ -7,7 +7,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::games::{ranger_poacher_uav, simple};
-use crate::physics::{Control, World};
+use crate::physics::{Control, Vec2, World};
 use crate::policy::Policy;
 use crate::render::Scene;
 use crate::shaping::{ShapingTerms, ShapingWeights};
@@ -184,6 +184,35 @@ impl GameName {
         self.spec().obs_dims
     }
 
+    /// What `observer` perceives with the agents at `agents` (position and velocity, world
+    /// frame, in id order) and the landmarks (the animals; `simple`'s one landmark) at
+    /// `landmarks`: the game's own observation of that state, as another robot stack's
+    /// odometry and poses give it. `None` when a count does not match the game.
+    pub fn observation_at(
+        self,
+        agents: &[(Vec2, Vec2)],
+        landmarks: &[Vec2],
+        observer: AgentId,
+    ) -> Option<Observation> {
+        let mut game = self.build();
+        let world = game.world_mut();
+        if agents.len() != world.n_agents
+            || landmarks.len() != world.bodies.len() - world.n_agents
+            || observer.0 >= world.n_agents
+        {
+            return None;
+        }
+        let n = world.n_agents;
+        for (body, &(pos, vel)) in world.bodies.iter_mut().zip(agents) {
+            body.pos = pos;
+            body.vel = vel;
+        }
+        for (body, &pos) in world.bodies[n..].iter_mut().zip(landmarks) {
+            body.pos = pos;
+        }
+        Some(game.observation(observer))
+    }
+
     /// The agents' names in id order, as users type them and as the ROS 2 graph's
     /// namespaces: `agent_0` in `simple`; `poacher`, `ranger`, `uav`.
     pub fn agent_names(self) -> &'static [&'static str] {
@@ -346,6 +375,31 @@ pub trait Game: Send {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_observation_of_a_given_state_is_the_games_own() {
+        let mut env = crate::Env::new(GameName::RangerPoacherUav, 3, 50);
+        for _ in 0..7 {
+            env.step(&[Control::ZERO; 3]);
+        }
+        let world = env.game().world();
+        let agents: Vec<(Vec2, Vec2)> = world.bodies[..3].iter().map(|b| (b.pos, b.vel)).collect();
+        let landmarks: Vec<Vec2> = world.landmarks().iter().map(|b| b.pos).collect();
+        for i in 0..3 {
+            let given = GameName::RangerPoacherUav
+                .observation_at(&agents, &landmarks, crate::AgentId(i))
+                .unwrap();
+            assert_eq!(
+                given.to_vec(),
+                env.game().observation(crate::AgentId(i)).to_vec()
+            );
+        }
+        assert!(
+            GameName::Simple
+                .observation_at(&agents, &landmarks, crate::AgentId(0))
+                .is_none()
+        );
+    }
 
     #[test]
     fn names_round_trip_and_unknown_lists_known() {
