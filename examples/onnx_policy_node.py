@@ -26,23 +26,40 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from maddpg_msgs.msg import AgentObservation
 
 
-def network_input(obs, game, n):
-    """The network input of an observation message, in the model's `observation_layout`."""
-    x = np.zeros(n, dtype=np.float32)
+AGENTS = {"ranger_poacher_uav": 3, "simple": 1}
+ANIMALS = {"ranger_poacher_uav": 8, "simple": 1}
+
+
+def network_input(obs, game, agent_id, n):
+    """The network input of an observation message, in the model's `observation_layout`
+    (`GameObservation::encode` in crates/world): a ValueError for a message this agent's
+    model cannot take (another agent's, another game's, wrong counts, values not finite)."""
+    if obs.scenario != game or obs.agent_id != agent_id:
+        raise ValueError(f"an observation of {obs.scenario} agent {obs.agent_id}; this node drives {game} agent {agent_id}")
+    if len(obs.animals) != ANIMALS[game]:
+        raise ValueError(f"{len(obs.animals)} animals; {game} has {ANIMALS[game]}")
+    x = np.zeros(n, dtype=np.float64)
     p, v = obs.position, obs.velocity
     if game == "simple":
         landmark = obs.animals[0]
         x[:] = [v.x, v.y, landmark.x - p.x, landmark.y - p.y]
-        return x
-    x[:4] = [p.x, p.y, v.x, v.y]
-    for k, other in enumerate(obs.others):
-        if other.visible:
-            slot = 4 + 7 * k
-            x[slot:slot + 4] = [other.position.x - p.x, other.position.y - p.y, other.velocity.x, other.velocity.y]
-            x[slot + 4 + other.id] = 1.0
-    base = 4 + 7 * len(obs.others)
-    for k, a in enumerate(obs.animals):
-        x[base + 2 * k:base + 2 * k + 2] = [a.x - p.x, a.y - p.y]
+    else:
+        x[:4] = [p.x, p.y, v.x, v.y]
+        # The others' slots are in id order, skipping the observer, whatever the message's order.
+        slots = [j for j in range(AGENTS[game]) if j != agent_id]
+        if sorted(o.id for o in obs.others) != slots:
+            raise ValueError(f"others {[o.id for o in obs.others]}; expected each of {slots} once")
+        for other in obs.others:
+            if other.visible:
+                slot = 4 + 7 * slots.index(other.id)
+                x[slot:slot + 4] = [other.position.x - p.x, other.position.y - p.y, other.velocity.x, other.velocity.y]
+                x[slot + 4 + other.id] = 1.0
+        base = 4 + 7 * len(slots)
+        for k, a in enumerate(obs.animals):
+            x[base + 2 * k:base + 2 * k + 2] = [a.x - p.x, a.y - p.y]
+    x = x.astype(np.float32)
+    if not np.all(np.isfinite(x)):
+        raise ValueError("a value that is not finite as float32")
     return x
 
 
@@ -51,6 +68,8 @@ class OnnxPolicy(Node):
         session = ort.InferenceSession(model_path, providers=["CPUExecutionProvider"])
         meta = session.get_modelmeta().custom_metadata_map
         self.agent, self.game, self.n = meta["agent"], meta["game"], int(meta["obs_dim"])
+        self.agent_id = int(meta["agent_id"])
+        self.refused = 0
         super().__init__("policy", namespace=None)
         self.session = session
         # As our policy node: observations best effort (the lock-step simulator sends an
@@ -61,7 +80,15 @@ class OnnxPolicy(Node):
         self.get_logger().info(f"driving {self.agent} of {self.game} with {model_path}")
 
     def answer(self, obs):
-        x = network_input(obs, self.game, self.n)[None, :]
+        # A message that cannot be acted on is refused (told at the 1st, 2nd, 4th, ...),
+        # never the end of the node.
+        try:
+            x = network_input(obs, self.game, self.agent_id, self.n)[None, :]
+        except ValueError as e:
+            self.refused += 1
+            if self.refused & (self.refused - 1) == 0:
+                self.get_logger().warning(f"refused an observation: {e} ({self.refused} so far)")
+            return
         (velocity,) = self.session.run(["velocity"], {"obs": x})
         cmd = TwistStamped()
         cmd.header = obs.header

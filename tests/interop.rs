@@ -827,10 +827,18 @@ fn the_onnx_example_node_drives_the_uav_as_the_rust_policy_would() {
             .env("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4"),
     );
     uav.wait_for("driving uav", STARTUP);
+    // Paused until rclpy has matched the observations and the example's commands.
     let (sim_status, sim_log) = spawn(
         maddpg_cmd(66)
             .args(["node", "simulator", "--ros-args"])
-            .args(["-p", "mode:=lockstep", "-p", "episodes:=2"])
+            .args([
+                "-p",
+                "mode:=lockstep",
+                "-p",
+                "episodes:=2",
+                "-p",
+                "paused:=true",
+            ])
             .args(["-p", "command_timeout:=2.0", "-p", "visualization_every:=0"]),
     )
     .wait();

@@ -184,7 +184,8 @@ impl Heading {
     }
 }
 
-fn rotate(v: Vec2, angle: f64) -> Vec2 {
+/// `v` turned by `angle` radians.
+pub(crate) fn rotate(v: Vec2, angle: f64) -> Vec2 {
     let (s, c) = angle.sin_cos();
     Vec2::new(c * v.x - s * v.y, s * v.x + c * v.y)
 }

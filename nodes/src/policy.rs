@@ -46,12 +46,12 @@ maddpg_params::params! {
         /// What the observation is built from: observation (maddpg_msgs/AgentObservation on <agent>/observation, answered one by one) or odometry (the standard messages a stack already has: every agent's nav_msgs/Odometry and the animals' geometry_msgs/PoseArray, answered at `rate` with the newest own odometry's stamp)
         #[param(choices("observation", "odometry"), read_only)]
         inputs: String = "observation".into(),
-        /// With inputs odometry: each agent's nav_msgs/Odometry topic, in id order; empty: /<agent>/odom
+        /// With inputs odometry: each agent's nav_msgs/Odometry topic, in id order; empty: <agent>/odom beside this agent's topics (as the simulator publishes them)
         #[param(read_only)]
         odom_topics: Vec<String> = Vec::new(),
-        /// With inputs odometry: the animals' geometry_msgs/PoseArray topic (simple: its landmark)
+        /// With inputs odometry: the animals' geometry_msgs/PoseArray topic (simple: its landmark); empty: world/animals beside the agents' topics (as the simulator publishes it)
         #[param(read_only)]
-        animals_topic: String = "/world/animals".into(),
+        animals_topic: String = String::new(),
         /// With inputs odometry: answers per second
         #[param(range(0.1, 1000.0))]
         rate: f64 = 10.0,
@@ -163,6 +163,23 @@ fn weights_fit(w: &PolicyWeights, agent: usize, obs_dim: usize) -> Result<(), St
     Ok(())
 }
 
+/// The `cmd_vel` velocity of `policy`'s action for the network `input`: `u` times the
+/// agent's `command_speed`, m/s in the world frame.
+fn velocity_for(
+    policy: &mut Policy,
+    input: &[f32],
+    explore: bool,
+    rng: &mut ChaCha8Rng,
+    command_speed: f64,
+) -> Result<Vector3, String> {
+    let u = policy
+        .act(input, explore, rng)
+        .map_err(|e| e.to_string())?
+        .control();
+    let v = Control(Vec2::new(f64::from(u[0]), f64::from(u[1]))).to_velocity(command_speed);
+    Ok(Vector3::planar(v.x, v.y))
+}
+
 /// The `cmd_vel` answering the observation with `header`: velocity `linear` in the
 /// observation's frame (the simulator's world frame), with its stamp.
 fn command(header: &Header, linear: Vector3) -> TwistStamped {
@@ -193,6 +210,18 @@ struct Setup {
 fn setup(p: &PolicyParams, namespace: &str) -> Result<Setup, NodeError> {
     let game = p.scenario;
     let (agent, name) = agent_of(&p.agent, namespace, game)?;
+    let agents = game.agent_names();
+    if p.inputs == "odometry" && !p.odom_topics.is_empty() && p.odom_topics.len() != agents.len() {
+        return Err(bad(
+            "odom_topics",
+            format!(
+                "{} topics for the {} agents of {game} ({}); give one per agent in that order, or none for <agent>/odom",
+                p.odom_topics.len(),
+                agents.len(),
+                agents.join(", ")
+            ),
+        ));
+    }
     let command_speed = game.build().world().command_speed(agent);
     let obs_dim = game.obs_dims()[agent];
     let noise = p.tanh_noise_std as f32;
@@ -258,28 +287,40 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
     } else {
         format!("{ns}/")
     };
-    let mut observations: Subscription<AgentObservation> =
-        node.subscription(&format!("{base}observation"), qos::best_effort(10))?;
     let mut waiter = Waiter::new()?;
-    let mut standard = if p.inputs == "odometry" {
-        Some(StandardInputs::open(
-            &node,
-            game,
-            agent,
-            &p.odom_topics,
-            &p.animals_topic,
-            &waiter,
-            2,
-        )?)
+    let (mut observations, mut standard) = if p.inputs == "odometry" {
+        // The simulator's namespace: where every agent's topics and world/animals are.
+        let namespace = &node.startup().identity.namespace;
+        let home = if in_own_namespace {
+            namespace.rsplit_once('/').map_or("", |(parent, _)| parent)
+        } else {
+            namespace.trim_end_matches('/')
+        };
+        let topics: Vec<String> = if p.odom_topics.is_empty() {
+            game.agent_names()
+                .iter()
+                .map(|a| format!("{home}/{a}/odom"))
+                .collect()
+        } else {
+            p.odom_topics.clone()
+        };
+        let animals = match p.animals_topic.as_str() {
+            "" => format!("{home}/world/animals"),
+            t => t.to_string(),
+        };
+        let inputs = StandardInputs::open(&node, game, agent, &topics, &animals, &waiter, 2)?;
+        (None, Some(inputs))
     } else {
-        None
+        let mut sub: Subscription<AgentObservation> =
+            node.subscription(&format!("{base}observation"), qos::best_effort(10))?;
+        waiter.register(&mut sub, 0)?;
+        (Some(sub), None)
     };
     // One trainer serves every stream: its weights are at the root, whatever the namespace.
     let mut weights: Subscription<PolicyWeights> =
         node.subscription(&format!("/{ns}/policy_weights"), qos::latched())?;
     let cmd_topic = node.resolve(&format!("{base}cmd_vel"));
     let mut cmd_vel: Writer<TwistStamped> = node.writer(&cmd_topic, qos::reliable(10))?;
-    waiter.register(&mut observations, 0)?;
     waiter.register(&mut weights, 1)?;
     let mut rng = ChaCha8Rng::seed_from_u64(p.seed.wrapping_add(agent as u64));
     let mut stats = PolicyStats::default();
@@ -296,13 +337,19 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
     let mut explore = p.explore;
     let mut period = Duration::from_secs_f64(1.0 / p.rate);
     let mut next_answer = std::time::Instant::now();
+    // The own odometry stamp last answered (inputs odometry).
+    let mut answered_stamp = None;
     let mut params_seen = node.params_generation();
     let mut diagnostics = Diagnostics::new(&node)?;
     let mut refusals = Since::default();
     while !stop.load(Ordering::Relaxed) {
         if diagnostics.due() {
             let (refused, _) = refusals.grew(stats.rejected, std::time::Instant::now());
-            let health = policy_health(&stats, version, policy.is_some(), refused, &source);
+            let waiting = standard.as_ref().and_then(StandardInputs::missing);
+            let mut health = policy_health(&stats, version, policy.is_some(), refused, &source);
+            if let Some(what) = waiting {
+                health.error(format!("no observation: {what}"));
+            }
             diagnostics.send(node.now(), &health, &format!("driving {name}"));
         }
         while let Ok(Some((w, _))) = weights.take() {
@@ -338,6 +385,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
             let now = node.params().read::<PolicyParams>()?;
             explore = now.explore;
             period = Duration::from_secs_f64(1.0 / now.rate);
+            next_answer = next_answer.min(std::time::Instant::now() + period);
         }
         if let Some(inputs) = standard.as_mut() {
             inputs.take();
@@ -350,26 +398,31 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
             let (Some(p), Some((header, obs))) = (policy.as_mut(), inputs.observation()) else {
                 continue;
             };
-            if let Err(e) = fill_input(&obs.to_vec(), &mut input) {
-                let what = format!("refused the odometry and poses for {name}: {e}");
-                node.warn_refusal(&mut stats.rejected, &what);
+            // Only a newer own odometry is answered: a stack whose odometry stopped gets no
+            // command (its own timeout stops the robot) rather than one of a frozen state.
+            if answered_stamp == Some(header.stamp) {
                 continue;
             }
-            let u = match p.act(&input, explore, &mut rng) {
-                Ok(a) => a.control(),
+            answered_stamp = Some(header.stamp);
+            let linear = fill_input(&obs.to_vec(), &mut input)
+                .and_then(|()| velocity_for(p, &input, explore, &mut rng, command_speed));
+            match linear {
+                // Stamped with the newest own odometry, in its frame (the agent's odom,
+                // which the simulator takes as the world frame).
+                Ok(linear) => {
+                    node.write(&mut cmd_vel, command(&header, linear))?;
+                    stats.commands += 1;
+                }
                 Err(e) => {
                     let what = format!("refused the odometry and poses for {name}: {e}");
                     node.warn_refusal(&mut stats.rejected, &what);
-                    continue;
                 }
-            };
-            let v = Control(Vec2::new(f64::from(u[0]), f64::from(u[1]))).to_velocity(command_speed);
-            // Stamped with the newest own odometry, in its frame (the agent's odom, which
-            // the simulator takes as the world frame).
-            node.write(&mut cmd_vel, command(&header, Vector3::planar(v.x, v.y)))?;
-            stats.commands += 1;
+            }
             continue;
         }
+        let Some(observations) = observations.as_mut() else {
+            continue;
+        };
         let mut answered = false;
         while let Ok(Some((obs, _))) = observations.take() {
             let Some(p) = policy.as_mut() else { continue };
@@ -393,15 +446,13 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
                 answered = true;
                 continue;
             }
-            let u = match p.act(&input, explore, &mut rng) {
-                Ok(a) => a.control(),
+            let linear = match velocity_for(p, &input, explore, &mut rng, command_speed) {
+                Ok(v) => v,
                 Err(e) => {
-                    refuse(&mut stats, e.to_string());
+                    refuse(&mut stats, e);
                     continue;
                 }
             };
-            let v = Control(Vec2::new(f64::from(u[0]), f64::from(u[1]))).to_velocity(command_speed);
-            let linear = Vector3::planar(v.x, v.y);
             node.write(&mut cmd_vel, command(&obs.header, linear))?;
             last_command = Some((obs.header, linear));
             stats.commands += 1;
@@ -467,6 +518,28 @@ mod tests {
             stream_id: "/simulator".into(),
         };
         AgentObservation::from_observation(&env.game().observation(AgentId(2)), &meta)
+    }
+
+    #[test]
+    fn odometry_inputs_need_one_topic_per_agent_before_any_dds() {
+        let mut t = params();
+        let at_start = |t: &mut ParamTable, name: &str, value: serde_json::Value| {
+            t.apply_json(name, &value, "command line").unwrap();
+        };
+        at_start(&mut t, "inputs", serde_json::json!("odometry"));
+        at_start(
+            &mut t,
+            "odom_topics",
+            serde_json::json!(["/a/odom", "/b/odom"]),
+        );
+        let p = t.read::<PolicyParams>().unwrap();
+        let e = setup(&p, "/uav").err().expect("refused").to_string();
+        assert!(
+            e.contains("odom_topics") && e.contains("2 topics for the 3 agents"),
+            "{e}"
+        );
+        at_start(&mut t, "odom_topics", serde_json::json!([]));
+        assert!(setup(&t.read::<PolicyParams>().unwrap(), "/uav").is_ok());
     }
 
     #[test]

@@ -17,12 +17,11 @@ use crate::dds::{NodeError, RosNode, Waiter, qos};
 /// the child frame (`base_link`), turned by the pose's heading.
 pub fn world_state(odom: &Odometry) -> (Vec2, Vec2) {
     let p = &odom.pose.pose.position;
-    let yaw = odom.pose.pose.orientation.yaw();
     let v = &odom.twist.twist.linear;
-    let (s, c) = yaw.sin_cos();
+    let yaw = odom.pose.pose.orientation.yaw();
     (
         Vec2::new(p.x, p.y),
-        Vec2::new(c * v.x - s * v.y, s * v.x + c * v.y),
+        crate::frames::rotate(Vec2::new(v.x, v.y), yaw),
     )
 }
 
@@ -53,37 +52,24 @@ pub struct StandardInputs {
     animals: Subscription<PoseArray>,
     latest: Vec<Option<Odometry>>,
     latest_animals: Option<PoseArray>,
+    topics: Vec<String>,
+    animals_topic: String,
+    /// The game's landmarks (animals): what the poses must count.
+    landmarks: usize,
 }
 
 impl StandardInputs {
-    /// Subscribes to `odom_topics` (one per agent of `game`, in id order; empty: each
-    /// agent's `/<agent>/odom`) and `animals_topic`, waking `waiter` from `token` on.
+    /// Subscribes to `topics` (every agent's odometry, in id order; the policy node's
+    /// `setup` checked their count) and `animals_topic`, waking `waiter` from `token` on.
     pub fn open(
         node: &RosNode,
         game: GameName,
         agent: usize,
-        odom_topics: &[String],
+        topics: &[String],
         animals_topic: &str,
         waiter: &Waiter,
         token: usize,
     ) -> Result<Self, NodeError> {
-        let names = game.agent_names();
-        let topics: Vec<String> = if odom_topics.is_empty() {
-            names.iter().map(|a| format!("/{a}/odom")).collect()
-        } else {
-            odom_topics.to_vec()
-        };
-        if topics.len() != names.len() {
-            return Err(NodeError::Param {
-                name: "odom_topics".into(),
-                message: format!(
-                    "{} topics for the {} agents of {game} ({}); give one per agent in that order, or none for /<agent>/odom",
-                    topics.len(),
-                    names.len(),
-                    names.join(", ")
-                ),
-            });
-        }
         let mut odometry = Vec::with_capacity(topics.len());
         for (k, t) in topics.iter().enumerate() {
             let mut sub = node.subscription(t, qos::best_effort(10))?;
@@ -92,6 +78,7 @@ impl StandardInputs {
         }
         let mut animals = node.subscription(animals_topic, qos::best_effort(10))?;
         waiter.register(&mut animals, token + topics.len())?;
+        let world = game.build();
         Ok(Self {
             game,
             agent,
@@ -99,23 +86,48 @@ impl StandardInputs {
             odometry,
             animals,
             latest_animals: None,
+            topics: topics.to_vec(),
+            animals_topic: animals_topic.to_string(),
+            landmarks: world.world().landmarks().len(),
         })
     }
 
-    /// Takes every waiting message, keeping the newest of each topic; whether the agent's
-    /// own odometry moved on.
-    pub fn take(&mut self) -> bool {
-        let mut own = false;
+    /// What keeps the node from an observation, if anything: topics not heard yet, or
+    /// poses that do not count the game's animals.
+    pub fn missing(&self) -> Option<String> {
+        let mut not_heard: Vec<&str> = self
+            .topics
+            .iter()
+            .zip(&self.latest)
+            .filter(|(_, m)| m.is_none())
+            .map(|(t, _)| t.as_str())
+            .collect();
+        match &self.latest_animals {
+            None => not_heard.push(&self.animals_topic),
+            Some(a) if a.poses.len() != self.landmarks => {
+                return Some(format!(
+                    "{} poses on {}; {} has {} animals",
+                    a.poses.len(),
+                    self.animals_topic,
+                    self.game,
+                    self.landmarks
+                ));
+            }
+            Some(_) => {}
+        }
+        (!not_heard.is_empty()).then(|| format!("nothing yet on {}", not_heard.join(", ")))
+    }
+
+    /// Takes every waiting message, keeping the newest of each topic.
+    pub fn take(&mut self) {
         for (k, sub) in self.odometry.iter().enumerate() {
             while let Ok(Some((m, _))) = sub.take() {
-                own |= k == self.agent;
                 self.latest[k] = Some(m);
             }
         }
         while let Ok(Some((m, _))) = self.animals.take() {
             self.latest_animals = Some(m);
         }
-        own
     }
 
     /// The observation now, once every agent's odometry and the animals have come.

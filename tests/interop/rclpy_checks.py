@@ -1080,16 +1080,29 @@ def answers(args, rep, node):
     node.create_subscription(TwistStamped, f"/{agent}/cmd_vel", lambda m: cmds.setdefault(ns(m.header.stamp), m), qos(1000))
     node.create_subscription(SimulatorStatus, "/maddpg/simulator_status", lambda m: status.append(m.state), qos(100))
     ready()
+    # The simulator starts paused: a volatile writer's samples reach only readers matched
+    # by then, so it goes on once the agent's observation and command publishers are seen
+    # here (and a second more for the match).
+    seen = lambda: node.count_publishers(f"/{agent}/observation") > 0 and node.count_publishers(f"/{agent}/cmd_vel") > 0
+    rep.add(f"the {agent} observation and command publishers are seen", spin_until(node, seen, args["timeout"]))
+    spin_until(node, lambda: False, 1.0)
+    pause = node.create_client(SetBool, "/simulator/pause")
+    went = wait_for_service(node, pause, 60) and call(node, pause, SetBool.Request(data=False), timeout=30.0, attempts=1)
+    rep.add("the simulator let go", bool(went) and went.success, went and went.message)
     spin_until(node, lambda: "finished" in status, args["timeout"])
     spin_until(node, lambda: False, 1.0)
     rep.add("the simulator finished", "finished" in status, status[-3:])
+    # Observations sent before rclpy's reader was matched are not ours to see (as in the
+    # watch check); from the first one seen, every command answers one.
+    first = min(obs, default=0)
+    later = {t: c for t, c in cmds.items() if t >= first}
     pairs = [
         {"observation": to_plain(obs[t]), "command": [c.twist.linear.x, c.twist.linear.y], "frame": c.header.frame_id}
-        for t, c in sorted(cmds.items())
+        for t, c in sorted(later.items())
         if t in obs
     ]
     Path(args["out"]).write_text(json.dumps(pairs))
-    rep.add(f"every {agent} command answers an observation seen", pairs and len(pairs) == len(cmds), f"{len(pairs)} pairs of {len(cmds)} commands, {len(obs)} observations")
+    rep.add(f"every {agent} command from the first observation seen answers one", pairs and len(pairs) == len(later), f"{len(pairs)} pairs of {len(later)} commands ({len(cmds)} in all), {len(obs)} observations")
 
 
 # ---------------------------------------------------------------------------------------
@@ -1120,7 +1133,9 @@ def odometry_inputs(args, rep, node):
         # Any heading will do: the twist is in base_link, turned by it.
         yaw = 0.4 + 1.1 * k
         m = Odometry()
-        m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        # The others' odometry is older: the answer carries the agent's own stamp.
+        t = stamp_ns if a == agent else stamp_ns - (k + 1) * STEP_NS
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(t, 1_000_000_000)
         m.header.frame_id, m.child_frame_id = f"{a}/odom", f"{a}/base_link"
         m.pose.pose.position.x, m.pose.pose.position.y = px, py
         m.pose.pose.orientation.z, m.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)

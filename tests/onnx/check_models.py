@@ -1,12 +1,14 @@
 """Checks a run folder's ONNX actors (run by tests/onnx.rs) with tools we did not write.
 
-usage: python check_models.py RUN MADDPG_BINARY
+usage: python check_models.py RUN MADDPG_BINARY EXPECTED
 
-For every policy/<agent>.onnx of RUN: onnx.checker (full check) accepts it; its metadata
-names the game, agent, layout, head and units; onnxruntime runs it on seeded random
+EXPECTED is JSON: {"agents": [...], "head": "gumbel" or "tanh", "speeds": {agent: m/s}},
+what the run was trained with and the world's command speeds. RUN/policy holds exactly
+a model per agent; for each, onnx.checker (full check) accepts it; its metadata names
+the game, agent, layout, the trained head and units; onnxruntime runs it on seeded random
 observations with batches of 1, 8 and 1024 (the batch dimension is dynamic), and its
 `control` equals `maddpg act`'s for the same observation within 1e-5, and `velocity` is
-`control` times the metadata's command speed. Prints one JSON line:
+`control` times the world's command speed. Prints one JSON line:
 {"results": [[name, ok, detail]...], "timings": {...}}; exits 1 if a result failed.
 Runs no DDS.
 """
@@ -21,7 +23,7 @@ import numpy as np
 import onnx
 import onnxruntime as ort
 
-run, binary = Path(sys.argv[1]), sys.argv[2]
+run, binary, expected = Path(sys.argv[1]), sys.argv[2], json.loads(sys.argv[3])
 results = []
 timings = {}
 
@@ -31,7 +33,7 @@ def add(name, ok, detail=""):
 
 
 models = sorted((run / "policy").glob("*.onnx"))
-add("policy/ holds a model per agent", len(models) > 0, [m.name for m in models])
+add("policy/ holds exactly a model per agent", sorted(m.stem for m in models) == sorted(expected["agents"]), [m.name for m in models])
 for path in models:
     agent = path.stem
     model = onnx.load(path)
@@ -43,6 +45,7 @@ for path in models:
     meta = {p.key: p.value for p in model.metadata_props}
     want = ["game", "agent", "agent_id", "obs_dim", "observation_layout", "actor_head", "command_speed", "units"]
     add(f"{agent}: metadata says {', '.join(want)}", all(meta.get(k) for k in want) and meta["agent"] == agent, meta)
+    add(f"{agent}: the trained head ({expected['head']})", meta.get("actor_head") == expected["head"], meta.get("actor_head"))
     opset = [o.version for o in model.opset_import if o.domain in ("", "ai.onnx")]
     add(f"{agent}: a fixed opset (17)", opset == [17], opset)
     dims = [d.dim_param or d.dim_value for d in model.graph.input[0].type.tensor_type.shape.dim]
@@ -51,7 +54,7 @@ for path in models:
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     rng = np.random.default_rng(12345)
     worst, worst_velocity = 0.0, 0.0
-    speed = float(meta.get("command_speed", "nan"))
+    speed = expected["speeds"][agent]
     for batch in (1, 8, 1024):
         obs = rng.normal(size=(batch, n)).astype(np.float32)
         control, velocity = session.run(["control", "velocity"], {"obs": obs})
@@ -66,7 +69,7 @@ for path in models:
                 u = np.array(json.loads(out.stdout)["control"], dtype=np.float64)
                 worst = max(worst, float(np.max(np.abs(u - control[k]))))
     add(f"{agent}: onnxruntime's control equals maddpg act's within 1e-5", worst <= 1e-5, f"largest difference {worst:.3g}")
-    add(f"{agent}: velocity is control times the command speed", worst_velocity <= 1e-6, f"largest difference {worst_velocity:.3g}")
+    add(f"{agent}: velocity is control times the world's command speed ({speed:.4g} m/s)", worst_velocity <= 1e-6, f"largest difference {worst_velocity:.3g}")
     # One inference per batch size, timed over repeats (not asserted: a figure for the note).
     for batch in (1, 1024):
         obs = rng.normal(size=(batch, n)).astype(np.float32)

@@ -49,7 +49,7 @@ pub static SPEC: GameSpec = GameSpec {
     agent_names: AGENT_NAMES,
     original_names: AGENT_NAMES,
     obs_dims: &[OBS_DIM; N_AGENTS],
-    obs_layout: "own position x, y (m); own velocity x, y (m/s); for each other agent in id order (skipping self): its position relative to own x, y, its velocity x, y and a one-hot id (poacher, ranger, uav), or 7 zeros when not seen; each animal's position relative to own x, y (4 animals); world frame",
+    obs_layout: "own position x, y (m); own velocity x, y (m/s); for each other agent in id order (skipping self): its position relative to own x, y, its velocity x, y and a one-hot id (poacher, ranger, uav), or 7 zeros when not seen; each animal's position relative to own x, y (8 animals); world frame",
     // The poacher.
     num_adversaries: 1,
     // The UAV gets the ranger's reward (`CATCH_REWARD`, `CAPTURE_REWARD`).
@@ -389,5 +389,16 @@ impl Game for RangerPoacherUav {
             discs,
             status: None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stated_layout_counts_the_animals_and_values_there_are() {
+        assert!(SPEC.obs_layout.contains(&format!("({N_ANIMALS} animals)")));
+        assert_eq!(OBS_DIM, 4 + 7 * (N_AGENTS - 1) + 2 * N_ANIMALS);
     }
 }
