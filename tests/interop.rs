@@ -190,19 +190,7 @@ fn start_short_training(domain: u16, params: &Path, dir: &Path) -> Watched {
 /// A small trained run folder to deploy (trained in process: a second or two).
 fn small_run(dir: &Path) -> PathBuf {
     let run = dir.join("weights");
-    train(
-        &run,
-        &[
-            "--episodes",
-            "20",
-            "--max-episode-len",
-            "10",
-            "--batch-size",
-            "16",
-            "--save-rate",
-            "10",
-        ],
-    );
+    train(&run, common::SMALL_RUN);
     run
 }
 

@@ -8,7 +8,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{maddpg, scratch, text, train};
+use common::{SMALL_RUN, maddpg, scratch, text, train};
 use serde_json::json;
 
 fn venv_python() -> PathBuf {
@@ -83,24 +83,9 @@ fn every_runs_onnx_models_agree_with_maddpg_act_under_onnxruntime() {
     ] {
         let run = dir.join(format!("{}-{head}", game.as_str()));
         let head_param = format!("actor_head={head}");
-        train(
-            &run,
-            &[
-                "--scenario",
-                game.as_str(),
-                "--episodes",
-                "20",
-                "--max-episode-len",
-                "10",
-                "--batch-size",
-                "16",
-                "--save-rate",
-                "10",
-                "-p",
-                &head_param,
-                "--quiet",
-            ],
-        );
+        let mut args = SMALL_RUN.to_vec();
+        args.extend(["--scenario", game.as_str(), "-p", &head_param, "--quiet"]);
+        train(&run, &args);
         let timings = check_models(&run, game, head);
         println!("{game} {head}: {timings}");
     }
@@ -110,20 +95,7 @@ fn every_runs_onnx_models_agree_with_maddpg_act_under_onnxruntime() {
 fn export_writes_the_models_training_wrote() {
     let dir = scratch("onnx-export");
     let run = dir.join("run");
-    train(
-        &run,
-        &[
-            "--episodes",
-            "20",
-            "--max-episode-len",
-            "10",
-            "--batch-size",
-            "16",
-            "--save-rate",
-            "10",
-            "--quiet",
-        ],
-    );
+    train(&run, &[SMALL_RUN, &["--quiet"]].concat());
     let out = dir.join("exported");
     let o = maddpg(&["export", path(&run), "--out", path(&out)]);
     assert!(o.status.success(), "{}", text(&o));

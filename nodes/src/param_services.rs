@@ -172,10 +172,15 @@ fn service_qos() -> QosProfile {
     crate::dds::qos::reliable(10)
 }
 
-fn server<Req, Resp>(
+/// The package of the parameter services' types.
+const RCL: &str = "rcl_interfaces";
+
+/// A server of `package`'s service type `type_name` as `<fqn>/<service>`, with rmw's QoS.
+pub(crate) fn server<Req, Resp>(
     node: &mut Node,
     fqn: &str,
     service: &str,
+    package: &str,
     type_name: &str,
 ) -> Result<Server<Req, Resp>, NodeError>
 where
@@ -187,7 +192,7 @@ where
     node.create_server(
         ServiceMapping::Enhanced,
         &name,
-        &ServiceTypeName::new("rcl_interfaces", type_name),
+        &ServiceTypeName::new(package, type_name),
         service_qos(),
         service_qos(),
     )
@@ -271,17 +276,18 @@ impl ParamServices {
         events: Arc<ParamEvents>,
     ) -> Result<Self, NodeError> {
         Ok(Self {
-            list: server(node, fqn, "list_parameters", "ListParameters")?,
-            get: server(node, fqn, "get_parameters", "GetParameters")?,
-            get_types: server(node, fqn, "get_parameter_types", "GetParameterTypes")?,
-            set: server(node, fqn, "set_parameters", "SetParameters")?,
+            list: server(node, fqn, "list_parameters", RCL, "ListParameters")?,
+            get: server(node, fqn, "get_parameters", RCL, "GetParameters")?,
+            get_types: server(node, fqn, "get_parameter_types", RCL, "GetParameterTypes")?,
+            set: server(node, fqn, "set_parameters", RCL, "SetParameters")?,
             set_atomically: server(
                 node,
                 fqn,
                 "set_parameters_atomically",
+                RCL,
                 "SetParametersAtomically",
             )?,
-            describe: server(node, fqn, "describe_parameters", "DescribeParameters")?,
+            describe: server(node, fqn, "describe_parameters", RCL, "DescribeParameters")?,
             events,
             table,
             fqn: fqn.to_string(),

@@ -8,7 +8,7 @@
 
 use maddpg_msgs::std_srvs::{SetBoolRequest, SetBoolResponse, TriggerRequest, TriggerResponse};
 use maddpg_msgs::{RosMessage, StepRequest, StepResponse};
-use ros2_client::{Name, RmwRequestId, Server, ServiceMapping, ServiceTypeName};
+use ros2_client::{RmwRequestId, Server};
 use serde::{Deserialize, Serialize};
 
 use crate::dds::{NodeError, RosNode};
@@ -108,20 +108,7 @@ where
     Req: ros2_client::Message + Clone + 'static,
     Resp: ros2_client::Message + 'static,
 {
-    let fqn = node.fqn();
-    let name = Name::new(&fqn, service)
-        .map_err(|e| NodeError::dds(&format!("naming {fqn}/{service}"), format!("{e:?}")))?;
-    // rmw's service QoS: reliable, volatile, the last 10.
-    let qos = crate::dds::qos::reliable(10);
-    node.node()
-        .create_server(
-            ServiceMapping::Enhanced,
-            &name,
-            &ServiceTypeName::new(package, type_name),
-            qos.clone(),
-            qos,
-        )
-        .map_err(|e| NodeError::dds(&format!("serving {fqn}/{service}"), e))
+    crate::param_services::server(&mut node.node(), &node.fqn(), service, package, type_name)
 }
 
 impl SimControl {

@@ -12,6 +12,20 @@ pub fn maddpg(args: &[&str]) -> Output {
         .expect("the maddpg binary runs")
 }
 
+/// The arguments of a small in-process training run (a second or two): 20 episodes of
+/// 10 steps with updates, for tests that need a trained run folder.
+#[allow(dead_code)] // not every test file trains
+pub const SMALL_RUN: &[&str] = &[
+    "--episodes",
+    "20",
+    "--max-episode-len",
+    "10",
+    "--batch-size",
+    "16",
+    "--save-rate",
+    "10",
+];
+
 /// Runs `maddpg train --out <out>` with `args`, which must succeed; its output.
 #[allow(dead_code)] // not every test file trains
 pub fn train(out: &Path, args: &[&str]) -> Output {

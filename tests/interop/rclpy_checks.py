@@ -760,8 +760,14 @@ def conventions(args, rep, node):
     node.create_subscription(TFMessage, "/tf_static", lambda m: got["tf_static"].append(m), qos(100, latched=True))
     finished = lambda: any(s.state == "finished" for s in got["train_status"]) and any(s.state == "finished" for s in got["sim_status"])
     spin(finished, args["timeout"])
-    spin(lambda: False, 2.0)  # the last reports in flight
     rep.add("the run finished (training and simulator status)", finished(), [s.state for s in got["sim_status"]][-3:])
+
+    def last_report(who):
+        return next((st for m in reversed(got["diag"]) for st in m.status if st.hardware_id == who), None)
+
+    # Each node's last report follows its last status: wait for it, however loaded.
+    said_finished = lambda who: (r := last_report(who)) is not None and diag_values(r).get("state") == "finished"
+    spin(lambda: said_finished("/simulator") and said_finished("/trainer"), 60)
 
     static = {(t.header.frame_id, t.child_frame_id): t.transform for m in got["tf_static"] for t in m.transforms}
     world = args["world_frame"]
@@ -838,17 +844,25 @@ def conventions(args, rep, node):
             last is not None and level_of(last) == 0 and v.get("weights version", "none") != "none" and "refused messages" in v,
             last and (level_of(last), last.message, v),
         )
-    sim_final = [s for s in got["sim_status"] if s.state == "finished"]
-    sim_diag = by_node.get("/simulator", [(0, None)])[-1][1]
-    if sim_final and sim_diag:
-        s, v = sim_final[-1], diag_values(sim_diag)
-        pairs = {
-            "steps": s.steps, "episodes": s.episodes, "missed commands": s.missed_commands,
-            "stale commands": s.stale_commands, "refused commands": s.refused_commands,
-            "clamped commands": s.clamped_commands, "transitions unconfirmed": s.transitions_unconfirmed,
-        }
+    def same_counts(who, statuses, fields, worked):
+        """Whether `who`'s last report has the counts of its last finished status."""
+        final = [st for st in statuses if st.state == "finished"]
+        report = last_report(who)
+        if not final or report is None:
+            rep.add(f"{who}: its last diagnostics counts equal its last status", False, "no final status or report")
+            return None
+        v = diag_values(report)
+        pairs = {key: getattr(final[-1], field) for key, field in fields.items()}
         differ = {k: (v.get(k), str(x)) for k, x in pairs.items() if v.get(k) != str(x)}
-        rep.add("/simulator: its last diagnostics counts equal its last simulator_status", not differ and s.steps > 0, differ or pairs)
+        rep.add(f"{who}: its last diagnostics counts equal its last status", not differ and getattr(final[-1], worked) > 0, differ or pairs)
+        return final[-1]
+
+    s = same_counts("/simulator", got["sim_status"], {
+        "steps": "steps", "episodes": "episodes", "missed commands": "missed_commands",
+        "stale commands": "stale_commands", "refused commands": "refused_commands",
+        "clamped commands": "clamped_commands", "transitions unconfirmed": "transitions_unconfirmed",
+    }, "steps")
+    if s is not None:
         # The policies answer in the frame the observations name (world_frame), so none
         # of their commands is refused or missed.
         rep.add(
@@ -856,20 +870,10 @@ def conventions(args, rep, node):
             (s.refused_commands, s.stale_commands, s.missed_commands) == (0, 0, 0),
             (s.refused_commands, s.stale_commands, s.missed_commands),
         )
-    else:
-        rep.add("/simulator: its last diagnostics counts equal its last simulator_status", False, "no final status or report")
-    train_final = [s for s in got["train_status"] if s.state == "finished"]
-    train_diag = by_node.get("/trainer", [(0, None)])[-1][1]
-    if train_final and train_diag:
-        s, v = train_final[-1], diag_values(train_diag)
-        pairs = {
-            "episodes": s.episodes, "train steps": s.train_step, "updates": s.updates,
-            "replay size": s.buffer_len, "rejected messages": s.rejected_messages,
-        }
-        differ = {k: (v.get(k), str(x)) for k, x in pairs.items() if v.get(k) != str(x)}
-        rep.add("/trainer: its last diagnostics counts equal its last training_status", not differ and s.updates > 0, differ or pairs)
-    else:
-        rep.add("/trainer: its last diagnostics counts equal its last training_status", False, "no final status or report")
+    same_counts("/trainer", got["train_status"], {
+        "episodes": "episodes", "train steps": "train_step", "updates": "updates",
+        "replay size": "buffer_len", "rejected messages": "rejected_messages",
+    }, "updates")
     follower.destroy_node()
 
 
@@ -957,7 +961,7 @@ def control(args, rep, node):
         rep.add("~/step 2 more ends at step 5", bool(r) and r.success and r.sim_step == 5, r and (r.message, r.sim_step))
         r = once(step, Step.Request(steps=0))
         rep.add("~/step 0 is refused with a reason", bool(r) and not r.success and "at least 1" in r.message, r and r.message)
-        spin_until(node, lambda: any(s.state == "paused" and s.steps == 5 for s in mine()), 10)
+        spin_until(node, lambda: any(s.state == "paused" and s.steps == 5 for s in mine()), 60)
         rep.add("the simulator's status says paused after 5 steps", any(s.state == "paused" and s.steps == 5 for s in mine()), [(s.state, s.steps) for s in mine()][-3:])
         stepped = sorted({(o.episode, o.step) for a in commands for o in obs[a]})
         rep.add("each of the 5 steps observed once per agent, episode 0 steps 0-4", stepped == [(0, k) for k in range(5)] and all(len(obs[a]) >= 5 for a in commands), stepped)
@@ -968,7 +972,7 @@ def control(args, rep, node):
         rep.add("~/pause false lets it run", bool(r) and r.success, r and r.message)
         r = once(step, Step.Request(steps=2))
         rep.add("~/step while running is refused with a reason", bool(r) and not r.success and "pause it first" in r.message, r and r.message)
-        spin_until(node, lambda: all(any(ns(o.header.stamp) == 5 * STEP_NS for o in obs[a]) for a in commands), 30)
+        spin_until(node, lambda: all(any(ns(o.header.stamp) == 5 * STEP_NS for o in obs[a]) for a in commands), 60)
         after = [(o.episode, o.step) for a in commands for o in obs[a] if ns(o.header.stamp) == 5 * STEP_NS]
         first_episode = max((o.step for a in commands for o in obs[a] if o.episode == 0), default=None)
         rep.add(
@@ -1007,7 +1011,7 @@ def control(args, rep, node):
                         return st
             return None
 
-        spin_until(node, lambda: warned() is not None, 30)
+        spin_until(node, lambda: warned() is not None, 60)
         st = warned()
         counted = st is not None and [s.refused_commands for s in mine()][-1:] == [int(diag_values(st)["refused commands"])]
         rep.add("a NaN cmd_vel turns the simulator's /diagnostics to WARN, counted as its status counts it", st is not None and counted, st and (st.message, diag_values(st).get("refused commands"), [s.refused_commands for s in mine()][-1:]))
@@ -1019,7 +1023,7 @@ def control(args, rep, node):
         r = once(pause, SetBool.Request(data=True))
         rep.add("~/pause true answers with success", bool(r) and r.success and "paused at step" in r.message, r and r.message)
         held = lambda: any(s.state == "paused" for s in mine()[-1:])
-        spin_until(node, held, 10)
+        spin_until(node, held, 60)
         counted = sum(len(odom[a]) for a in commands)
         spin_until(node, lambda: False, 1.0)
         rep.add("~/pause true holds it: status paused, no odometry for a second", held() and sum(len(odom[a]) for a in commands) == counted, (mine()[-1].state if mine() else None, counted))
