@@ -1,21 +1,14 @@
 //! `maddpg node` and `maddpg launch`: the ROS 2 graph. The nodes and the launcher are in
-//! the `maddpg-nodes` crate; this file only reads the command line.
+//! the `maddpg_nodes` crate; this file only reads the command line.
 
 use std::ffi::OsString;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use maddpg_nodes::NodeKind;
+use maddpg_nodes::executable::stop_on_signal;
 use maddpg_nodes::launch::{LaunchSpec, check, plan, preset_file, ros_override, supervise};
-
-static STOP: AtomicBool = AtomicBool::new(false);
-
-fn on_ctrl_c() -> Result<()> {
-    ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst))
-        .map_err(|e| anyhow::anyhow!("cannot catch Ctrl-C: {e}"))
-}
 
 /// Which node.
 #[derive(Clone, Copy, ValueEnum)]
@@ -42,18 +35,12 @@ pub struct NodeArgs {
 }
 
 pub fn node(args: &NodeArgs) -> Result<()> {
-    on_ctrl_c()?;
     let kind = match args.kind {
         Kind::Simulator => NodeKind::Simulator,
         Kind::Policy => NodeKind::Policy,
         Kind::Trainer => NodeKind::Trainer,
     };
-    if args.list_params {
-        let env = maddpg_nodes::RosEnv::from_env()?;
-        print!("{}", kind.parameter_reference(args.ros_args.clone(), env)?);
-        return Ok(());
-    }
-    kind.run(args.ros_args.clone(), &STOP)?;
+    maddpg_nodes::executable::run(kind, args.list_params, args.ros_args.clone())?;
     Ok(())
 }
 
@@ -133,7 +120,7 @@ pub fn launch(args: &LaunchArgs) -> Result<()> {
     let (children, train) = plan(&spec)?;
     // Every process checked first, so that a bad value is one error and nothing starts.
     check(&children, maddpg_nodes::RosEnv::from_env()?)?;
-    on_ctrl_c()?;
+    let stop = stop_on_signal().map_err(|e| anyhow::anyhow!("cannot catch Ctrl-C: {e}"))?;
     match &train {
         Some(p) => eprintln!(
             "launch: training {} for {} episodes through the graph: {} processes ({} stream(s)); Ctrl-C stops all",
@@ -152,7 +139,7 @@ pub fn launch(args: &LaunchArgs) -> Result<()> {
         ),
     }
     let start = std::time::Instant::now();
-    supervise(&std::env::current_exe()?, children, &STOP)?;
+    supervise(&std::env::current_exe()?, children, stop)?;
     eprintln!("launch: done in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
 }

@@ -49,28 +49,8 @@ enum Command {
     Node(graph_cmd::NodeArgs),
 }
 
-/// The error and its causes, leaving out a cause whose text the message before it already holds.
-fn error_chain(e: &anyhow::Error) -> String {
-    let mut text = String::new();
-    for cause in e.chain() {
-        let part = cause.to_string();
-        if !text.contains(&part) {
-            if !text.is_empty() {
-                text.push_str(": ");
-            }
-            text.push_str(&part);
-        }
-    }
-    text
-}
-
 fn main() -> ExitCode {
-    // A reader that goes away (`maddpg train | head -1`) ends the program as it ends any
-    // Unix tool, instead of a panic in println!: Rust ignores SIGPIPE unless told not to.
-    // SAFETY: setting a signal's disposition to its default, before any thread starts.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
+    maddpg_nodes::executable::end_on_closed_pipe();
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Render(args) => render_cmd::render(args),
@@ -86,7 +66,10 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {}", error_chain(&e));
+            eprintln!(
+                "error: {}",
+                maddpg_nodes::executable::error_chain(e.as_ref())
+            );
             ExitCode::from(exit::status_of(&e))
         }
     }

@@ -53,6 +53,14 @@ fn maddpg_cmd(domain: u16) -> Command {
     c
 }
 
+/// A command that runs its first argument (a program) and the rest in the environment
+/// `setup` (a colcon install's `setup.bash`) makes, as in a shell that sourced it.
+fn sourced(setup: &Path) -> Command {
+    let mut c = Command::new("bash");
+    c.args(["-c", r#". "$0" && exec "$@""#]).arg(setup);
+    c
+}
+
 /// rclpy's side of one check, running.
 struct Rclpy {
     child: Child,
@@ -63,10 +71,43 @@ struct Rclpy {
 impl Rclpy {
     /// Starts `check` with `args` and waits until it says its subscriptions exist.
     fn start(venv: &Path, domain: u16, check: &str, args: Value, dir: &Path) -> Self {
+        Self::start_with(
+            Command::new(venv.join("bin/python")),
+            venv,
+            domain,
+            check,
+            args,
+            dir,
+        )
+    }
+
+    /// As [`Rclpy::start`], with what `setup` (a colcon install's `setup.bash`) adds to
+    /// the venv's environment, as a user who sourced it has.
+    fn start_sourced(
+        venv: &Path,
+        setup: &Path,
+        domain: u16,
+        check: &str,
+        args: Value,
+        dir: &Path,
+    ) -> Self {
+        let mut python = sourced(setup);
+        python.arg(venv.join("bin/python"));
+        Self::start_with(python, venv, domain, check, args, dir)
+    }
+
+    fn start_with(
+        mut python: Command,
+        venv: &Path,
+        domain: u16,
+        check: &str,
+        args: Value,
+        dir: &Path,
+    ) -> Self {
         let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/rclpy_checks.py");
         let stderr = dir.join(format!("rclpy-{check}.log"));
         let home = std::env::var_os("HOME").unwrap_or_else(|| dir.as_os_str().to_owned());
-        let mut child = dds_env(&mut Command::new(venv.join("bin/python")), domain)
+        let mut child = dds_env(&mut python, domain)
             .arg(script)
             .arg(check)
             .arg(args.to_string())
@@ -934,4 +975,183 @@ fn a_policy_fed_odometry_and_poses_answers_as_one_fed_the_observation() {
     let logs = format!("{}\n{}", stop(fed_odometry), stop(fed_observation));
     assert!(results.len() >= 3, "{logs}");
     assert_eq!(logs.matches("0 messages refused").count(), 2, "{logs}");
+}
+
+/// Builds a colcon workspace holding this repository as README "Building with colcon"
+/// says, and returns its install folder. Cargo builds into this test's own target
+/// folder (`build/maddpg_nodes` is a link to it), so that only what a package build
+/// compiles differently from the test build is compiled again: the clean build's time
+/// is a figure of the README, not of every test run.
+fn colcon_build(venv: &Path, ws: &Path) -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let profile_dir = exe.parent().and_then(Path::parent).unwrap();
+    let target = profile_dir.parent().unwrap();
+    let cargo_args = match profile_dir.file_name().and_then(|n| n.to_str()) {
+        Some("debug") => String::new(),
+        Some("release") => "--cargo-args --release".to_string(),
+        Some(p) => format!("--cargo-args --profile {p}"),
+        None => panic!("no profile in {}", exe.display()),
+    };
+    std::fs::create_dir_all(ws.join("src")).unwrap();
+    std::fs::create_dir_all(ws.join("build")).unwrap();
+    std::os::unix::fs::symlink(env!("CARGO_MANIFEST_DIR"), ws.join("src/maddpg")).unwrap();
+    std::os::unix::fs::symlink(target, ws.join("build/maddpg_nodes")).unwrap();
+    let script = format!(
+        ". {venv}/bin/activate && export AMENT_PREFIX_PATH=$VIRTUAL_ENV CMAKE_PREFIX_PATH=$VIRTUAL_ENV \
+         && colcon build --packages-up-to maddpg_nodes {cargo_args}",
+        venv = path(venv)
+    );
+    let out = Command::new("bash")
+        .args(["-c", &script])
+        .current_dir(ws)
+        .output()
+        .expect("bash runs");
+    assert!(out.status.success(), "colcon build failed:\n{}", text(&out));
+    ws.join("install")
+}
+
+#[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
+fn colcon_builds_both_packages_and_their_installed_nodes_join_rclpy() {
+    let venv = venv();
+    let _g = lock();
+    let dir = scratch("interop-colcon");
+    let run = small_run(&dir);
+    let install = colcon_build(&venv, &dir.join("ws"));
+    let setup = install.join("setup.bash");
+
+    // ros2 run's lookup: the package's prefix from the ament index, then lib/<package>/.
+    let lookup = r#"
+import json, os
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+import maddpg_msgs.msg
+prefix = get_package_prefix("maddpg_nodes")
+share = get_package_share_directory("maddpg_nodes")
+print(json.dumps({
+    "prefix": prefix,
+    "share": share,
+    "executables": sorted(os.listdir(os.path.join(prefix, "lib", "maddpg_nodes"))),
+    "params": sorted(os.listdir(os.path.join(share, "params"))),
+    "msgs_prefix": get_package_prefix("maddpg_msgs"),
+    "msgs_python": maddpg_msgs.msg.__file__,
+}))
+"#;
+    let found = sourced(&setup)
+        .arg(venv.join("bin/python"))
+        .args(["-c", lookup])
+        .env("AMENT_PREFIX_PATH", &venv)
+        .output()
+        .unwrap();
+    assert!(found.status.success(), "{}", text(&found));
+    let found: Value = serde_json::from_slice(&found.stdout).unwrap();
+    let prefix = PathBuf::from(found["prefix"].as_str().unwrap());
+    let share = PathBuf::from(found["share"].as_str().unwrap());
+    assert_eq!(prefix, install.join("maddpg_nodes"), "{found}");
+    assert_eq!(share, prefix.join("share/maddpg_nodes"), "{found}");
+    assert_eq!(
+        found["executables"],
+        json!(["policy", "simulator", "trainer"])
+    );
+    let mut presets: Vec<String> =
+        std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("params"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+    presets.sort();
+    assert_eq!(found["params"], json!(presets), "every preset is installed");
+    assert_eq!(
+        found["msgs_prefix"],
+        json!(install.join("maddpg_msgs")),
+        "{found}"
+    );
+    assert!(
+        found["msgs_python"]
+            .as_str()
+            .unwrap()
+            .starts_with(path(&install.join("maddpg_msgs"))),
+        "rclpy imports the maddpg_msgs colcon built: {found}"
+    );
+
+    let bin = |name: &str| prefix.join("lib/maddpg_nodes").join(name);
+    let help = Command::new(bin("simulator"))
+        .arg("--help")
+        .output()
+        .unwrap();
+    assert!(
+        help.status.success() && text(&help).contains("Usage: simulator [--list-params]"),
+        "{}",
+        text(&help)
+    );
+    let listed = dds_env(&mut Command::new(bin("policy")), 78)
+        .args(["--list-params", "--ros-args", "-r", "__ns:=/ranger"])
+        .output()
+        .unwrap();
+    assert!(
+        listed.status.success() && text(&listed).contains("weights_file"),
+        "{}",
+        text(&listed)
+    );
+    let wrong = Command::new(bin("trainer"))
+        .args(["--ros-args", "-p", "episodes:=-3"])
+        .output()
+        .unwrap();
+    assert_eq!(wrong.status.code(), Some(2), "{}", text(&wrong));
+    assert!(
+        text(&wrong).contains("trainer: error: "),
+        "{}",
+        text(&wrong)
+    );
+
+    let deploy = share.join("params/graph_deploy.yaml");
+    let mut sim = spawn(
+        dds_env(&mut sourced(&setup), 78)
+            .arg(bin("simulator"))
+            .args(["--ros-args", "--params-file", path(&deploy)]),
+    );
+    // The simulator steps once every agent has its policy.
+    let mut policies: Vec<Watched> = ["poacher", "ranger", "uav"]
+        .into_iter()
+        .map(|agent| {
+            spawn(
+                dds_env(&mut sourced(&setup), 78)
+                    .arg(bin("policy"))
+                    .args(["--ros-args", "--params-file", path(&deploy)])
+                    .arg("-r")
+                    .arg(format!("__ns:=/{agent}"))
+                    .arg("-p")
+                    .arg(format!("weights_file:={}", path(&run))),
+            )
+        })
+        .collect();
+    for p in policies.iter_mut() {
+        p.wait_for("driving", STARTUP);
+    }
+    sim.wait_for("agents connected", STARTUP);
+    // rclpy joins the running nodes (see the intruder test for why).
+    let rclpy = Rclpy::start_sourced(
+        &venv,
+        &setup,
+        78,
+        "installed",
+        json!({"agent": "ranger", "nodes": [["/", "simulator"], ["/ranger", "policy"], ["/uav", "policy"]], "timeout": 120}),
+        &dir,
+    );
+    let context = || {
+        let logs: Vec<String> = policies.iter().map(Watched::text).collect();
+        format!("{}\n{}", sim.text(), logs.join("\n"))
+    };
+    let report = rclpy.assert_all(STARTUP, &context());
+    assert_eq!(report.len(), 3, "{report:?}");
+    for (status, log) in std::iter::once(sim)
+        .chain(policies)
+        .map(Watched::stop_with_status)
+    {
+        assert!(
+            status.success(),
+            "Ctrl-C ends an installed node cleanly:\n{log}"
+        );
+    }
 }

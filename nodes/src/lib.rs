@@ -12,6 +12,7 @@
 pub mod dds;
 pub mod diagnostics;
 pub mod env;
+pub mod executable;
 pub mod frames;
 pub mod intake;
 pub mod launch;

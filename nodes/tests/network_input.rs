@@ -79,7 +79,7 @@ fn seeds() -> Vec<Vec<u8>> {
 }
 
 /// Writes the seed files again, after a message definition changes:
-/// `cargo test -p maddpg-nodes --test network_input -- --ignored write_message_seeds`.
+/// `cargo test -p maddpg_nodes --test network_input -- --ignored write_message_seeds`.
 #[test]
 #[ignore]
 fn write_message_seeds() {

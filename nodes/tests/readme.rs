@@ -1,9 +1,9 @@
 //! The README's parameter tables are the declarations' own: made from them, never typed.
-//! `UPDATE_README=1 cargo test -p maddpg-nodes --test readme` rewrites the section.
+//! `UPDATE_README=1 cargo test -p maddpg_nodes --test readme` rewrites the section.
 
 use std::path::Path;
 
-const BEGIN: &str = "<!-- parameters: made by maddpg_nodes::reference; UPDATE_README=1 cargo test -p maddpg-nodes --test readme -->\n";
+const BEGIN: &str = "<!-- parameters: made by maddpg_nodes::reference; UPDATE_README=1 cargo test -p maddpg_nodes --test readme -->\n";
 const END: &str = "<!-- parameters end -->";
 
 #[test]
@@ -25,6 +25,6 @@ fn the_readme_parameter_tables_are_the_declarations() {
     }
     panic!(
         "README.md's parameter tables are not the declarations' any more; run \
-         `UPDATE_README=1 cargo test -p maddpg-nodes --test readme` and commit README.md"
+         `UPDATE_README=1 cargo test -p maddpg_nodes --test readme` and commit README.md"
     );
 }

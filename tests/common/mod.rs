@@ -228,9 +228,14 @@ impl Watched {
     }
 
     /// Stops it as Ctrl-C would (see [`interrupt`]); everything it printed.
-    pub fn stop(mut self) -> String {
+    pub fn stop(self) -> String {
+        self.stop_with_status().1
+    }
+
+    /// Stops it as Ctrl-C would; how it exited and everything it printed.
+    pub fn stop_with_status(mut self) -> (std::process::ExitStatus, String) {
         interrupt(&mut self.child);
-        self.wait().1
+        self.wait()
     }
 }
 

@@ -1181,12 +1181,40 @@ def odometry_inputs(args, rep, node):
         )
 
 
+# ---------------------------------------------------------------------------------------
+# installed: the nodes of a colcon install tree (lib/maddpg_nodes/) join the graph
+
+
+@check("interop_installed")
+def installed(args, rep, node):
+    """args: agent, nodes ([[namespace, name]...]), timeout. Run with the install's
+    setup.bash sourced: maddpg_msgs is the one colcon built."""
+    agent = args["agent"]
+    got = {"observation": 0, "cmd_vel": 0}
+
+    def count(kind):
+        def add(_msg):
+            got[kind] += 1
+
+        return add
+
+    node.create_subscription(AgentObservation, f"/{agent}/observation", count("observation"), qos(1000))
+    node.create_subscription(TwistStamped, f"/{agent}/cmd_vel", count("cmd_vel"), qos(1000))
+    ready()
+    want = {tuple(n) for n in args["nodes"]}
+    listed = lambda: {(n_ns, n) for n, n_ns in node.get_node_names_and_namespaces()}
+    spin_until(node, lambda: want <= listed() and all(got.values()), args["timeout"])
+    rep.add("rclpy lists the installed nodes", want <= listed(), sorted(listed()))
+    rep.add(f"the installed simulator's {agent} observations reach rclpy", got["observation"] > 0, got)
+    rep.add(f"the installed policy's {agent} commands reach rclpy", got["cmd_vel"] > 0, got)
+
+
 def main():
     check = sys.argv[1]
     args = json.loads(sys.argv[2]) if len(sys.argv) > 2 else {}
     checks = {"watch": watch, "params": params, "policy": policy, "world": world, "hostile": hostile, "hung": hung}
     checks.update({"conventions": conventions, "control": control, "health_error": health_error, "answers": answers})
-    checks["odometry_inputs"] = odometry_inputs
+    checks.update({"odometry_inputs": odometry_inputs, "installed": installed})
     checks[check](args)
 
 
