@@ -144,6 +144,10 @@ pub(crate) fn benchmark(args: &BenchmarkArgs) -> Result<()> {
             round.floor.all_seconds() * 1e3,
             round.over_floor().map_or("-".into(), |r| format!("{r:.2}"))
         );
+        println!(
+            "{}",
+            speed::blas_floor_line(game.obs_dims(), &config, effort.product_reps, &round)
+        );
 
         let original = original_curve(game).map_err(|e| {
             anyhow::anyhow!(

@@ -1013,7 +1013,11 @@ def control(args, rep, node):
 
         spin_until(node, lambda: warned() is not None, 60)
         st = warned()
-        counted = st is not None and [s.refused_commands for s in mine()][-1:] == [int(diag_values(st)["refused commands"])]
+        # The status comes at its own rate, so the warning may come first: wait for a
+        # status that has counted the command too.
+        agrees = lambda: st is not None and [s.refused_commands for s in mine()][-1:] == [int(diag_values(st)["refused commands"])]
+        spin_until(node, agrees, 30)
+        counted = agrees()
         rep.add("a NaN cmd_vel turns the simulator's /diagnostics to WARN, counted as its status counts it", st is not None and counted, st and (st.message, diag_values(st).get("refused commands"), [s.refused_commands for s in mine()][-1:]))
         # A policy node that has no weights cannot do its job: ERROR, saying why.
         idle = args["idle_policy"]

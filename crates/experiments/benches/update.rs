@@ -1,8 +1,8 @@
 //! One full update round (every agent: targets, critic step, actor step,
 //! soft updates) at batch 1024 for the `simple` and ranger_poacher_uav
 //! shapes, with the round's two batch halves on one thread and on two, and
-//! beside it the round's GEMM floor measured in the same run
-//! (`maddpg_learn::speed`, what `maddpg benchmark` prints too).
+//! beside it the round's GEMM floor measured in the same run, the crate's and numpy's
+//! BLAS's (`maddpg_experiments::speed`, what `maddpg benchmark` prints too).
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -36,6 +36,10 @@ fn bench_updates(c: &mut Criterion) {
             s.floor.sgemm_seconds() * 1e3,
             s.floor.all_seconds() * 1e3,
             s.over_floor().unwrap_or(f64::NAN)
+        );
+        eprintln!(
+            "{shape}: {}",
+            speed::blas_floor_line(dims, &config, Effort::FULL.product_reps, &s)
         );
         for threads in [1, 2] {
             let config = Config {

@@ -251,6 +251,183 @@ impl Floor {
     }
 }
 
+/// Why numpy's BLAS could not time the products.
+#[derive(Debug, thiserror::Error)]
+pub enum BlasFloorError {
+    /// The Python could not be started.
+    #[error("cannot start {python}: {source}")]
+    Start {
+        /// The program.
+        python: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// It ran and failed, or printed something else than the timings.
+    #[error("{python} failed to time the products with numpy: {message}")]
+    Failed {
+        /// The program.
+        python: String,
+        /// Its error output, or what was wrong with its answer.
+        message: String,
+    },
+}
+
+/// A Python that imports numpy, to time the round's products with numpy's BLAS:
+/// `$JAZZY_VENV/bin/python` (the test venv, `scripts/jazzy-venv`), else `python3`.
+pub fn numpy_python() -> Option<std::path::PathBuf> {
+    let venv =
+        std::env::var_os("JAZZY_VENV").map(|v| std::path::PathBuf::from(v).join("bin/python"));
+    venv.into_iter()
+        .chain([std::path::PathBuf::from("python3")])
+        .find(|p| {
+            std::process::Command::new(p)
+                .args(["-c", "import numpy"])
+                .output()
+                .is_ok_and(|o| o.status.success())
+        })
+}
+
+/// The round's sgemm products (those the crate sends to sgemm) timed one by one by
+/// numpy's BLAS on one thread, the same shapes, layout and repetitions as [`Floor`]:
+/// the floor of the best BLAS on the machine (numpy's wheels carry OpenBLAS, tuned per CPU).
+#[derive(Clone, Debug)]
+pub struct BlasFloor {
+    /// The BLAS and its version, as numpy reports them.
+    pub library: String,
+    /// Each sgemm product with numpy's time for it.
+    pub floor: Floor,
+}
+
+impl BlasFloor {
+    /// Times the sgemm products of `products` at `batch` columns with `python`'s numpy,
+    /// `reps` calls each, BLAS held to one thread.
+    pub fn measure(
+        python: &std::path::Path,
+        products: &[Product],
+        batch: usize,
+        reps: u32,
+    ) -> Result<Self, BlasFloorError> {
+        use std::io::Write;
+        let name = python.display().to_string();
+        let large: Vec<Product> = products
+            .iter()
+            .copied()
+            .filter(|p| p.takes_sgemm(batch))
+            .collect();
+        let request = serde_json::json!({
+            "batch": batch,
+            "reps": reps,
+            "products": large
+                .iter()
+                .map(|p| serde_json::json!([p.kind.label(), p.outputs, p.inputs]))
+                .collect::<Vec<_>>(),
+        });
+        let mut child = std::process::Command::new(python)
+            .args(["-c", include_str!("blas_floor.py")])
+            .env("OPENBLAS_NUM_THREADS", "1")
+            .env("OMP_NUM_THREADS", "1")
+            .env("MKL_NUM_THREADS", "1")
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .map_err(|source| BlasFloorError::Start {
+                python: name.clone(),
+                source,
+            })?;
+        let failed = |message: String| BlasFloorError::Failed {
+            python: name.clone(),
+            message,
+        };
+        child
+            .stdin
+            .take()
+            .expect("piped")
+            .write_all(request.to_string().as_bytes())
+            .map_err(|e| failed(format!("writing the request: {e}")))?;
+        let out = child
+            .wait_with_output()
+            .map_err(|e| failed(format!("waiting for it: {e}")))?;
+        if !out.status.success() {
+            return Err(failed(
+                String::from_utf8_lossy(&out.stderr).trim().to_string(),
+            ));
+        }
+        #[derive(serde::Deserialize)]
+        struct Answer {
+            library: String,
+            seconds: Vec<f64>,
+        }
+        let answer: Answer = serde_json::from_slice(&out.stdout)
+            .map_err(|e| failed(format!("its answer is not the timings: {e}")))?;
+        if answer.seconds.len() != large.len() {
+            return Err(failed(format!(
+                "{} timings for {} products",
+                answer.seconds.len(),
+                large.len()
+            )));
+        }
+        Ok(Self {
+            library: answer.library,
+            floor: Floor {
+                batch,
+                products: large
+                    .into_iter()
+                    .zip(answer.seconds)
+                    .map(|(product, seconds)| ProductTime { product, seconds })
+                    .collect(),
+            },
+        })
+    }
+
+    /// One line for `round`, measured in the same run: this floor, the crate's sgemm
+    /// floor over it (how much faster the BLAS's kernels are on these shapes), and the
+    /// one-thread round over it.
+    pub fn compare(&self, round: &RoundSpeed) -> String {
+        let ours = round.floor.sgemm_seconds();
+        let theirs = self.floor.sgemm_seconds();
+        let ratio = |a: f64| {
+            if theirs > 0.0 {
+                format!("{:.2}", a / theirs)
+            } else {
+                "-".into()
+            }
+        };
+        format!(
+            "{} on 1 thread: sgemm floor {:.3} ms ({:.1} GFLOP/s); the crate's sgemm floor / this {}; round on 1 thread / this {}",
+            self.library,
+            theirs * 1e3,
+            self.floor.sgemm_gflops(),
+            ratio(ours),
+            ratio(round.one_thread)
+        )
+    }
+}
+
+/// What `maddpg benchmark` and the update bench print for numpy's BLAS beside `round`
+/// (a learner with `config` and these observation sizes): [`BlasFloor::compare`], or why
+/// it was not measured.
+pub fn blas_floor_line(
+    obs_dims: &[usize],
+    config: &Config,
+    reps: u32,
+    round: &RoundSpeed,
+) -> String {
+    let Some(python) = numpy_python() else {
+        return "numpy's BLAS: not measured: no Python with numpy (set JAZZY_VENV, scripts/jazzy-venv)"
+            .into();
+    };
+    match BlasFloor::measure(
+        &python,
+        &config_round_products(obs_dims, config),
+        config.batch_size,
+        reps,
+    ) {
+        Ok(blas) => format!("numpy's BLAS, {}", blas.compare(round)),
+        Err(e) => format!("numpy's BLAS: not measured: {e}"),
+    }
+}
+
 /// How long each measurement runs: more repetitions give steadier figures.
 #[derive(Clone, Copy, Debug)]
 pub struct Effort {
@@ -411,6 +588,20 @@ pub fn load_average() -> Option<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_python_that_cannot_start_is_an_error_naming_it() {
+        let products = round_products(&[4], 2, 5, &[64, 64]);
+        let e = BlasFloor::measure(
+            std::path::Path::new("/nonexistent/python"),
+            &products,
+            1024,
+            1,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with("cannot start /nonexistent/python: "), "{e}");
+    }
 
     #[test]
     fn round_products_count_every_layer_of_every_network() {
