@@ -1,7 +1,8 @@
 //! Column-major batch matrices and the three products a dense layer needs.
 //!
 //! Every batch matrix holds one sample per column, so a sample is contiguous.
-//! Large products go to matrixmultiply's `sgemm` on strided operands: a
+//! Large products go to the `gemm` crate's f32 kernels on strided operands
+//! (single-threaded, so the results do not depend on the thread count): a
 //! transposed operand is just swapped strides, never a copy. Products with
 //! any dimension of 5 or less (the 5-way head, the critic's 1-wide output, a
 //! 4-wide observation) run loops written here so that the innermost loop
@@ -18,8 +19,8 @@
 #![allow(clippy::needless_range_loop)]
 
 /// A product goes to sgemm only when all of m, k and n exceed this: the
-/// limit nalgebra's `gemm` applied when it made these calls, kept so that
-/// every product is computed as before, bit for bit.
+/// limit nalgebra's `gemm` applied when it made these calls; below it the
+/// loops here win.
 pub const SMALL_DIM: usize = 5;
 
 /// A read-only column-major matrix over a slice; column `j` starts at `j * col_stride`.
@@ -237,8 +238,10 @@ fn within(len: usize, rows: usize, cols: usize, row_stride: usize, col_stride: u
         && isize::try_from(col_stride).is_ok()
 }
 
-/// `c = a · b` by matrixmultiply's `sgemm` with alpha 1 and beta 0 (so
-/// `c` is only written), the call nalgebra's `gemm` made for these operands.
+/// `c = a · b` (only written, never read) by the `gemm` crate on one thread:
+/// on this project's 2-core machine its AVX2 kernels run the update round's
+/// products 1.2x as fast as matrixmultiply's and on par with OpenBLAS
+/// (`cargo bench -p maddpg-experiments --bench update`).
 /// Panics if the shapes disagree or an operand reaches past its slice.
 fn sgemm(a: Strided<'_>, b: Strided<'_>, c: &mut MatMut<'_>) {
     let (m, k, n) = (a.rows, a.cols, b.cols);
@@ -255,25 +258,33 @@ fn sgemm(a: Strided<'_>, b: Strided<'_>, c: &mut MatMut<'_>) {
             && within(c.data.len(), m, n, 1, c.col_stride),
         "sgemm: an operand reaches past its slice"
     );
-    // SAFETY: by the asserts, every element sgemm reads lies in `a.data` or
+    // SAFETY: by the asserts, every element gemm reads lies in `a.data` or
     // `b.data` and every element it writes lies in `c.data`, a unique borrow
-    // that neither operand aliases; the strides fit an `isize`.
+    // that neither operand aliases; the strides fit an `isize`. gemm's
+    // arguments: dst, its column and row strides, whether to read it (no:
+    // alpha is then unused), lhs and rhs with theirs, alpha, beta (dst =
+    // beta · lhs · rhs), no conjugation (real numbers), no threads.
     unsafe {
-        matrixmultiply::sgemm(
+        gemm::gemm(
             m,
-            k,
             n,
-            1.0,
-            a.data.as_ptr(),
-            a.row_stride as isize,
-            a.col_stride as isize,
-            b.data.as_ptr(),
-            b.row_stride as isize,
-            b.col_stride as isize,
-            0.0,
+            k,
             c.data.as_mut_ptr(),
-            1,
             c.col_stride as isize,
+            1,
+            false,
+            a.data.as_ptr(),
+            a.col_stride as isize,
+            a.row_stride as isize,
+            b.data.as_ptr(),
+            b.col_stride as isize,
+            b.row_stride as isize,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
         );
     }
 }
@@ -1397,11 +1408,11 @@ mod tests {
         }
     }
 
-    // The direct sgemm calls give what nalgebra's `gemm` gave on the same
-    // strided views (it called this sgemm), bit for bit, transposes included.
+    // sgemm on the strided views the layers pass (padded column strides, both
+    // transposes) gives the exact product to f32 accuracy, writes only its
+    // view (the padding stays NaN), and gives the same bits every call.
     #[test]
-    fn sgemm_products_are_nalgebras_bit_for_bit() {
-        use nalgebra::{DMatrixView, DMatrixViewMut};
+    fn sgemm_products_are_exact_on_strided_views_and_repeatable() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         for &(m, k, n) in &[
             (6, 6, 6),
@@ -1417,55 +1428,61 @@ mod tests {
             let xm = MatRef::from_parts(&x, k, n, k + pad);
             let dz = rand_vec(&mut rng, m * n);
             let dzm = MatRef::from_parts(&dz, m, n, m);
-            let view = |d, r, c, rs, cs| DMatrixView::from_slice_with_strides(d, r, c, rs, cs);
             let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
-
-            // out = w · x
-            let (mut ours, mut theirs) =
-                (vec![f32::NAN; (m + pad) * n], vec![f32::NAN; (m + pad) * n]);
-            sgemm(
-                wm.strided(),
-                xm.strided(),
-                &mut MatMut::from_parts(&mut ours, m, n, m + pad),
-            );
-            DMatrixViewMut::from_slice_with_strides_mut(&mut theirs, m, n, 1, m + pad).gemm(
-                1.0,
-                &view(&w, m, k, 1, m),
-                &view(&x, k, n, 1, k + pad),
-                0.0,
-            );
-            assert_eq!(bits(&ours), bits(&theirs), "w·x {m}x{k}x{n}");
-
-            // dw = dz · xᵀ
-            let (mut ours, mut theirs) = (vec![f32::NAN; m * k], vec![f32::NAN; m * k]);
-            sgemm(
-                dzm.strided(),
-                xm.strided_t(),
-                &mut MatMut::from_parts(&mut ours, m, k, m),
-            );
-            DMatrixViewMut::from_slice_with_strides_mut(&mut theirs, m, k, 1, m).gemm(
-                1.0,
-                &view(&dz, m, n, 1, m),
-                &view(&x, n, k, k + pad, 1),
-                0.0,
-            );
-            assert_eq!(bits(&ours), bits(&theirs), "dz·xᵀ {m}x{k}x{n}");
-
-            // dx = wᵀ · dz
-            let (mut ours, mut theirs) =
-                (vec![f32::NAN; (k + pad) * n], vec![f32::NAN; (k + pad) * n]);
-            sgemm(
-                wm.strided_t(),
-                dzm.strided(),
-                &mut MatMut::from_parts(&mut ours, k, n, k + pad),
-            );
-            DMatrixViewMut::from_slice_with_strides_mut(&mut theirs, k, n, 1, k + pad).gemm(
-                1.0,
-                &view(&w, k, m, m, 1),
-                &view(&dz, m, n, 1, m),
-                0.0,
-            );
-            assert_eq!(bits(&ours), bits(&theirs), "wᵀ·dz {m}x{k}x{n}");
+            // (name, a, b, rows, cols, column stride of the output, reference)
+            let cases = [
+                (
+                    "w·x",
+                    wm.strided(),
+                    xm.strided(),
+                    m,
+                    n,
+                    m + pad,
+                    naive(&|r, c| wm.get(r, c), &|r, j| xm.get(r, j), m, k, n),
+                ),
+                (
+                    "dz·xᵀ",
+                    dzm.strided(),
+                    xm.strided_t(),
+                    m,
+                    k,
+                    m,
+                    naive(&|r, j| dzm.get(r, j), &|j, c| xm.get(c, j), m, n, k),
+                ),
+                (
+                    "wᵀ·dz",
+                    wm.strided_t(),
+                    dzm.strided(),
+                    k,
+                    n,
+                    k + pad,
+                    naive(&|c, r| wm.get(r, c), &|r, j| dzm.get(r, j), k, m, n),
+                ),
+            ];
+            for (name, a, b, rows, cols, stride, want) in cases {
+                let mut out = vec![f32::NAN; stride * cols];
+                sgemm(a, b, &mut MatMut::from_parts(&mut out, rows, cols, stride));
+                for j in 0..cols {
+                    for i in 0..stride {
+                        let got = out[j * stride + i];
+                        if i < rows {
+                            assert!(
+                                close(got, want[j * rows + i]),
+                                "{name} {m}x{k}x{n} at ({i}, {j})"
+                            );
+                        } else {
+                            assert!(got.is_nan(), "{name} {m}x{k}x{n} wrote its padding");
+                        }
+                    }
+                }
+                let mut again = vec![f32::NAN; stride * cols];
+                sgemm(
+                    a,
+                    b,
+                    &mut MatMut::from_parts(&mut again, rows, cols, stride),
+                );
+                assert_eq!(bits(&out), bits(&again), "{name} {m}x{k}x{n} repeats");
+            }
         }
     }
 
