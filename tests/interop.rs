@@ -986,9 +986,10 @@ fn colcon_build(venv: &Path, ws: &Path) -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let profile_dir = exe.parent().and_then(Path::parent).unwrap();
     let target = profile_dir.parent().unwrap();
+    // Cargo's dev profile builds into debug/, where cargo-ament-build looks when given
+    // no profile; any other is named as README says (`--profile release`).
     let cargo_args = match profile_dir.file_name().and_then(|n| n.to_str()) {
         Some("debug") => String::new(),
-        Some("release") => "--cargo-args --release".to_string(),
         Some(p) => format!("--cargo-args --profile {p}"),
         None => panic!("no profile in {}", exe.display()),
     };
@@ -1094,7 +1095,7 @@ print(json.dumps({
         "{}",
         text(&listed)
     );
-    let wrong = Command::new(bin("trainer"))
+    let wrong = dds_env(&mut Command::new(bin("trainer")), 78)
         .args(["--ros-args", "-p", "episodes:=-3"])
         .output()
         .unwrap();
@@ -1109,7 +1110,9 @@ print(json.dumps({
     let mut sim = spawn(
         dds_env(&mut sourced(&setup), 78)
             .arg(bin("simulator"))
-            .args(["--ros-args", "--params-file", path(&deploy)]),
+            .args(["--ros-args", "--params-file", path(&deploy)])
+            // Until stopped, so that rclpy joining late on a loaded machine still sees it play.
+            .args(["-p", "episodes:=0"]),
     );
     // The simulator steps once every agent has its policy.
     let mut policies: Vec<Watched> = ["poacher", "ranger", "uav"]
@@ -1136,7 +1139,7 @@ print(json.dumps({
         &setup,
         78,
         "installed",
-        json!({"agent": "ranger", "nodes": [["/", "simulator"], ["/ranger", "policy"], ["/uav", "policy"]], "timeout": 120}),
+        json!({"agent": "ranger", "nodes": [["/", "simulator"], ["/poacher", "policy"], ["/ranger", "policy"], ["/uav", "policy"]], "timeout": 120}),
         &dir,
     );
     let context = || {

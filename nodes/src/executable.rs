@@ -73,7 +73,7 @@ fn usage(kind: NodeKind) -> String {
         "The maddpg {name} node (ROS 2).\n\n\
          Usage: {name} [--list-params] [--ros-args -p NAME:=VALUE --params-file FILE -r __ns:=/NS -r __node:=NAME ...]\n\n\
          --list-params  print every parameter with the value it would run with, and exit\n\
-         --help         print this\n\n\
+         -h, --help     print this\n\n\
          The README's parameter tables list every parameter; ROS_DOMAIN_ID and\n\
          ROS_AUTOMATIC_DISCOVERY_RANGE choose the DDS domain and reach.\n"
     )

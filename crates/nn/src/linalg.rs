@@ -18,9 +18,9 @@
 // hide the shared index that the register blocking is built around.
 #![allow(clippy::needless_range_loop)]
 
-/// A product goes to sgemm only when all of m, k and n exceed this: the
-/// limit nalgebra's `gemm` applied when it made these calls; below it the
-/// loops here win.
+/// A product goes to sgemm only when all of m, k and n exceed this; thinner
+/// products (the 5-way head, the critic's 1-wide output, a 4-wide
+/// observation) run the loops here, which keep the long dimension innermost.
 pub const SMALL_DIM: usize = 5;
 
 /// A read-only column-major matrix over a slice; column `j` starts at `j * col_stride`.
@@ -238,10 +238,8 @@ fn within(len: usize, rows: usize, cols: usize, row_stride: usize, col_stride: u
         && isize::try_from(col_stride).is_ok()
 }
 
-/// `c = a · b` (only written, never read) by the `gemm` crate on one thread:
-/// on this project's 2-core machine its AVX2 kernels run the update round's
-/// products 1.2x as fast as matrixmultiply's and on par with OpenBLAS
-/// (`cargo bench -p maddpg-experiments --bench update`).
+/// `c = a · b` (only written, never read) by the `gemm` crate on one thread
+/// (why this crate: README "Against the best BLAS here").
 /// Panics if the shapes disagree or an operand reaches past its slice.
 fn sgemm(a: Strided<'_>, b: Strided<'_>, c: &mut MatMut<'_>) {
     let (m, k, n) = (a.rows, a.cols, b.cols);
@@ -1409,10 +1407,10 @@ mod tests {
     }
 
     // sgemm on the strided views the layers pass (padded column strides, both
-    // transposes) gives the exact product to f32 accuracy, writes only its
-    // view (the padding stays NaN), and gives the same bits every call.
+    // transposes) gives the f64 product to f32 accuracy (1e-4 relative), writes
+    // only its view (the padding stays NaN), and the same bits when called again.
     #[test]
-    fn sgemm_products_are_exact_on_strided_views_and_repeatable() {
+    fn sgemm_products_are_close_to_the_f64_product_on_strided_views() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         for &(m, k, n) in &[
             (6, 6, 6),
