@@ -9,6 +9,8 @@ find_package(geometry_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/OtherAgent.msg"
   "msg/AgentObservation.msg"
+  "msg/AgentObservationBatch.msg"
+  "msg/CommandBatch.msg"
   "msg/Transition.msg"
   "msg/TransitionBatch.msg"
   "msg/Episode.msg"

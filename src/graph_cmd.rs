@@ -55,6 +55,10 @@ pub struct LaunchArgs {
     /// Simulator streams feeding the one trainer (each with its own policy nodes).
     #[arg(long, default_value_t = 1)]
     streams: usize,
+    /// Worlds each simulator steps at once when training (one message per agent and step
+    /// for all; default 16); 1: the per-robot topics. Deployment plays one.
+    #[arg(long)]
+    worlds: Option<usize>,
     /// Deployment: the run folder (or policy.safetensors) whose policies play.
     #[arg(long)]
     weights: Option<PathBuf>,
@@ -108,6 +112,7 @@ pub fn launch(args: &LaunchArgs) -> Result<()> {
     let spec = LaunchSpec {
         params_file,
         streams: args.streams,
+        worlds: args.worlds,
         weights: args.weights.clone(),
         trainer_overrides,
         deploy_episodes: if deploy {
@@ -123,11 +128,12 @@ pub fn launch(args: &LaunchArgs) -> Result<()> {
     let stop = stop_on_signal().map_err(|e| anyhow::anyhow!("cannot catch Ctrl-C: {e}"))?;
     match &train {
         Some(p) => eprintln!(
-            "launch: training {} for {} episodes through the graph: {} processes ({} stream(s)); Ctrl-C stops all",
+            "launch: training {} for {} episodes through the graph: {} processes ({} stream(s) of {} world(s)); Ctrl-C stops all",
             p.scenario,
             p.episodes,
             children.len(),
-            spec.streams
+            spec.streams,
+            spec.worlds.unwrap_or(maddpg_nodes::launch::TRAINING_WORLDS)
         ),
         None => eprintln!(
             "launch: deployment of {}: {} processes; Ctrl-C stops all",

@@ -84,6 +84,7 @@ fn the_script_starts_each_node_with_the_arguments_launch_gives_it() {
     let spec = LaunchSpec {
         params_file: repo().join("params/graph_ranger_poacher_uav.yaml"),
         streams: 2,
+        worlds: None,
         weights: None,
         trainer_overrides: overrides,
         deploy_episodes: 0,

@@ -151,6 +151,8 @@ pub fn all_messages() -> Vec<MessageInfo> {
     vec![
         MessageInfo::of::<OtherAgent>(),
         MessageInfo::of::<AgentObservation>(),
+        MessageInfo::of::<AgentObservationBatch>(),
+        MessageInfo::of::<CommandBatch>(),
         MessageInfo::of::<Transition>(),
         MessageInfo::of::<TransitionBatch>(),
         MessageInfo::of::<Episode>(),

@@ -53,6 +53,50 @@ ros_message! {
 }
 
 ros_message! {
+    /// One agent's network inputs in each world of a vectorized simulator
+    /// (`/<agent>/observation_batch`).
+    #[derive(Default)]
+    pub struct AgentObservationBatch: "maddpg_msgs" / "AgentObservationBatch" {
+        /// Stamp: the simulator's step, the same for every world; frame: `world`.
+        pub header: Header => "std_msgs/Header",
+        /// The game: `simple` or `ranger_poacher_uav`.
+        pub scenario: String => "string",
+        /// The observer's index in the game's agent order.
+        pub agent_id: u8 => "uint8",
+        /// The observer's name.
+        pub agent_name: String => "string",
+        /// Length of one world's network input.
+        pub obs_dim: u32 => "uint32",
+        /// The worlds that step now, ascending.
+        pub worlds: Vec<u32> => "uint32[]",
+        /// Per world: episode index in that world's stream.
+        pub episodes: Vec<u64> => "uint64[]",
+        /// Per world: steps taken in the episode.
+        pub steps: Vec<u32> => "uint32[]",
+        /// Per world: its network input (`obs_dim` values), concatenated.
+        pub inputs: Vec<f32> => "float32[]",
+        /// The simulator's stream id.
+        pub stream_id: String => "string",
+    }
+}
+
+ros_message! {
+    /// One agent's velocity commands for each world of an [`AgentObservationBatch`]
+    /// (`/<agent>/command_batch`).
+    #[derive(Default)]
+    pub struct CommandBatch: "maddpg_msgs" / "CommandBatch" {
+        /// Stamp: the observation batch's; frame: `world` (or empty).
+        pub header: Header => "std_msgs/Header",
+        /// The commanding agent's index.
+        pub agent_id: u8 => "uint8",
+        /// The worlds answered, as in the observation batch.
+        pub worlds: Vec<u32> => "uint32[]",
+        /// Per world: linear velocity, m/s, world frame (z ignored).
+        pub linear: Vec<Vector3> => "geometry_msgs/Vector3[]",
+    }
+}
+
+ros_message! {
     /// One environment step for the trainer's replay buffer (an element of a [`TransitionBatch`]).
     #[derive(Default)]
     pub struct Transition: "maddpg_msgs" / "Transition" {

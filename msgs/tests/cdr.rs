@@ -245,6 +245,28 @@ fn cases() -> Vec<Case> {
         }),
         case(rpu_observation()),
         case(simple_obs),
+        case(AgentObservationBatch {
+            header: header(3, "world"),
+            scenario: "ranger_poacher_uav".to_string(),
+            agent_id: 2,
+            agent_name: "uav".to_string(),
+            obs_dim: 34,
+            worlds: vec![0, 2, 5],
+            episodes: vec![7, 6, 9],
+            steps: vec![12, 0, 49],
+            inputs: (0..102).map(|i| i as f32 * -0.03).collect(),
+            stream_id: "/s2/simulator".to_string(),
+        }),
+        case(CommandBatch {
+            header: header(3, "world"),
+            agent_id: 2,
+            worlds: vec![0, 2, 5],
+            linear: vec![
+                Vector3::planar(0.5, -0.25),
+                Vector3::planar(-1.5, 0.0),
+                Vector3::planar(0.0, 2.0),
+            ],
+        }),
         case(transition.clone()),
         case(TransitionBatch {
             transitions: vec![

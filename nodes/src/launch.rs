@@ -35,6 +35,11 @@ pub const PRESETS: &[(&str, &str, &str)] = &[
     ),
 ];
 
+/// Worlds each simulator steps at once when training, unless `--worlds` says otherwise:
+/// the fastest measured on 2 cores for the same learning (README, Speed). Deployment
+/// plays one world per simulator, on the per-robot topics.
+pub const TRAINING_WORLDS: usize = 16;
+
 /// Why a launch failed.
 #[derive(Debug, thiserror::Error)]
 pub enum LaunchError {
@@ -53,6 +58,8 @@ pub struct LaunchSpec {
     pub params_file: PathBuf,
     /// Simulator streams, each with its own policy nodes.
     pub streams: usize,
+    /// Worlds per simulator (training; `None`: [`TRAINING_WORLDS`], deployment 1).
+    pub worlds: Option<usize>,
     /// Deployment: the run folder or policy file the policy nodes load.
     pub weights: Option<PathBuf>,
     /// `-p name:=value` for the trainer (training parameters, `run_dir`).
@@ -130,6 +137,19 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
     let keys = entries(&spec.params_file)?;
     let training = keys.iter().any(|k| k == "trainer" || k == "/trainer");
     let streams = spec.streams.max(1);
+    let worlds = match (spec.worlds, training) {
+        (Some(0), _) => {
+            return Err(LaunchError::Setup("--worlds must be at least 1".into()));
+        }
+        (Some(n), false) if n > 1 => {
+            return Err(LaunchError::Setup(format!(
+                "{file} is a deployment (no trainer entry), which plays one world per simulator on the per-robot topics: --worlds is for training"
+            )));
+        }
+        (Some(n), _) => n,
+        (None, true) => TRAINING_WORLDS,
+        (None, false) => 1,
+    };
     let mut out = Vec::new();
     let node = |kind: &str, ns: &str, extra: Vec<String>, main: bool, label: String| {
         let mut args = vec![
@@ -198,6 +218,7 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
                 format!("gamma:={}", p.gamma),
                 format!("episodes:={share}"),
                 "wait_for_trainer:=true".into(),
+                format!("worlds:={worlds}"),
             ]);
         } else {
             // A deployment plays for a minute or so with nothing else to say: a line per
@@ -248,6 +269,9 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
                 // The exploration noise is the policies' to draw: the trainer's value
                 // (file or --set) reaches them as it reaches the trainer.
                 p.push(format!("tanh_noise_std:={}", t.tanh_noise_std));
+                if worlds > 1 {
+                    p.push("inputs:=observation_batch".into());
+                }
             }
             out.push(node("policy", &pns, p, false, format!("{pns}/policy")));
         }
@@ -391,6 +415,7 @@ mod tests {
         let spec = LaunchSpec {
             params_file: file,
             streams: 2,
+            worlds: None,
             weights: None,
             trainer_overrides: vec!["episodes:=11".into(), "seed:=5".into()],
             deploy_episodes: 0,
@@ -437,6 +462,7 @@ mod tests {
         let deploy = |preset: &str| LaunchSpec {
             params_file: repo_params()[0].join(preset),
             streams: 2,
+            worlds: None,
             weights: Some(PathBuf::from("runs/x")),
             trainer_overrides: vec![],
             deploy_episodes: 0,
@@ -476,6 +502,7 @@ mod tests {
         let training = |overrides: &[&str]| LaunchSpec {
             params_file: preset_file("ranger_poacher_uav", &repo_params()).unwrap(),
             streams: 1,
+            worlds: None,
             weights: None,
             trainer_overrides: overrides.iter().map(|o| o.to_string()).collect(),
             deploy_episodes: 0,
@@ -546,6 +573,7 @@ mod tests {
         let spec = LaunchSpec {
             params_file: file,
             streams: 1,
+            worlds: None,
             weights: None,
             trainer_overrides: vec![],
             deploy_episodes: 0,

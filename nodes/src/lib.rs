@@ -29,6 +29,7 @@ pub mod standard_inputs;
 pub mod trainer;
 pub mod untrusted;
 pub mod weights;
+pub mod worlds;
 
 pub use env::{DdsSettings, DiscoveryRange, EnvError, RosEnv};
 pub use names::{NameError, NodeIdentity};

@@ -6,11 +6,11 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use maddpg_learn::Policy;
 use maddpg_learn::policy_file::read_policy_file;
+use maddpg_learn::{MatRef, Policy};
 use maddpg_msgs::geometry_msgs::{Twist, TwistStamped, Vector3};
 use maddpg_msgs::std_msgs::Header;
-use maddpg_msgs::{AgentObservation, PolicyWeights};
+use maddpg_msgs::{AgentObservation, AgentObservationBatch, CommandBatch, PolicyWeights};
 use maddpg_params::Params;
 use maddpg_world::{Control, GameName, Vec2};
 use rand::SeedableRng;
@@ -43,8 +43,8 @@ maddpg_params::params! {
         /// Exploration noise of a tanh actor head
         #[param(range(0.0, 10.0), read_only)]
         tanh_noise_std: f64 = 0.1,
-        /// What the observation is built from: observation (maddpg_msgs/AgentObservation on <agent>/observation, answered one by one) or odometry (the standard messages a stack already has: every agent's nav_msgs/Odometry and the animals' geometry_msgs/PoseArray, answered at `rate` with the newest own odometry's stamp)
-        #[param(choices("observation", "odometry"), read_only)]
+        /// What the observation is built from: observation (maddpg_msgs/AgentObservation on <agent>/observation, answered one by one), observation_batch (maddpg_msgs/AgentObservationBatch on <agent>/observation_batch, every world of a simulator with worlds > 1 at once, answered with one CommandBatch on <agent>/command_batch) or odometry (the standard messages a stack already has: every agent's nav_msgs/Odometry and the animals' geometry_msgs/PoseArray, answered at `rate` with the newest own odometry's stamp)
+        #[param(choices("observation", "observation_batch", "odometry"), read_only)]
         inputs: String = "observation".into(),
         /// With inputs odometry: each agent's nav_msgs/Odometry topic, in id order; empty: <agent>/odom beside this agent's topics (as the simulator publishes them)
         #[param(read_only)]
@@ -176,8 +176,59 @@ fn velocity_for(
         .act(input, explore, rng)
         .map_err(|e| e.to_string())?
         .control();
+    Ok(velocity_of(u, command_speed))
+}
+
+/// The velocity, m/s in the world frame, that control `u` drives an agent of
+/// `command_speed` at.
+fn velocity_of(u: [f32; 2], command_speed: f64) -> Vector3 {
     let v = Control(Vec2::new(f64::from(u[0]), f64::from(u[1]))).to_velocity(command_speed);
-    Ok(Vector3::planar(v.x, v.y))
+    Vector3::planar(v.x, v.y)
+}
+
+/// The commands answering an observation batch for agent `agent` (network input
+/// `obs_dim`): one velocity per world, in the batch's world order; refused, with the
+/// reason, when the batch is another agent's, its sizes disagree or a value is not finite.
+fn answer_batch(
+    batch: &AgentObservationBatch,
+    agent: usize,
+    obs_dim: usize,
+    policy: &Policy,
+    explore: bool,
+    rng: &mut ChaCha8Rng,
+    command_speed: f64,
+) -> Result<CommandBatch, String> {
+    if usize::from(batch.agent_id) != agent {
+        return Err(format!(
+            "an observation batch of agent {}; this node drives agent {agent}",
+            batch.agent_id
+        ));
+    }
+    let n = batch.worlds.len();
+    if batch.obs_dim as usize != obs_dim || batch.inputs.len() != n * obs_dim {
+        return Err(format!(
+            "a batch of {} inputs for {n} worlds of {} values; the agent needs {obs_dim} per world",
+            batch.inputs.len(),
+            batch.obs_dim
+        ));
+    }
+    if let Some(i) = batch.inputs.iter().position(|x| !x.is_finite()) {
+        return Err(format!("input {i} is {}", batch.inputs[i]));
+    }
+    let obs = MatRef::dense(&batch.inputs, obs_dim, n).map_err(|e| e.to_string())?;
+    let actions = policy
+        .act_batch(obs, explore, rng)
+        .map_err(|e| e.to_string())?;
+    let linear = actions
+        .iter()
+        .map(|a| velocity_of(a.control(), command_speed))
+        .collect();
+    Ok(CommandBatch {
+        header: batch.header.clone(),
+        agent_id: batch.agent_id,
+        worlds: batch.worlds.clone(),
+        linear,
+    })
 }
 
 /// The `cmd_vel` answering the observation with `header`: velocity `linear` in the
@@ -288,6 +339,8 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
         format!("{ns}/")
     };
     let mut waiter = Waiter::new()?;
+    // Several worlds at once (a vectorized simulator's training): one message each way.
+    let mut batches: Option<(Subscription<AgentObservationBatch>, Writer<CommandBatch>)> = None;
     let (mut observations, mut standard) = if p.inputs == "odometry" {
         // The simulator's namespace: where every agent's topics and world/animals are.
         let namespace = &node.startup().identity.namespace;
@@ -310,6 +363,16 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
         };
         let inputs = StandardInputs::open(&node, game, agent, &topics, &animals, &waiter, 2)?;
         (None, Some(inputs))
+    } else if p.inputs == "observation_batch" {
+        let mut sub =
+            node.subscription(&format!("{base}observation_batch"), qos::best_effort(10))?;
+        waiter.register(&mut sub, 0)?;
+        let answers = node.writer(
+            &node.resolve(&format!("{base}command_batch")),
+            qos::reliable(10),
+        )?;
+        batches = Some((sub, answers));
+        (None, None)
     } else {
         let mut sub: Subscription<AgentObservation> =
             node.subscription(&format!("{base}observation"), qos::best_effort(10))?;
@@ -320,7 +383,10 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
     let mut weights: Subscription<PolicyWeights> =
         node.subscription(&format!("/{ns}/policy_weights"), qos::latched())?;
     let cmd_topic = node.resolve(&format!("{base}cmd_vel"));
-    let mut cmd_vel: Writer<TwistStamped> = node.writer(&cmd_topic, qos::reliable(10))?;
+    let mut cmd_vel: Option<Writer<TwistStamped>> = match batches {
+        Some(_) => None,
+        None => Some(node.writer(&cmd_topic, qos::reliable(10))?),
+    };
     waiter.register(&mut weights, 1)?;
     let mut rng = ChaCha8Rng::seed_from_u64(p.seed.wrapping_add(agent as u64));
     let mut stats = PolicyStats::default();
@@ -328,6 +394,8 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
     let mut version = None;
     // The header and velocity of the last command, to repeat it for a resent observation.
     let mut last_command: Option<(Header, Vector3)> = None;
+    // The last batch answered, to repeat it for a batch sent again.
+    let mut last_batch: Option<CommandBatch> = None;
     let source = if file.is_empty() {
         format!("/{ns}/policy_weights")
     } else {
@@ -387,6 +455,40 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
             period = Duration::from_secs_f64(1.0 / now.rate);
             next_answer = next_answer.min(std::time::Instant::now() + period);
         }
+        if let Some((batches, answers)) = batches.as_mut() {
+            let mut answered = false;
+            while let Ok(Some((batch, _))) = batches.take() {
+                let Some(p) = policy.as_ref() else { continue };
+                if let Some(last) = last_batch
+                    .as_ref()
+                    .filter(|c| c.header.stamp == batch.header.stamp && c.worlds == batch.worlds)
+                {
+                    node.write(answers, last.clone())?;
+                    stats.repeated += 1;
+                    answered = true;
+                    continue;
+                }
+                match answer_batch(&batch, agent, obs_dim, p, explore, &mut rng, command_speed) {
+                    Ok(answer) => {
+                        stats.commands += answer.linear.len() as u64;
+                        node.write(answers, answer.clone())?;
+                        last_batch = Some(answer);
+                        answered = true;
+                    }
+                    Err(e) => {
+                        let what = format!("refused an observation batch for {name}: {e}");
+                        node.warn_refusal(&mut stats.rejected, &what);
+                    }
+                }
+            }
+            if !answered {
+                waiter.wait(Duration::from_millis(100));
+            }
+            continue;
+        }
+        let Some(cmd_vel) = cmd_vel.as_mut() else {
+            continue;
+        };
         if let Some(inputs) = standard.as_mut() {
             inputs.take();
             let wait = next_answer.saturating_duration_since(std::time::Instant::now());
@@ -410,7 +512,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
                 // Stamped with the newest own odometry, in its frame (the agent's odom,
                 // which the simulator takes as the world frame).
                 Ok(linear) => {
-                    node.write(&mut cmd_vel, command(&header, linear))?;
+                    node.write(cmd_vel, command(&header, linear))?;
                     stats.commands += 1;
                 }
                 Err(e) => {
@@ -441,7 +543,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
                 .as_ref()
                 .filter(|(h, _)| h.stamp == obs.header.stamp)
             {
-                node.write(&mut cmd_vel, command(header, *linear))?;
+                node.write(cmd_vel, command(header, *linear))?;
                 stats.repeated += 1;
                 answered = true;
                 continue;
@@ -453,7 +555,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<PolicyStats, NodeError> {
                     continue;
                 }
             };
-            node.write(&mut cmd_vel, command(&obs.header, linear))?;
+            node.write(cmd_vel, command(&obs.header, linear))?;
             last_command = Some((obs.header, linear));
             stats.commands += 1;
             answered = true;
@@ -591,6 +693,58 @@ mod tests {
             e.contains("observation of agent 2; this node drives agent 1"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn a_batch_is_answered_world_by_world_as_single_observations_are() {
+        use maddpg_learn::{ActorHead, CriticAction};
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let head = ActorHead::Gumbel;
+        let mut policy = Policy::new(34, &[16], head, CriticAction::Movement, &mut rng).unwrap();
+        let inputs: Vec<f32> = (0..3 * 34)
+            .map(|i| ((i * 7) % 13) as f32 * 0.1 - 0.6)
+            .collect();
+        let batch = AgentObservationBatch {
+            agent_id: 2,
+            obs_dim: 34,
+            worlds: vec![1, 4, 5],
+            inputs: inputs.clone(),
+            ..AgentObservationBatch::default()
+        };
+        let answer = answer_batch(&batch, 2, 34, &policy, false, &mut rng, 1.5).unwrap();
+        assert_eq!((answer.worlds.clone(), answer.agent_id), (vec![1, 4, 5], 2));
+        for (w, linear) in answer.linear.iter().enumerate() {
+            let one = &inputs[w * 34..(w + 1) * 34];
+            let alone = velocity_for(&mut policy, one, false, &mut rng, 1.5).unwrap();
+            assert!((linear.x - alone.x).abs() < 1e-6 && (linear.y - alone.y).abs() < 1e-6);
+        }
+        let refused = |b: AgentObservationBatch| {
+            answer_batch(
+                &b,
+                2,
+                34,
+                &policy,
+                false,
+                &mut ChaCha8Rng::seed_from_u64(0),
+                1.5,
+            )
+            .unwrap_err()
+        };
+        assert!(
+            refused(AgentObservationBatch {
+                agent_id: 1,
+                ..batch.clone()
+            })
+            .contains("agent 1")
+        );
+        let short = AgentObservationBatch {
+            inputs: inputs[..2 * 34].to_vec(),
+            ..batch.clone()
+        };
+        assert!(refused(short).contains("3 worlds"));
+        let mut nan = batch;
+        nan.inputs[40] = f32::NAN;
+        assert!(refused(nan).contains("input 40"));
     }
 
     #[test]

@@ -17,11 +17,11 @@ use maddpg_msgs::std_msgs::{ColorRGBA, Header};
 use maddpg_msgs::tf2_msgs::TFMessage;
 use maddpg_msgs::visualization_msgs::{Marker, MarkerArray};
 use maddpg_msgs::{
-    AgentObservation, Episode, NodeState, RosMessage, SimulatorStatus, StepMeta, TrainingStatus,
-    Transition, TransitionBatch,
+    AgentObservation, AgentObservationBatch, CommandBatch, Episode, NodeState, RosMessage,
+    SimulatorStatus, StepMeta, TrainingStatus, TransitionBatch,
 };
 use maddpg_params::Params;
-use maddpg_world::{AgentId, Control, EndingCounts, Env, EpisodeOutcome, GameName, Vec2};
+use maddpg_world::{AgentId, Control, Env, GameName, Vec2};
 use ros2_client::{Publisher, Subscription};
 
 use crate::dds::{NodeError, RosNode, Waiter, Writer, publish, qos};
@@ -29,6 +29,7 @@ use crate::diagnostics::{Diagnostics, Health, Since};
 use crate::frames::{Frames, Heading};
 use crate::record::{RecordError, RecordQos, RecordedTopic, Recorder};
 use crate::sim_control::{ControlReply, ControlRequest, Pending, SimControl};
+use crate::worlds::{Worlds, stamp_of};
 use crate::{NodeStartup, ParamTable, ParameterValue};
 
 /// How often a running simulator looks for world-control requests.
@@ -36,9 +37,6 @@ const CONTROL_POLL: Duration = Duration::from_millis(10);
 
 /// How long lock-step waits for an agent's command before sending its observation again.
 const RESEND_AFTER: Duration = Duration::from_millis(50);
-
-/// The simulated time of one step, ns (the world's `dt` = 0.1 s).
-const STEP_NANOS: i64 = 100_000_000;
 
 maddpg_params::params! {
     /// The simulator node's parameters.
@@ -89,6 +87,9 @@ maddpg_params::params! {
         /// Steps per /maddpg/transitions message (a batch also ends with its episode)
         #[param(range(1, 50))]
         transitions_per_message: usize = 25,
+        /// Worlds stepped at once (training): world w plays its own episode stream (stream_index's seed + w * 2^48; its transitions and episodes name the stream <stream_id>/w, world 0 <stream_id>) and the worlds share `episodes`; each agent gets one maddpg_msgs/AgentObservationBatch per step on <agent>/observation_batch and answers with one CommandBatch on <agent>/command_batch (policy inputs:=observation_batch); lockstep only; odometry, /tf and markers show world 0. 1: the per-robot topics (observation, cmd_vel)
+        #[param(range(1, 1024), read_only)]
+        worlds: usize = 1,
         /// rosbag2 folder (MCAP) to record into: observations, commands, odometry, markers, clock, transitions, episodes; empty: none
         #[param(read_only)]
         record: String = String::new(),
@@ -136,18 +137,17 @@ pub fn params() -> ParamTable {
     t
 }
 
-fn stamp_of(step: u64) -> Time {
-    Time::from_nanos(step as i64 * STEP_NANOS)
-}
-
-/// The game's episode stream this simulator plays.
-fn build_env(p: &SimulatorParams) -> Result<Env, NodeError> {
+/// The episode stream world `world` of this simulator plays.
+fn build_env(p: &SimulatorParams, world: usize) -> Result<Env, NodeError> {
     let bad = |name: &str, message: String| NodeError::Param {
         name: name.into(),
         message,
     };
     let mut settings = TrainParams::for_game(p.scenario);
-    settings.seed = p.seed.wrapping_add(p.stream_index << 32);
+    settings.seed = p
+        .seed
+        .wrapping_add(p.stream_index << 32)
+        .wrapping_add((world as u64) << 48);
     if p.max_episode_len > 0 {
         settings.max_episode_len = p.max_episode_len;
     }
@@ -164,12 +164,37 @@ fn build_env(p: &SimulatorParams) -> Result<Env, NodeError> {
 /// starts any).
 pub fn check(startup: &NodeStartup) -> Result<(), NodeError> {
     let p = startup.params.read::<SimulatorParams>()?;
-    build_env(&p)?;
+    build_env(&p, 0)?;
+    check_worlds(&p)?;
     if !p.record.is_empty() {
         Recorder::check_folder(Path::new(&p.record)).map_err(|e| NodeError::Param {
             name: "record".into(),
             message: e.to_string(),
         })?;
+    }
+    Ok(())
+}
+
+/// What several worlds rule out: real time (each step waits for every world's answer)
+/// and recording (a bag holds one world's per-robot topics).
+fn check_worlds(p: &SimulatorParams) -> Result<(), NodeError> {
+    if p.worlds > 1 {
+        let bad = |name: &str, message: &str| NodeError::Param {
+            name: name.into(),
+            message: message.into(),
+        };
+        if p.mode != "lockstep" {
+            return Err(bad(
+                "mode",
+                "several worlds (worlds > 1, the vectorized training mode) step in lockstep only: set mode:=lockstep, or worlds:=1 for realtime",
+            ));
+        }
+        if !p.record.is_empty() {
+            return Err(bad(
+                "record",
+                "a bag records one world's per-robot topics: set worlds:=1 to record",
+            ));
+        }
     }
     Ok(())
 }
@@ -180,12 +205,47 @@ struct AgentLink {
     namespace: String,
     /// Resolved names of its observation, cmd_vel and odom topics.
     topics: [String; 3],
-    observation: Writer<AgentObservation>,
-    cmd_vel: CommandReader,
+    link: AgentTopics,
     odom: Writer<Odometry>,
     commands: AgentCommands,
     /// Where its base_link points.
     heading: Heading,
+}
+
+/// How an agent's observations go out and its commands come in.
+enum AgentTopics {
+    /// One world: its structured observation and its cmd_vel, per robot.
+    Robot {
+        observation: Writer<AgentObservation>,
+        cmd_vel: CommandReader,
+    },
+    /// Several worlds: one message each way per step, for every world.
+    Batch {
+        observations: Writer<AgentObservationBatch>,
+        commands: Subscription<CommandBatch>,
+        /// Its answer to the step waited for, by world.
+        controls: Vec<Control>,
+    },
+}
+
+impl AgentTopics {
+    /// Whether its policy node is matched both ways.
+    fn matched(&self, node: &RosNode) -> bool {
+        match self {
+            Self::Robot {
+                observation,
+                cmd_vel,
+            } => observation.get_subscription_count(node) > 0 && cmd_vel.publisher_count(node) > 0,
+            Self::Batch {
+                observations,
+                commands,
+                ..
+            } => {
+                observations.get_subscription_count(node) > 0
+                    && commands.get_publisher_count(&node.node()) > 0
+            }
+        }
+    }
 }
 
 /// An agent's cmd_vel subscription, of the type `command_type` names.
@@ -337,6 +397,11 @@ impl AgentCommands {
         self.answered = false;
     }
 
+    /// Lock-step: it answered the step waited for, in every world at once (a batch).
+    pub fn answer_all(&mut self) {
+        self.answered = true;
+    }
+
     /// Lock-step: whether it answered the step waited for.
     pub fn answered(&self) -> bool {
         self.answered
@@ -389,22 +454,6 @@ impl AgentCommands {
         self.latest = None;
         self.silent = false;
     }
-}
-
-/// The progress line of episode `o`, with how the episodes so far ended: `episode 3:
-/// poacher caught at step 12; returns [-1.00, 1.00, 1.00]; so far 2 caught, 0 captured,
-/// 1 timed out`.
-fn progress_line(o: &EpisodeOutcome, so_far: &EndingCounts) -> String {
-    let returns: Vec<String> = o.returns.iter().map(|r| format!("{r:.2}")).collect();
-    format!(
-        "episode {}: {}; returns [{}]; so far {} caught, {} captured, {} timed out",
-        o.episode + 1,
-        o.ending,
-        returns.join(", "),
-        so_far.caught,
-        so_far.captured,
-        so_far.timed_out
-    )
 }
 
 /// The parameters that may change while the simulator runs, read from the table once
@@ -761,9 +810,9 @@ impl Drop for Tape {
 /// Counters of one simulator run.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct SimulatorStats {
-    /// Steps taken.
+    /// Steps taken, over all worlds (a step of 4 worlds is 4).
     pub steps: u64,
-    /// Episodes finished.
+    /// Episodes finished, over all worlds.
     pub episodes: u64,
     /// Commands that did not come in time (replaced by zero).
     pub missed_commands: u64,
@@ -781,7 +830,10 @@ pub struct SimulatorStats {
 /// Runs the simulator until `episodes` are done or `stop` is set.
 pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError> {
     let p = node.params().read::<SimulatorParams>()?;
-    let env = build_env(&p)?;
+    let envs = (0..p.worlds)
+        .map(|w| build_env(&p, w))
+        .collect::<Result<Vec<_>, _>>()?;
+    let env = &envs[0];
     let game = env.game().name();
     let spec = game.spec();
     let stream_id = match &p.stream_id {
@@ -794,6 +846,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         &p.odom_frame,
         &p.base_frame,
     );
+    check_worlds(&p)?;
     let plain_commands = p.command_type == "twist";
     let mut agents = Vec::with_capacity(spec.agent_names.len());
     let mut waiter = Waiter::new()?;
@@ -802,9 +855,24 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
     for (i, (ns, name)) in spec.agent_names.iter().zip(spec.original_names).enumerate() {
         let obs_topic = format!("{ns}/observation");
         let cmd_topic = format!("{ns}/cmd_vel");
-        let observation = node.writer(&obs_topic, qos::reliable(10))?;
-        let mut cmd_vel = CommandReader::open(&node, &cmd_topic, plain_commands)?;
-        cmd_vel.register(&waiter, i)?;
+        let link = if p.worlds == 1 {
+            let mut cmd_vel = CommandReader::open(&node, &cmd_topic, plain_commands)?;
+            cmd_vel.register(&waiter, i)?;
+            AgentTopics::Robot {
+                observation: node.writer(&obs_topic, qos::reliable(10))?,
+                cmd_vel,
+            }
+        } else {
+            // The same QoS as the per-robot topics, for the same reasons.
+            let mut commands =
+                node.subscription(&format!("{ns}/command_batch"), qos::best_effort(10))?;
+            waiter.register(&mut commands, i)?;
+            AgentTopics::Batch {
+                observations: node.writer(&format!("{ns}/observation_batch"), qos::reliable(10))?,
+                commands,
+                controls: vec![Control::ZERO; p.worlds],
+            }
+        };
         let odom = node.writer(&format!("{ns}/odom"), qos::reliable(10))?;
         agents.push(AgentLink {
             name: name.to_string(),
@@ -814,8 +882,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                 node.resolve(&cmd_topic),
                 node.resolve(&format!("{ns}/odom")),
             ],
-            observation,
-            cmd_vel,
+            link,
             odom,
             commands: AgentCommands::new(env.game().world().command_speed(i)),
             heading: Heading::new(env.game().world().params.dt),
@@ -865,15 +932,21 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
     if !connected {
         return Ok(SimulatorStats::default());
     }
+    let worlds_said = match p.worlds {
+        1 => String::new(),
+        n => format!(" of {n} worlds"),
+    };
     node.log(&format!(
-        "{} stream '{stream_id}': {} agents connected, {} mode",
+        "{} stream '{stream_id}'{worlds_said}: {} agents connected, {} mode",
         game,
         agents.len(),
         p.mode
     ));
 
-    let mut controls = vec![Control::ZERO; agents.len()];
-    let mut game_stream = GameStream::new(env, stream_id.clone());
+    let n_agents = agents.len();
+    let mut controls = vec![Control::ZERO; agents.len() * p.worlds];
+    let mut worlds = Worlds::new(envs, &stream_id);
+    let stream_ids: Vec<String> = worlds.stream_ids().map(String::from).collect();
     let mut stats = SimulatorStats::default();
     let start = Instant::now();
     let mut first = true;
@@ -894,6 +967,10 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                 &node.params().read::<SimulatorParams>()?,
                 node.uses_sim_time(),
             );
+            if live.realtime && worlds.len() > 1 {
+                live.realtime = false;
+                node.warn("mode set to realtime: several worlds (worlds > 1) step in lockstep only, so they go on in lockstep");
+            }
             // `paused` set false from outside ends a ~/step as ~/pause false does.
             if !live.paused
                 && let Some(s) = stepping.take()
@@ -903,10 +980,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                     s.asked - s.left,
                     s.asked
                 );
-                control.reply(
-                    s.pending,
-                    ControlReply::refused(why, game_stream.sim_step()),
-                );
+                control.reply(s.pending, ControlReply::refused(why, worlds.sim_step()));
             }
         }
         let max_episodes = live.episodes;
@@ -914,7 +988,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             break;
         }
         // Transitions sent: the open batch's steps are not out yet.
-        let published = stats.steps - game_stream.unsent();
+        let published = stats.steps - worlds.unsent();
         // Looked at every CONTROL_POLL, not every step: a few thousand lock-step steps a
         // second need not each read three service queues.
         let requests = if last_control.elapsed() >= CONTROL_POLL || live.paused {
@@ -924,7 +998,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             Vec::new()
         };
         for (pending, request) in requests {
-            let at = game_stream.sim_step();
+            let at = worlds.sim_step();
             let reply = match request {
                 ControlRequest::Pause(hold) => {
                     if !hold && let Some(s) = stepping.take() {
@@ -945,8 +1019,12 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                     "refused: a trainer takes this simulator's transitions (wait_for_trainer), and a reset would cut an episode short, so the run would no longer play the episodes `maddpg train` plays; reset a simulator that is not training",
                     at,
                 ),
+                ControlRequest::Reset if worlds.len() > 1 => ControlReply::refused(
+                    "refused: this simulator steps several worlds (worlds > 1), each in its own episode; reset a simulator of one world",
+                    at,
+                ),
                 ControlRequest::Reset => {
-                    let (ended, batch) = game_stream.reset_episode();
+                    let (ended, batch) = worlds.world_mut(0).reset_episode();
                     if let Some(batch) = batch {
                         tape.put(|t| t.transitions, &batch);
                         publish(&transitions, batch, "/maddpg/transitions")?;
@@ -996,7 +1074,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         }
         control.send_ready();
         health.report_if_due(&Moment {
-            stamp: live.stamp(&node, game_stream.sim_step()),
+            stamp: live.stamp(&node, worlds.sim_step()),
             state: if live.paused && stepping.is_none() {
                 NodeState::Paused
             } else {
@@ -1026,7 +1104,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             std::thread::sleep(Duration::from_millis(10));
             continue;
         }
-        hear_trainer(&status, &mut intake, &stream_id, published);
+        hear_trainer(&status, &mut intake, &stream_ids, published);
         tell_intake(&node, &mut intake, published);
         let holding = intake.hold(
             published,
@@ -1053,7 +1131,14 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             std::thread::sleep(Duration::from_millis(10));
             continue;
         }
-        let meta = game_stream.meta();
+        if worlds.plan(live.episodes).is_empty() {
+            // Every world has played its share; the count above ends the run.
+            std::thread::sleep(Duration::from_millis(10));
+            continue;
+        }
+        // World 0 is the one shown (odometry, /tf, markers) and the one of the per-robot
+        // topics.
+        let meta = worlds.meta();
         // Each episode starts with every base_link along the world's x.
         if episode_shown != Some(meta.episode) {
             episode_shown = Some(meta.episode);
@@ -1061,7 +1146,6 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                 a.heading.reset();
             }
         }
-        let env = game_stream.env();
         let (realtime, timeout) = (live.realtime, live.command_timeout);
         let rules = CommandRules {
             frames: &frames,
@@ -1069,7 +1153,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         };
         if realtime {
             let period = live.period;
-            publish_observations(&node, env, &mut agents, &meta, &frames.world, &mut tape)?;
+            publish_observations(&node, &worlds, &mut agents, &meta, &frames.world, &mut tape)?;
             // From the previous step's time, so a new rate applies at once; a simulator
             // far behind (stopped in a debugger, say) starts afresh instead of racing.
             let now = Instant::now();
@@ -1079,10 +1163,10 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             };
             next_due = Some(due);
             while Instant::now() < due && !stop.load(Ordering::Relaxed) {
-                take_commands(&mut agents, None, &rules, &mut stats, &mut tape);
+                take_commands(&mut agents, None, &[0], &rules, &mut stats, &mut tape);
                 waiter.wait(due.saturating_duration_since(Instant::now()));
             }
-            take_commands(&mut agents, None, &rules, &mut stats, &mut tape);
+            take_commands(&mut agents, None, &[0], &rules, &mut stats, &mut tape);
             let now = Instant::now();
             for (c, a) in controls.iter_mut().zip(agents.iter_mut()) {
                 let (control, notice) = a.commands.realtime_control(now, timeout);
@@ -1106,7 +1190,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         } else {
             let patience = if first { startup_timeout } else { timeout };
             // A wait of up to `startup_timeout` still reports and answers held replies.
-            let sim_step = game_stream.sim_step();
+            let sim_step = worlds.sim_step();
             let mut upkeep = |stats: &SimulatorStats, agents: &[AgentLink]| {
                 control.send_ready();
                 if !health.out.due() {
@@ -1129,7 +1213,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             };
             let waited = lockstep_commands(
                 &node,
-                env,
+                &worlds,
                 &mut agents,
                 &mut waiter,
                 &meta,
@@ -1148,8 +1232,14 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
                 }
                 return Err(e);
             }
-            for (c, a) in controls.iter_mut().zip(&agents) {
-                *c = a.commands.lockstep_control();
+            for &w in worlds.active() {
+                for (i, a) in agents.iter().enumerate() {
+                    controls[w * n_agents + i] = match &a.link {
+                        AgentTopics::Robot { .. } => a.commands.lockstep_control(),
+                        AgentTopics::Batch { controls, .. } if a.commands.answered() => controls[w],
+                        AgentTopics::Batch { .. } => Control::ZERO,
+                    };
+                }
             }
         }
         if stop.load(Ordering::Relaxed) {
@@ -1157,13 +1247,23 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         }
         first = false;
         warn_about_commands(&node, &stats, &mut warned);
-        let stepped = game_stream.step(&controls, live.transitions_per_message);
-        stats.steps += 1;
-        if let Some(batch) = stepped.batch {
-            tape.put(|t| t.transitions, &batch);
-            publish(&transitions, batch, "/maddpg/transitions")?;
+        stats.steps += worlds.active().len() as u64;
+        worlds.step(&controls, live.transitions_per_message);
+        for (_, stepped) in worlds.take_stepped() {
+            if let Some(batch) = stepped.batch {
+                tape.put(|t| t.transitions, &batch);
+                publish(&transitions, batch, "/maddpg/transitions")?;
+            }
+            if let Some((episode, line)) = stepped.episode {
+                if live.progress {
+                    node.log(&line);
+                }
+                tape.put(|t| t.episodes, &episode);
+                publish(&episodes_pub, episode, "/maddpg/episodes")?;
+                stats.episodes += 1;
+            }
         }
-        let (env, sim_step) = (game_stream.env(), game_stream.sim_step());
+        let (env, sim_step) = (worlds.world(0).env(), worlds.sim_step());
         node.set_own_sim_time(stamp_of(sim_step));
         for (i, a) in agents.iter_mut().enumerate() {
             a.heading.follow(env.game().world().bodies[i].vel);
@@ -1204,16 +1304,8 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             NodeState::Running,
             &stats,
             &agents,
-            intake.unconfirmed(stats.steps - game_stream.unsent()),
+            intake.unconfirmed(stats.steps - worlds.unsent()),
         )?;
-        if let Some((episode, line)) = stepped.episode {
-            if live.progress {
-                node.log(&line);
-            }
-            tape.put(|t| t.episodes, &episode);
-            publish(&episodes_pub, episode, "/maddpg/episodes")?;
-            stats.episodes += 1;
-        }
         if let Some(s) = stepping.as_mut() {
             s.left -= 1;
             if s.left == 0 {
@@ -1226,7 +1318,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         }
     }
     stats.seconds = start.elapsed().as_secs_f64();
-    let at = game_stream.sim_step();
+    let at = worlds.sim_step();
     if let Some(s) = stepping.take() {
         let why = format!(
             "the simulator stopped after {} of {} steps",
@@ -1235,7 +1327,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         );
         control.reply(s.pending, ControlReply::refused(why, at));
     }
-    if let Some(batch) = game_stream.flush() {
+    for batch in worlds.flush() {
         tape.put(|t| t.transitions, &batch);
         publish(&transitions, batch, "/maddpg/transitions")?;
     }
@@ -1248,7 +1340,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
     if p.wait_for_trainer && !stop.load(Ordering::Relaxed) {
         let lingering = Instant::now();
         while !stop.load(Ordering::Relaxed) {
-            hear_trainer(&status, &mut intake, &stream_id, stats.steps);
+            hear_trainer(&status, &mut intake, &stream_ids, stats.steps);
             tell_intake(&node, &mut intake, stats.steps);
             refuse_controls(
                 &mut control,
@@ -1333,148 +1425,6 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
     Ok(stats)
 }
 
-/// The simulator's game side, without DDS: the episode stream, each agent's observation
-/// before and after a step, the transitions batched for the trainer, and how the
-/// episodes ended. `run` moves its messages; unit tests drive it with chosen controls.
-pub struct GameStream {
-    env: Env,
-    stream_id: String,
-    obs64: Vec<f64>,
-    obs: Vec<f32>,
-    next_obs: Vec<f32>,
-    batch: TransitionBatch,
-    sim_step: u64,
-    endings: EndingCounts,
-    /// An episode ended with the last step; the next starts at the next `meta` or `step`
-    /// (so the ended one's last state is still there to be shown).
-    ended: bool,
-}
-
-/// What one step of a [`GameStream`] gave.
-pub struct Stepped {
-    /// A batch for `/maddpg/transitions`: its episode ended, or it reached its size.
-    pub batch: Option<TransitionBatch>,
-    /// The episode this step ended, with its progress line.
-    pub episode: Option<(Episode, String)>,
-}
-
-impl GameStream {
-    /// The stream of `env`'s episodes, its transitions named `stream_id`.
-    pub fn new(env: Env, stream_id: String) -> Self {
-        let dims = env.game().obs_dims();
-        let mut stream = Self {
-            obs64: vec![0.0; dims.iter().copied().max().unwrap_or(0)],
-            obs: Vec::with_capacity(dims.iter().sum()),
-            next_obs: Vec::with_capacity(dims.iter().sum()),
-            env,
-            stream_id,
-            batch: TransitionBatch::default(),
-            sim_step: 0,
-            endings: EndingCounts::default(),
-            ended: false,
-        };
-        encode_all(&stream.env, &mut stream.obs64, &mut stream.obs);
-        stream
-    }
-
-    /// The game as it stands: after the last step (an ended episode's last state, until
-    /// the next `meta` or `step`).
-    pub fn env(&self) -> &Env {
-        &self.env
-    }
-
-    fn start_next_episode_if_ended(&mut self) {
-        if std::mem::take(&mut self.ended) {
-            self.env.reset();
-            encode_all(&self.env, &mut self.obs64, &mut self.obs);
-        }
-    }
-
-    /// Steps taken since the start (the simulated clock's tick).
-    pub fn sim_step(&self) -> u64 {
-        self.sim_step
-    }
-
-    /// Where the next step's observations sit: their stamp, episode and step (a new
-    /// episode begins here when the last one ended).
-    pub fn meta(&mut self) -> StepMeta {
-        self.start_next_episode_if_ended();
-        StepMeta {
-            stamp: stamp_of(self.sim_step),
-            episode: self.env.episode(),
-            step: self.env.step_in_episode(),
-            stream_id: self.stream_id.clone(),
-        }
-    }
-
-    /// Steps the game with every agent's control; batches the transition (a batch is full
-    /// at `per_message` or at its episode's end) and starts the next episode when one ends.
-    pub fn step(&mut self, controls: &[Control], per_message: usize) -> Stepped {
-        self.start_next_episode_if_ended();
-        let episode = self.env.episode();
-        let result = self.env.step(controls);
-        let rewards = result.train_rewards.iter().map(|&r| r as f32).collect();
-        let original_rewards = result.rewards.iter().map(|&r| r as f32).collect();
-        let (done, episode_over, outcome) = (result.done, result.episode_over, result.outcome);
-        self.sim_step += 1;
-        encode_all(&self.env, &mut self.obs64, &mut self.next_obs);
-        self.batch.transitions.push(Transition {
-            stream_id: self.stream_id.clone(),
-            episode,
-            step: self.env.step_in_episode(),
-            obs_dims: self
-                .env
-                .game()
-                .obs_dims()
-                .iter()
-                .map(|&d| d as u32)
-                .collect(),
-            obs: self.obs.clone(),
-            next_obs: self.next_obs.clone(),
-            actions: controls
-                .iter()
-                .flat_map(|c| [c.0.x as f32, c.0.y as f32])
-                .collect(),
-            rewards,
-            original_rewards,
-            done,
-            episode_over,
-        });
-        let batch = (episode_over || self.batch.transitions.len() >= per_message)
-            .then(|| std::mem::take(&mut self.batch));
-        let episode = outcome.map(|o| {
-            self.endings.count(&o.ending);
-            let line = progress_line(&o, &self.endings);
-            (Episode::from_outcome(&self.stream_id, &o), line)
-        });
-        self.ended = episode.is_some();
-        std::mem::swap(&mut self.obs, &mut self.next_obs);
-        Stepped { batch, episode }
-    }
-
-    /// Ends the episode now (`~/reset`) and begins the next at the next `meta` or `step`:
-    /// the ended episode's number, and its open batch to send. A reset episode has no
-    /// `Episode` message and its last transition no `episode_over`: it did not end in the game.
-    pub fn reset_episode(&mut self) -> (u64, Option<TransitionBatch>) {
-        // An episode that has just ended in the game is not ended twice: its successor
-        // begins next anyway, and skipping one would play another seed's episode.
-        if !self.ended {
-            self.ended = true;
-        }
-        (self.env.episode(), self.flush())
-    }
-
-    /// Steps batched but not sent yet.
-    pub fn unsent(&self) -> u64 {
-        self.batch.transitions.len() as u64
-    }
-
-    /// The transitions not yet sent, if any (at the end of a run).
-    pub fn flush(&mut self) -> Option<TransitionBatch> {
-        (!self.batch.transitions.is_empty()).then(|| std::mem::take(&mut self.batch))
-    }
-}
-
 /// What the simulator knows of the trainer's intake of its stream, from
 /// `/maddpg/training_status`: how many of its published transitions the trainer has
 /// taken, so that it neither stops before they are all taken (they would die with its
@@ -1517,21 +1467,23 @@ pub enum IntakeNotice {
 }
 
 impl TrainerIntake {
-    /// Takes in one training status, heard when `published` transitions were out.
+    /// Takes in one training status, heard when `published` transitions of this
+    /// simulator's streams (one per world) were out.
     pub fn heard(
         &mut self,
         status: &TrainingStatus,
         from: [u8; 16],
-        stream_id: &str,
+        streams: &[impl AsRef<str>],
         published: u64,
         now: Instant,
     ) {
         let count = status
             .stream_ids
             .iter()
-            .position(|id| id == stream_id)
-            .and_then(|i| status.stream_transitions.get(i).copied())
-            .unwrap_or(0);
+            .zip(&status.stream_transitions)
+            .filter(|(id, _)| streams.iter().any(|s| s.as_ref() == id.as_str()))
+            .map(|(_, n)| n)
+            .sum();
         if let Some(t) = self.trainer
             && t != from
         {
@@ -1651,12 +1603,12 @@ fn tell_intake(node: &RosNode, intake: &mut TrainerIntake, published: u64) {
 fn hear_trainer(
     status: &Subscription<TrainingStatus>,
     intake: &mut TrainerIntake,
-    stream_id: &str,
+    stream_ids: &[String],
     published: u64,
 ) {
     while let Ok(Some((s, info))) = status.take() {
         let from = info.publisher_gid().to_bytes16();
-        intake.heard(&s, from, stream_id, published, Instant::now());
+        intake.heard(&s, from, stream_ids, published, Instant::now());
     }
 }
 
@@ -1725,14 +1677,6 @@ fn status_message(
     }
 }
 
-fn encode_all(env: &Env, obs64: &mut [f64], out: &mut Vec<f32>) {
-    out.clear();
-    for (i, &d) in env.game().obs_dims().iter().enumerate() {
-        env.observe(AgentId(i), &mut obs64[..d]);
-        out.extend(obs64[..d].iter().map(|&v| v as f32));
-    }
-}
-
 /// Waits until every agent's policy node (and the trainer, if asked for) is matched: true,
 /// or false when stopped first, so a stopped simulator never says its agents connected.
 fn wait_for_graph(
@@ -1749,10 +1693,7 @@ fn wait_for_graph(
     loop {
         let missing: Vec<String> = agents
             .iter()
-            .filter(|a| {
-                a.observation.get_subscription_count(node) == 0
-                    || a.cmd_vel.publisher_count(node) == 0
-            })
+            .filter(|a| !a.link.matched(node))
             .map(|a| a.name.clone())
             .chain(
                 (wait_for_trainer && transitions.get_subscription_count(&node.node()) == 0)
@@ -1784,31 +1725,77 @@ fn wait_for_graph(
     }
 }
 
-/// Publishes the observation of every agent that has not answered this step yet.
-/// Its positions and velocities are in `world` (`world_frame`), which a policy's answer
-/// names again.
+/// Publishes the observation of every agent that has not answered this step yet: per
+/// robot (one world, `meta` is its step) or one batch for every active world. Positions
+/// and velocities are in `world` (`world_frame`), which a policy's answer names again.
 fn publish_observations(
     node: &RosNode,
-    env: &Env,
+    worlds: &Worlds,
     agents: &mut [AgentLink],
     meta: &StepMeta,
     world: &str,
     tape: &mut Tape,
 ) -> Result<(), NodeError> {
+    let env = worlds.world(0).env();
     for (i, a) in agents
         .iter_mut()
         .enumerate()
         .filter(|(_, a)| !a.commands.answered())
     {
-        let mut msg = AgentObservation::from_observation(&env.game().observation(AgentId(i)), meta);
-        msg.header.frame_id.clear();
-        msg.header.frame_id.push_str(world);
-        tape.put(|t| t.observations[i], &msg);
         // A subscriber that stopped acknowledging (a killed policy node, until its lease
         // runs out; a hung tool) costs a remade publisher, and the step goes on.
-        node.write(&mut a.observation, msg)?;
+        match &mut a.link {
+            AgentTopics::Robot { observation, .. } => {
+                let mut msg =
+                    AgentObservation::from_observation(&env.game().observation(AgentId(i)), meta);
+                msg.header.frame_id.clear();
+                msg.header.frame_id.push_str(world);
+                tape.put(|t| t.observations[i], &msg);
+                node.write(observation, msg)?;
+            }
+            AgentTopics::Batch { observations, .. } => {
+                let msg = observation_batch(worlds, i, &a.name, world, &meta.stream_id);
+                node.write(observations, msg)?;
+            }
+        }
     }
     Ok(())
+}
+
+/// Agent `agent`'s observations in every active world of `worlds`, as one message.
+fn observation_batch(
+    worlds: &Worlds,
+    agent: usize,
+    name: &str,
+    frame: &str,
+    stream_id: &str,
+) -> AgentObservationBatch {
+    let game = worlds.world(0).env().game();
+    let active = worlds.active();
+    let obs_dim = game.obs_dims()[agent];
+    let mut msg = AgentObservationBatch {
+        header: Header {
+            stamp: worlds.stamp(),
+            frame_id: frame.to_string(),
+        },
+        scenario: game.name().to_string(),
+        agent_id: agent as u8,
+        agent_name: name.to_string(),
+        obs_dim: obs_dim as u32,
+        worlds: Vec::with_capacity(active.len()),
+        episodes: Vec::with_capacity(active.len()),
+        steps: Vec::with_capacity(active.len()),
+        inputs: Vec::with_capacity(active.len() * obs_dim),
+        stream_id: stream_id.to_string(),
+    };
+    for &w in active {
+        let world = worlds.world(w);
+        msg.worlds.push(w as u32);
+        msg.episodes.push(world.env().episode());
+        msg.steps.push(world.env().step_in_episode());
+        msg.inputs.extend_from_slice(world.input(agent));
+    }
+    msg
 }
 
 /// Warns on /rosout when a count of bad commands reaches a power of two (1, 2, 4, ...):
@@ -1843,30 +1830,93 @@ struct CommandRules<'a> {
 }
 
 /// Reads every waiting command; keeps the latest per agent. With `stamp`, only commands
-/// answering that stamp count (and mark the agent as answered).
+/// answering that stamp count (and mark the agent as answered); a batch (several worlds,
+/// lock-step only) answers for each of the `active` worlds.
 fn take_commands(
     agents: &mut [AgentLink],
     stamp: Option<Time>,
+    active: &[usize],
     rules: &CommandRules,
     stats: &mut SimulatorStats,
     tape: &mut Tape,
 ) {
     for (i, a) in agents.iter_mut().enumerate() {
-        while let Some((cmd, plain)) = a.cmd_vel.take(stamp) {
-            match &plain {
-                Some(twist) => tape.put(|t| t.commands[i], twist),
-                None => tape.put(|t| t.commands[i], &cmd),
+        match &mut a.link {
+            AgentTopics::Robot { cmd_vel, .. } => {
+                while let Some((cmd, plain)) = cmd_vel.take(stamp) {
+                    match &plain {
+                        Some(twist) => tape.put(|t| t.commands[i], twist),
+                        None => tape.put(|t| t.commands[i], &cmd),
+                    }
+                    let frame = CommandFrame::of(
+                        &cmd.header.frame_id,
+                        rules.default_frame,
+                        rules.frames,
+                        &a.namespace,
+                    );
+                    a.commands
+                        .receive(&cmd, stamp, frame, &a.heading, Instant::now(), stats);
+                }
             }
-            let frame = CommandFrame::of(
-                &cmd.header.frame_id,
-                rules.default_frame,
-                rules.frames,
-                &a.namespace,
-            );
-            a.commands
-                .receive(&cmd, stamp, frame, &a.heading, Instant::now(), stats);
+            AgentTopics::Batch {
+                commands, controls, ..
+            } => {
+                while let Ok(Some((batch, _))) = commands.take() {
+                    let Some(stamp) = stamp else { continue };
+                    let speed = a.commands.command_speed;
+                    let world = &rules.frames.world;
+                    if take_batch(&batch, stamp, active, world, speed, controls, stats) {
+                        a.commands.answer_all();
+                    }
+                }
+            }
         }
     }
+}
+
+/// Takes a command batch answering the lock-step `stamp` for the `active` worlds into
+/// `controls` (by world), counting what is wrong: true when it answers the step. A batch
+/// for other worlds, or in a frame other than the world, is refused whole; a NaN or
+/// infinite velocity is refused for its world, which gets zero.
+fn take_batch(
+    batch: &CommandBatch,
+    stamp: Time,
+    active: &[usize],
+    world_frame: &str,
+    command_speed: f64,
+    controls: &mut [Control],
+    stats: &mut SimulatorStats,
+) -> bool {
+    if batch.header.stamp != stamp {
+        stats.stale_commands += batch.linear.len().max(1) as u64;
+        return false;
+    }
+    let frame = &batch.header.frame_id;
+    let fits = batch.linear.len() == active.len()
+        && batch.worlds.len() == active.len()
+        && batch
+            .worlds
+            .iter()
+            .zip(active)
+            .all(|(&w, &a)| w as usize == a);
+    if !fits || !(frame.is_empty() || frame == world_frame) {
+        stats.refused_commands += 1;
+        return false;
+    }
+    for (&w, v) in active.iter().zip(&batch.linear) {
+        controls[w] = match judge_velocity(Vec2::new(v.x, v.y), command_speed) {
+            Command::Clamped(c) => {
+                stats.clamped_commands += 1;
+                c
+            }
+            Command::Taken(c) => c,
+            Command::Refused | Command::Stale => {
+                stats.refused_commands += 1;
+                Control::ZERO
+            }
+        };
+    }
+    true
 }
 
 /// What a received command does to its agent.
@@ -1907,6 +1957,15 @@ fn judge_command(
         CommandFrame::World => Vec2::new(linear.x, linear.y),
         CommandFrame::BaseLink => heading.command_to_world(&cmd.twist),
     };
+    judge_velocity(v, command_speed)
+}
+
+/// Judges a velocity in the world frame: refused if not finite, clamped to a full
+/// control along each axis faster than `command_speed`, else taken.
+fn judge_velocity(v: Vec2, command_speed: f64) -> Command {
+    if !v.x.is_finite() || !v.y.is_finite() {
+        return Command::Refused;
+    }
     let control = Control::from_velocity(v, command_speed);
     if v.x.abs() > command_speed || v.y.abs() > command_speed {
         Command::Clamped(control)
@@ -1918,7 +1977,7 @@ fn judge_command(
 #[allow(clippy::too_many_arguments)]
 fn lockstep_commands(
     node: &RosNode,
-    env: &Env,
+    worlds: &Worlds,
     agents: &mut [AgentLink],
     waiter: &mut Waiter,
     meta: &StepMeta,
@@ -1933,11 +1992,18 @@ fn lockstep_commands(
     for a in agents.iter_mut() {
         a.commands.await_answer();
     }
-    publish_observations(node, env, agents, meta, &rules.frames.world, tape)?;
+    publish_observations(node, worlds, agents, meta, &rules.frames.world, tape)?;
     let start = Instant::now();
     let mut last_publish = start;
     loop {
-        take_commands(agents, Some(meta.stamp), rules, stats, tape);
+        take_commands(
+            agents,
+            Some(meta.stamp),
+            worlds.active(),
+            rules,
+            stats,
+            tape,
+        );
         if agents.iter().all(|a| a.commands.answered()) || stop.load(Ordering::Relaxed) {
             return Ok(());
         }
@@ -1956,13 +2022,18 @@ fn lockstep_commands(
                     patience.as_secs_f64()
                 )));
             }
-            stats.missed_commands += late.len() as u64;
+            // A batch is an agent's command in each world.
+            let per_agent = match agents.first().map(|a| &a.link) {
+                Some(AgentTopics::Batch { .. }) => worlds.active().len(),
+                _ => 1,
+            };
+            stats.missed_commands += (late.len() * per_agent) as u64;
             return Ok(());
         }
         // Our policies read observations best effort (no acknowledgement per step), and at
         // start a policy may still be waiting for its weights: ask the silent ones again.
         if last_publish.elapsed() > RESEND_AFTER {
-            publish_observations(node, env, agents, meta, &rules.frames.world, tape)?;
+            publish_observations(node, worlds, agents, meta, &rules.frames.world, tape)?;
             last_publish = Instant::now();
         }
         waiter.wait((patience - waited).min(RESEND_AFTER));
@@ -2051,50 +2122,6 @@ mod tests {
     use super::*;
 
     const WORLD: Option<CommandFrame> = Some(CommandFrame::World);
-
-    fn simple_stream() -> GameStream {
-        let p = SimulatorParams {
-            scenario: GameName::Simple,
-            ..SimulatorParams::defaults(())
-        };
-        GameStream::new(build_env(&p).unwrap(), "s".into())
-    }
-
-    #[test]
-    fn a_game_stream_batches_each_episode_and_chains_its_observations() {
-        let mut g = simple_stream();
-        let mut batches = Vec::new();
-        let mut episodes = Vec::new();
-        for _ in 0..50 {
-            let meta = g.meta();
-            assert_eq!(meta.stamp, stamp_of(g.sim_step()));
-            let stepped = g.step(&[Control::ZERO], 10);
-            batches.extend(stepped.batch);
-            episodes.extend(stepped.episode);
-        }
-        // 25-step episodes in batches of at most 10, never across an episode's end.
-        let sizes: Vec<usize> = batches.iter().map(|b| b.transitions.len()).collect();
-        assert_eq!(sizes, [10, 10, 5, 10, 10, 5]);
-        assert_eq!(episodes.len(), 2);
-        assert!(episodes[1].1.contains("so far"), "{}", episodes[1].1);
-        let all: Vec<&Transition> = batches.iter().flat_map(|b| &b.transitions).collect();
-        for (k, t) in all.iter().enumerate() {
-            assert_eq!(t.episode, k as u64 / 25);
-            assert_eq!(t.step, k as u32 % 25 + 1);
-            assert_eq!(t.episode_over, t.step == 25);
-        }
-        for w in all.windows(2) {
-            if !w[0].episode_over {
-                assert_eq!(
-                    w[0].next_obs, w[1].obs,
-                    "a step starts where the last ended"
-                );
-            } else {
-                assert_ne!(w[0].next_obs, w[1].obs, "a new episode starts afresh");
-            }
-        }
-        assert!(g.flush().is_none(), "every step was sent");
-    }
 
     fn twist(x: f64, y: f64, stamp: Time) -> TwistStamped {
         let mut cmd = TwistStamped::default();
@@ -2201,24 +2228,6 @@ mod tests {
         assert_eq!(a.realtime_control(at(330), timeout), (Control::ZERO, None));
     }
 
-    #[test]
-    fn an_ended_episode_shows_its_last_state_until_the_next_begins() {
-        let mut g = simple_stream();
-        for _ in 0..25 {
-            g.meta();
-            g.step(&[Control::ZERO], 25);
-        }
-        assert_eq!(
-            g.env().step_in_episode(),
-            25,
-            "the ended episode, for odometry"
-        );
-        let meta = g.meta();
-        assert_eq!((meta.episode, meta.step), (1, 0));
-        g.step(&[Control::ZERO], 25);
-        assert_eq!(g.flush().map(|b| b.transitions.len()), Some(1));
-    }
-
     fn training_status(stream: &str, taken: u64, state: &str) -> TrainingStatus {
         TrainingStatus {
             stream_ids: vec!["other".into(), stream.into()],
@@ -2241,7 +2250,7 @@ mod tests {
         intake.heard(
             &training_status("/s1", 60, "training"),
             [1; 16],
-            "/s1",
+            &["/s1"],
             100,
             t0,
         );
@@ -2250,7 +2259,7 @@ mod tests {
         intake.heard(
             &training_status("/s1", 100, "training"),
             [1; 16],
-            "/s1",
+            &["/s1"],
             100,
             t0,
         );
@@ -2260,7 +2269,7 @@ mod tests {
         fresh.heard(
             &training_status("/s9", 5, "training"),
             [1; 16],
-            "/s2",
+            &["/s2"],
             30,
             t0,
         );
@@ -2272,12 +2281,12 @@ mod tests {
         let t0 = Instant::now();
         let mut intake = TrainerIntake::default();
         let status = |n, state| training_status("/s1", n, state);
-        intake.heard(&status(900, "training"), [1; 16], "/s1", 1000, t0);
+        intake.heard(&status(900, "training"), [1; 16], &["/s1"], 1000, t0);
         // Another publisher while the trainer reports: a tool or a replay, not listened to.
         intake.heard(
             &status(0, "finished"),
             [9; 16],
-            "/s1",
+            &["/s1"],
             1000,
             t0 + TRAINER_QUIET / 2,
         );
@@ -2285,7 +2294,7 @@ mod tests {
         assert_eq!(intake.unconfirmed(1000), 100);
         // The trainer quiet, then a new one: a restart.
         let later = t0 + TRAINER_QUIET * 2;
-        intake.heard(&status(10, "training"), [2; 16], "/s1", 1200, later);
+        intake.heard(&status(10, "training"), [2; 16], &["/s1"], 1200, later);
         assert_eq!(intake.unconfirmed(1200), 0);
         assert_eq!(intake.unconfirmed(1300), 100);
     }
@@ -2298,7 +2307,7 @@ mod tests {
         intake.heard(
             &training_status("/s1", 0, "training"),
             [1; 16],
-            "/s1",
+            &["/s1"],
             100,
             t0,
         );
@@ -2322,7 +2331,7 @@ mod tests {
             intake.heard(
                 &training_status("/s1", taken, state),
                 [1; 16],
-                "/s1",
+                &["/s1"],
                 published,
                 at,
             )
@@ -2355,7 +2364,7 @@ mod tests {
         let mut intake = TrainerIntake::default();
         let status = |n| training_status("/s1", n, "training");
         assert_eq!(intake.notice(0, t0), None, "no trainer heard");
-        intake.heard(&status(100), [1; 16], "/s1", 100, t0);
+        intake.heard(&status(100), [1; 16], &["/s1"], 100, t0);
         assert_eq!(
             intake.notice(100, t0 + TRAINER_QUIET * 2),
             None,
@@ -2366,7 +2375,7 @@ mod tests {
         assert_eq!(intake.notice(150, quiet), Some(IntakeNotice::Quiet(50)));
         assert_eq!(intake.notice(200, quiet + TRAINER_QUIET), None, "said once");
         let back = t0 + TRAINER_QUIET * 3;
-        intake.heard(&status(120), [1; 16], "/s1", 200, back);
+        intake.heard(&status(120), [1; 16], &["/s1"], 200, back);
         assert_eq!(
             intake.notice(200, back),
             Some(IntakeNotice::Back(TRAINER_QUIET * 3))
@@ -2450,64 +2459,100 @@ mod tests {
         );
     }
 
-    #[test]
-    fn a_reset_ends_the_episode_and_sends_its_open_batch() {
-        let mut g = simple_stream();
-        let start = g.meta().episode;
-        for _ in 0..3 {
-            g.step(&[Control::ZERO], 25);
-        }
-        let (ended, batch) = g.reset_episode();
-        assert_eq!(ended, start);
-        let batch = batch.expect("the open batch goes out");
-        assert_eq!(batch.transitions.len(), 3);
-        assert!(batch.transitions.iter().all(|t| !t.episode_over));
-        let next = g.meta();
-        assert_eq!((next.episode, next.step), (start + 1, 0));
-        assert_eq!(g.unsent(), 0);
-        // A reset just after an episode ended in the game skips nothing.
-        let mut g = simple_stream();
-        let mut steps = 0;
-        while g.step(&[Control::ZERO], 25).episode.is_none() {
-            steps += 1;
-            assert!(steps < 100, "simple's episodes end");
-        }
-        let (ended, _) = g.reset_episode();
-        assert_eq!(ended, start);
-        assert_eq!((g.meta().episode, g.meta().step), (start + 1, 0));
-    }
-
-    #[test]
-    fn progress_lines_count_every_ending() {
-        use maddpg_world::Ending;
-        let mut o = EndingCounts::default();
-        let episode = |episode, ending| EpisodeOutcome {
-            episode,
-            ending,
-            returns: vec![-1.0, 1.0, 1.0],
-            final_distance: None,
-        };
-        let caught = episode(0, Ending::PoacherCaught { step: 12 });
-        o.count(&caught.ending);
-        assert_eq!(
-            progress_line(&caught, &o),
-            "episode 1: poacher caught at step 12; returns [-1.00, 1.00, 1.00]; so far 1 caught, 0 captured, 0 timed out"
-        );
-        let late = episode(1, Ending::TimeOut { steps: 50 });
-        o.count(&late.ending);
-        o.count(&Ending::AnimalCaptured { animal: 3, step: 7 });
-        assert!(
-            progress_line(&late, &o).starts_with("episode 2: time-out after 50 steps;")
-                && progress_line(&late, &o).ends_with("so far 1 caught, 1 captured, 1 timed out")
-        );
-    }
-
     fn cmd(sec: i32, x: f64, y: f64) -> TwistStamped {
         let mut c = TwistStamped::default();
         c.header.stamp = Time { sec, nanosec: 0 };
         c.twist.linear.x = x;
         c.twist.linear.y = y;
         c
+    }
+
+    #[test]
+    fn a_command_batch_answers_its_step_in_each_world_or_is_refused() {
+        let stamp = stamp_of(7);
+        let speed = 1.0;
+        let batch = |worlds: Vec<u32>, linear: Vec<Vector3>| CommandBatch {
+            header: Header {
+                stamp,
+                frame_id: "world".into(),
+            },
+            agent_id: 1,
+            worlds,
+            linear,
+        };
+        let v = Vector3::planar;
+        let mut controls = vec![Control(Vec2::new(9.0, 9.0)); 4];
+        let mut stats = SimulatorStats::default();
+        let good = batch(
+            vec![0, 2, 3],
+            vec![v(0.5, 0.0), v(f64::NAN, 0.0), v(3.0, -0.25)],
+        );
+        assert!(take_batch(
+            &good,
+            stamp,
+            &[0, 2, 3],
+            "world",
+            speed,
+            &mut controls,
+            &mut stats
+        ));
+        assert_eq!(
+            controls[0],
+            Control::from_velocity(Vec2::new(0.5, 0.0), speed)
+        );
+        assert_eq!(controls[1], Control(Vec2::new(9.0, 9.0)), "world 1 is idle");
+        assert_eq!(controls[2], Control::ZERO, "a NaN is zero for its world");
+        assert_eq!(
+            controls[3],
+            Control::from_velocity(Vec2::new(3.0, -0.25), speed)
+        );
+        assert_eq!((stats.refused_commands, stats.clamped_commands), (1, 1));
+        // Another step's answer, other worlds, or another frame: not an answer.
+        let mut stats = SimulatorStats::default();
+        let late = CommandBatch {
+            header: Header {
+                stamp: stamp_of(6),
+                frame_id: String::new(),
+            },
+            ..good.clone()
+        };
+        assert!(!take_batch(
+            &late,
+            stamp,
+            &[0, 2, 3],
+            "world",
+            speed,
+            &mut controls,
+            &mut stats
+        ));
+        assert_eq!(stats.stale_commands, 3);
+        let other_worlds = batch(vec![0, 1, 3], good.linear.clone());
+        let short = batch(vec![0, 2], vec![v(0.0, 0.0); 2]);
+        let mut in_base_link = good.clone();
+        in_base_link.header.frame_id = "uav/base_link".into();
+        for refused in [other_worlds, short, in_base_link] {
+            assert!(!take_batch(
+                &refused,
+                stamp,
+                &[0, 2, 3],
+                "world",
+                speed,
+                &mut controls,
+                &mut stats
+            ));
+        }
+        assert_eq!(stats.refused_commands, 3);
+        let mut unnamed = good;
+        unnamed.header.frame_id.clear();
+        assert!(take_batch(
+            &unnamed,
+            stamp,
+            &[0, 2, 3],
+            "world",
+            speed,
+            &mut controls,
+            &mut stats
+        ));
     }
 
     #[test]

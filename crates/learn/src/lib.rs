@@ -15,6 +15,8 @@ pub mod train;
 pub mod untrusted;
 
 // The network types the learner's API takes and returns.
+/// A column-major view of observations, one per column, as [`Policy::act_batch`] takes them.
+pub use maddpg_nn::linalg::MatRef;
 pub use maddpg_nn::{
     Adam, AdamConfig, Field, LearnError, Mlp, MlpWorkspace, ReplayBuffer, SampleBatch, TensorMut,
     TensorRef, TransitionLayout, clip_by_norm, soft_update,
