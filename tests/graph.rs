@@ -228,7 +228,11 @@ fn a_short_lockstep_training_run_writes_its_folder_and_weights_reach_every_polic
     let _g = lock();
     let dir = scratch("graph-train");
     let run = dir.join("run");
-    let log = launch_small(61, &["--episodes", "40", "--out", path(&run)]);
+    // One world: the per-robot topics (the vectorized mode has its own test below).
+    let log = launch_small(
+        61,
+        &["--worlds", "1", "--episodes", "40", "--out", path(&run)],
+    );
     for f in [
         "params.yaml",
         "curve.csv",
@@ -263,26 +267,60 @@ fn a_short_lockstep_training_run_writes_its_folder_and_weights_reach_every_polic
 }
 
 #[test]
-fn two_simulator_streams_feed_one_trainer_and_both_are_learned_from() {
+fn two_vectorized_simulators_feed_one_trainer_and_every_world_is_learned_from() {
     let _g = lock();
     let dir = scratch("graph-streams");
     let run = dir.join("run");
     let log = launch_small(
         62,
-        &["--streams", "2", "--episodes", "30", "--out", path(&run)],
+        &[
+            "--streams",
+            "2",
+            "--worlds",
+            "3",
+            "--episodes",
+            "30",
+            "--out",
+            path(&run),
+        ],
     );
-    // Every step each simulator took reached the trainer (an episode may end before its
-    // 10 steps when the poacher is caught).
+    // Every world of each simulator is a stream of its own, and every step each
+    // simulator took (over its worlds) reached the trainer exactly once (an episode may
+    // end before its 10 steps when the poacher is caught).
     let counts = stream_counts(&log);
-    let taken = simulator_steps(&log);
-    assert_eq!(counts, taken, "{log}");
-    assert_eq!(counts.len(), 2, "{log}");
-    for (stream, steps) in &counts {
+    let names: Vec<&str> = counts.iter().map(|(s, _)| s.as_str()).collect();
+    let want = [
+        "/s1/simulator",
+        "/s1/simulator/1",
+        "/s1/simulator/2",
+        "/s2/simulator",
+        "/s2/simulator/1",
+        "/s2/simulator/2",
+    ];
+    assert_eq!(names, want, "{log}");
+    let per_simulator: Vec<(String, u64)> = ["/s1/simulator", "/s2/simulator"]
+        .iter()
+        .map(|sim| {
+            let of_sim = |s: &str| s == *sim || s.starts_with(&format!("{sim}/"));
+            let n = counts
+                .iter()
+                .filter(|(s, _)| of_sim(s))
+                .map(|(_, n)| n)
+                .sum();
+            (sim.to_string(), n)
+        })
+        .collect();
+    assert_eq!(per_simulator, simulator_steps(&log), "{log}");
+    for (stream, steps) in &per_simulator {
         assert!(
             (15..=150).contains(steps),
             "{stream}: {steps} steps for 15 episodes"
         );
     }
+    for (stream, steps) in &counts {
+        assert!(*steps >= 1, "{stream} played no step:\n{log}");
+    }
+    assert!(log.contains("finished after 30 episodes"), "{log}");
     // Every policy node of both streams got the same trainer's weights.
     let versions = final_versions(&log);
     assert_eq!(versions.len(), 6, "{log}");

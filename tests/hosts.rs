@@ -73,7 +73,7 @@ fn the_script_starts_each_node_with_the_arguments_launch_gives_it() {
     let o = Command::new(script()).args(&args).output().unwrap();
     let printed = text(&o);
     assert!(o.status.success(), "{printed}");
-    // What `maddpg launch --streams 2 --episodes 41 --seed 3 --out DIR/run --set ...`
+    // What `maddpg launch --streams 2 --worlds 1 --episodes 41 --seed 3 --out DIR/run --set ...`
     // starts (src/graph_cmd.rs orders the overrides: --set, --out, --seed, --episodes).
     let mut overrides: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     overrides.extend([
@@ -84,7 +84,7 @@ fn the_script_starts_each_node_with_the_arguments_launch_gives_it() {
     let spec = LaunchSpec {
         params_file: repo().join("params/graph_ranger_poacher_uav.yaml"),
         streams: 2,
-        worlds: None,
+        worlds: Some(1),
         weights: None,
         trainer_overrides: overrides,
         deploy_episodes: 0,

@@ -668,6 +668,8 @@ fn a_tool_that_stops_acknowledging_does_not_stop_the_graph() {
         maddpg_cmd(70)
             .args([
                 "launch",
+                "--worlds",
+                "1",
                 "--episodes",
                 "2000",
                 "--out",
@@ -795,6 +797,53 @@ fn rclpy_drives_simulators_with_twists_in_each_frame_and_with_its_services() {
     let b = second.assert_all(Duration::from_secs(300), "");
     let logs = format!("{}\n{}\n{}", stop(root), stop(s2), stop(idle));
     assert!(a.len() >= 15 && b.len() >= 8, "{logs}");
+}
+
+#[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
+fn rclpy_reads_a_vectorized_training_run_and_its_counts_cover_every_world() {
+    let venv = venv();
+    let _g = lock();
+    let dir = scratch("interop-batches");
+    // The default training preset, paused, so that rclpy sees the run from its first
+    // step whenever it joins; rclpy joins after the graph (the Fast DDS race of
+    // docs/upstream-discovery.md is not this test's subject).
+    let preset = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("params/graph_ranger_poacher_uav.yaml"),
+    )
+    .unwrap();
+    let params = dir.join("graph.yaml");
+    let paused = preset.replace(
+        "    mode: lockstep\n",
+        "    mode: lockstep\n    paused: true\n",
+    );
+    assert_ne!(
+        paused, preset,
+        "the preset's simulator entry sets mode: lockstep"
+    );
+    std::fs::write(&params, paused).unwrap();
+    let mut launch = Watched::spawn(
+        maddpg_cmd(82)
+            .args(["launch", "--params-file", path(&params), "--worlds", "4"])
+            .args(["--episodes", "60", "--out", path(&dir.join("run"))])
+            .args(["--set", "max_episode_len:=10", "--set", "batch_size:=16"])
+            .args(["--set", "update_every:=10", "--set", "save_rate:=20"])
+            .args(["--set", "status_period:=0.2"]),
+    );
+    launch.wait_for("of 4 worlds: 3 agents connected", STARTUP);
+    let rclpy = Rclpy::start(
+        &venv,
+        82,
+        "batches",
+        json!({"worlds": 4, "episodes": 60, "timeout": 300}),
+        &dir,
+    );
+    let (status, log) = launch.wait_within(Duration::from_secs(600));
+    assert!(status.success(), "{log}");
+    rclpy.assert_all(Duration::from_secs(60), &log);
 }
 
 #[test]

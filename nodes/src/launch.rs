@@ -36,8 +36,8 @@ pub const PRESETS: &[(&str, &str, &str)] = &[
 ];
 
 /// Worlds each simulator steps at once when training, unless `--worlds` says otherwise:
-/// the fastest measured on 2 cores for the same learning (README, Speed). Deployment
-/// plays one world per simulator, on the per-robot topics.
+/// the fastest measured on 2 cores for the same learning (README, Speed). Deployment,
+/// real time and recording play one world per simulator, on the per-robot topics.
 pub const TRAINING_WORLDS: usize = 16;
 
 /// Why a launch failed.
@@ -119,6 +119,13 @@ fn entries(path: &Path) -> Result<Vec<String>, LaunchError> {
     }
 }
 
+/// Whether the file's simulators run in real time (`mode: realtime`), which steps one
+/// world. A file without a simulator entry has them in lockstep, their default.
+fn simulators_in_real_time(path: &Path) -> bool {
+    maddpg_learn::settings::read_ros_params(path, "simulator")
+        .is_ok_and(|p| p.get("mode").and_then(Value::as_str) == Some("realtime"))
+}
+
 fn simulator_scenario(path: &Path) -> Result<GameName, LaunchError> {
     let p = maddpg_learn::settings::read_ros_params(path, "simulator")
         .map_err(|e| LaunchError::Setup(e.to_string()))?;
@@ -147,6 +154,8 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
             )));
         }
         (Some(n), _) => n,
+        // Real time and recording take one world's per-robot topics.
+        (None, true) if spec.record.is_some() || simulators_in_real_time(&spec.params_file) => 1,
         (None, true) => TRAINING_WORLDS,
         (None, false) => 1,
     };
@@ -407,6 +416,76 @@ mod tests {
 
     fn repo_params() -> Vec<PathBuf> {
         vec![Path::new(env!("CARGO_MANIFEST_DIR")).join("../params")]
+    }
+
+    #[test]
+    fn training_steps_many_worlds_unless_told_or_in_real_time_or_recording() {
+        let file = preset_file("ranger_poacher_uav", &repo_params()).unwrap();
+        let spec = LaunchSpec {
+            params_file: file,
+            streams: 1,
+            worlds: None,
+            weights: None,
+            trainer_overrides: vec![],
+            deploy_episodes: 0,
+            record: None,
+        };
+        let worlds_of = |spec: &LaunchSpec| {
+            let (plan, _) = plan(spec).unwrap();
+            let arg = |label: &str, prefix: &str| {
+                let child = plan.iter().find(|c| c.label == label).unwrap();
+                child.args.iter().find(|a| a.starts_with(prefix)).cloned()
+            };
+            (
+                arg("/simulator", "worlds:="),
+                arg("/uav/policy", "inputs:="),
+            )
+        };
+        let batch = Some("inputs:=observation_batch".to_string());
+        let default = format!("worlds:={TRAINING_WORLDS}");
+        assert_eq!(worlds_of(&spec), (Some(default), batch.clone()));
+        let told = LaunchSpec {
+            worlds: Some(3),
+            ..spec.clone()
+        };
+        assert_eq!(worlds_of(&told), (Some("worlds:=3".into()), batch));
+        let one = LaunchSpec {
+            worlds: Some(1),
+            ..spec.clone()
+        };
+        assert_eq!(worlds_of(&one), (Some("worlds:=1".into()), None));
+        let recording = LaunchSpec {
+            record: Some(PathBuf::from("bags/run")),
+            ..spec.clone()
+        };
+        assert_eq!(worlds_of(&recording), (Some("worlds:=1".into()), None));
+        let dir = std::env::temp_dir().join(format!("maddpg-launch-rt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let realtime = dir.join("realtime.yaml");
+        std::fs::write(
+            &realtime,
+            "trainer:\n  ros__parameters:\n    episodes: 10\n/**/simulator:\n  ros__parameters:\n    mode: realtime\n",
+        )
+        .unwrap();
+        let rt = LaunchSpec {
+            params_file: realtime,
+            ..spec.clone()
+        };
+        assert_eq!(worlds_of(&rt), (Some("worlds:=1".into()), None));
+        let _ = std::fs::remove_dir_all(&dir);
+        let zero = LaunchSpec {
+            worlds: Some(0),
+            ..spec.clone()
+        };
+        assert!(plan(&zero).unwrap_err().to_string().contains("at least 1"));
+        let deploy = LaunchSpec {
+            params_file: preset_file("deploy", &repo_params()).unwrap(),
+            weights: Some(PathBuf::from("runs/x")),
+            worlds: Some(4),
+            ..spec
+        };
+        let e = plan(&deploy).unwrap_err().to_string();
+        assert!(e.contains("--worlds is for training"), "{e}");
     }
 
     #[test]

@@ -34,6 +34,8 @@ from visualization_msgs.msg import MarkerArray
 
 from maddpg_msgs.msg import (
     AgentObservation,
+    AgentObservationBatch,
+    CommandBatch,
     Episode,
     PolicyWeights,
     SimulatorStatus,
@@ -1213,12 +1215,102 @@ def installed(args, rep, node):
     rep.add(f"the installed policy's {agent} commands reach rclpy", got["cmd_vel"] > 0, got)
 
 
+# ---------------------------------------------------------------------------------------
+# batches: a vectorized training run (simulator worlds > 1) read from rclpy
+
+
+@check("interop_batches")
+def batches(args, rep, node):
+    worlds = args["worlds"]
+    obs = {a: [] for a in AGENTS}
+    cmds = {a: [] for a in AGENTS}
+    got = {"transitions": [], "sim": [], "train": []}
+    for a in AGENTS:
+        node.create_subscription(AgentObservationBatch, f"/{a}/observation_batch", lambda m, a=a: obs[a].append(m), qos())
+        node.create_subscription(CommandBatch, f"/{a}/command_batch", lambda m, a=a: cmds[a].append(m), qos())
+    node.create_subscription(TransitionBatch, "/maddpg/transitions", lambda m: got["transitions"].append(m), qos())
+    node.create_subscription(SimulatorStatus, "/maddpg/simulator_status", lambda m: got["sim"].append(m), qos(100))
+    node.create_subscription(TrainingStatus, "/maddpg/training_status", lambda m: got["train"].append(m), qos(100))
+    ready()
+    # The graph waits, paused, until rclpy sees every batch publisher; then it goes on.
+    seen = lambda: all(node.count_publishers(f"/{a}/observation_batch") > 0 for a in AGENTS) and all(
+        node.count_publishers(f"/{a}/command_batch") > 0 for a in AGENTS
+    )
+    rep.add("every agent's batch publishers are seen", spin_until(node, seen, 120))
+    spin_until(node, lambda: False, 0.5)
+    sim = Params(node, "/simulator")
+    went = sim.wait() and sim.set("paused", False)
+    rep.add("setting the simulator's paused to false is accepted", bool(went and went[0]), went)
+    topics = {}
+
+    def look():
+        for t, types in node.get_topic_names_and_types():
+            topics.setdefault(t, set()).update(types)
+
+    look()
+    over = lambda: any(m.state == "finished" for m in got["sim"]) and any(m.state == "finished" for m in got["train"])
+    spin_until(node, over, args["timeout"])
+    spin_until(node, lambda: False, 1.0)  # the last messages in flight
+    rep.add("the simulator and the trainer reach 'finished'", over(), [m.state for m in got["sim"]][-3:])
+    want = {f"/{a}/observation_batch": "maddpg_msgs/msg/AgentObservationBatch" for a in AGENTS}
+    want.update({f"/{a}/command_batch": "maddpg_msgs/msg/CommandBatch" for a in AGENTS})
+    wrong = {t: topics.get(t) for t, ty in want.items() if ty not in topics.get(t, [])}
+    rep.add("the batch topics are listed with their ROS types", not wrong, f"wrong or missing: {wrong}")
+    per_robot = [t for t in topics for a in AGENTS if t in (f"/{a}/observation", f"/{a}/cmd_vel")]
+    rep.add("no per-robot observation or cmd_vel topic in the vectorized mode", not per_robot, per_robot)
+
+    for a, dim in zip(AGENTS, [34, 34, 34]):
+        b = obs[a]
+        bad = [
+            (ns(m.header.stamp), list(m.worlds))
+            for m in b
+            if not (
+                m.obs_dim == dim
+                and 0 < len(m.worlds) <= worlds
+                and list(m.worlds) == sorted(set(m.worlds))
+                and len(m.inputs) == dim * len(m.worlds)
+                and len(m.episodes) == len(m.worlds) == len(m.steps)
+                and m.header.frame_id == "world"
+                and m.agent_name == a
+                and ns(m.header.stamp) % STEP_NS == 0
+                and all(math.isfinite(x) for x in m.inputs)
+            )
+        ]
+        rep.add(f"{a}: observation batches hold {dim} inputs per world, in the world frame", len(b) >= 20 and not bad, f"{len(b)} batches, bad {bad[:3]}")
+        rep.add(f"{a}: the first batch steps all {worlds} worlds", bool(b) and list(b[0].worlds) == list(range(worlds)), b[0].worlds if b else None)
+        by_stamp = {ns(m.header.stamp): list(m.worlds) for m in b}
+        c = cmds[a]
+        unmatched = [ns(m.header.stamp) for m in c if by_stamp.get(ns(m.header.stamp)) != list(m.worlds) or len(m.linear) != len(m.worlds)]
+        rep.add(f"{a}: every command batch answers an observation batch's stamp and worlds", len(c) >= 20 and not unmatched, f"{len(c)} answers, unmatched {unmatched[:5]}")
+    # Counts over all worlds: the simulator's steps are its worlds' transitions, as the
+    # trainer counted them stream by stream, and as rclpy received them.
+    streams = ["/simulator"] + [f"/simulator/{w}" for w in range(1, worlds)]
+    seen_streams = {t.stream_id for b in got["transitions"] for t in b.transitions}
+    rep.add("transitions name one stream per world", seen_streams == set(streams), sorted(seen_streams))
+    last_sim = next((m for m in reversed(got["sim"]) if m.state == "finished"), None)
+    last_train = next((m for m in reversed(got["train"]) if m.state == "finished"), None)
+    taken = None
+    if last_train is not None:
+        taken = sum(n for i, n in zip(last_train.stream_ids, last_train.stream_transitions) if i in streams)
+    received = sum(len(b.transitions) for b in got["transitions"])
+    rep.add(
+        "the simulator's steps are every world's transitions, as the trainer took them and rclpy got them",
+        last_sim is not None and last_sim.steps == taken == received and last_sim.stream_id == "/simulator",
+        f"simulator {last_sim.steps if last_sim else None}, trainer {taken}, rclpy {received}",
+    )
+    rep.add(
+        "the simulator's episodes are the run's, over all worlds",
+        last_sim is not None and last_train is not None and last_sim.episodes == last_train.episodes == args["episodes"],
+        f"simulator {last_sim.episodes if last_sim else None}, trainer {last_train.episodes if last_train else None}",
+    )
+
+
 def main():
     check = sys.argv[1]
     args = json.loads(sys.argv[2]) if len(sys.argv) > 2 else {}
     checks = {"watch": watch, "params": params, "policy": policy, "world": world, "hostile": hostile, "hung": hung}
     checks.update({"conventions": conventions, "control": control, "health_error": health_error, "answers": answers})
-    checks.update({"odometry_inputs": odometry_inputs, "installed": installed})
+    checks.update({"odometry_inputs": odometry_inputs, "installed": installed, "batches": batches})
     checks[check](args)
 
 

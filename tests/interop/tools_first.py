@@ -116,7 +116,8 @@ def start_probe(mode, stderr_path):
 def start_launch(binary, work, mode, k):
     out = work / f"launch-{k}"
     if mode == "train":
-        args = ["launch", "--episodes", "100000", "--out", str(out / "run"),
+        # One world: the per-robot topics (cmd_vel, odometry of each agent) the tools hold.
+        args = ["launch", "--worlds", "1", "--episodes", "100000", "--out", str(out / "run"),
                 "--set", "max_episode_len:=25"]
     else:
         args = ["launch", "deploy", "--weights", str(work / "weights"), "--episodes", "1000"]
