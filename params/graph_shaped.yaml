@@ -12,6 +12,8 @@ trainer:
     episodes: 3000
     reward: shaped
     seed: 0
+    # Often enough for the simulators' max_steps_ahead to hold them close behind.
+    status_period: 0.05
 /**/simulator:
   ros__parameters:
     scenario: ranger_poacher_uav
@@ -19,6 +21,9 @@ trainer:
     command_timeout: 2.0
     # Odometry and markers every 10th step: enough to watch, cheap for training.
     visualization_every: 10
+    # Hold the game while this many transitions are out and not yet taken: the policies
+    # then act on weights at most this many steps (50 update rounds) behind the trainer's.
+    max_steps_ahead: 5000
 /**/policy:
   ros__parameters:
     scenario: ranger_poacher_uav

@@ -38,7 +38,7 @@ pub const PRESETS: &[(&str, &str, &str)] = &[
 /// Worlds each simulator steps at once when training, unless `--worlds` says otherwise:
 /// the fastest measured on 2 cores for the same learning (README, Speed). Deployment,
 /// real time and recording play one world per simulator, on the per-robot topics.
-pub const TRAINING_WORLDS: usize = 16;
+pub const TRAINING_WORLDS: usize = 64;
 
 /// Why a launch failed.
 #[derive(Debug, thiserror::Error)]
