@@ -2,14 +2,16 @@
 # Topic: /maddpg/simulator_status, simulator -> anyone, every status_period seconds and
 # once when it stops.
 
-# The stream this simulator plays (the stream_id of its transitions and episodes).
+# The stream this simulator plays (the stream_id of its transitions and episodes; with
+# several worlds, world 0's, the others' being "<stream_id>/<w>").
 string stream_id
 
 # "running", "paused" (its `paused` parameter is true), "finished" (its episodes are
 # done) or "stopped".
 string state
 
-# Steps taken and episodes finished.
+# Steps taken and episodes finished, over all of the simulator's worlds (with worlds = N,
+# a step of the simulator counts N; its transitions name one stream per world).
 uint64 steps
 uint64 episodes
 
