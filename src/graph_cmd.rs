@@ -56,7 +56,8 @@ pub struct LaunchArgs {
     #[arg(long, default_value_t = 1)]
     streams: usize,
     /// Worlds each simulator steps at once when training (one message per agent and step
-    /// for all; default 16); 1: the per-robot topics. Deployment plays one.
+    /// for all; default 64, 1 in real time or recording); 1: the per-robot topics.
+    /// Deployment plays one.
     #[arg(long)]
     worlds: Option<usize>,
     /// Deployment: the run folder (or policy.safetensors) whose policies play.
@@ -133,7 +134,7 @@ pub fn launch(args: &LaunchArgs) -> Result<()> {
             p.episodes,
             children.len(),
             spec.streams,
-            spec.worlds.unwrap_or(maddpg_nodes::launch::TRAINING_WORLDS)
+            maddpg_nodes::launch::worlds_per_simulator(&spec, true)?
         ),
         None => eprintln!(
             "launch: deployment of {}: {} processes; Ctrl-C stops all",

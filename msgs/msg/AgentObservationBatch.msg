@@ -7,7 +7,8 @@
 # instead, the structured form a robot stack can fill in.
 
 # stamp: the simulator's step (its /clock time; one step is 0.1 s), the same for every
-# world: the answering CommandBatch carries it. frame_id: "world".
+# world: the answering CommandBatch carries it. frame_id: the simulator's world_frame
+# ("world" by default).
 std_msgs/Header header
 
 # The game: "simple" or "ranger_poacher_uav".
@@ -28,7 +29,8 @@ uint32 obs_dim
 uint32[] worlds
 
 # Per world of `worlds`: the episode's index in that world's stream (0-based) and the
-# steps taken in it (0 right after a reset), as AgentObservation's `episode` and `step`.
+# steps taken in it (0 at the episode's start), as AgentObservation's `episode` and
+# `step`.
 uint64[] episodes
 uint32[] steps
 

@@ -4,7 +4,9 @@
 # depth 10; the simulator reads it best effort).
 
 # stamp: the stamp of the AgentObservationBatch answered (lock-step's key).
-# frame_id: "world" (the only frame taken; empty means "world" too).
+# frame_id: the simulator's world_frame ("world" by default; the only frame taken, and
+# what an empty frame_id means). agent_id: the commanding agent, which must be the
+# topic's: a batch of another agent, for other worlds, or in another frame is refused.
 std_msgs/Header header
 
 # The commanding agent's index in the game's agent order.

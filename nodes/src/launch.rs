@@ -82,6 +82,27 @@ pub struct ChildPlan {
     pub main: bool,
 }
 
+/// The worlds each simulator of `spec` steps: `--worlds`, else [`TRAINING_WORLDS`] when
+/// `training` (one in real time or recording), else one (a deployment).
+pub fn worlds_per_simulator(spec: &LaunchSpec, training: bool) -> Result<usize, LaunchError> {
+    let file = spec.params_file.display();
+    Ok(match (spec.worlds, training) {
+        (Some(0), _) => {
+            return Err(LaunchError::Setup("--worlds must be at least 1".into()));
+        }
+        (Some(n), false) if n > 1 => {
+            return Err(LaunchError::Setup(format!(
+                "{file} is a deployment (no trainer entry), which plays one world per simulator on the per-robot topics: --worlds is for training"
+            )));
+        }
+        (Some(n), _) => n,
+        // Real time and recording take one world's per-robot topics.
+        (None, true) if spec.record.is_some() || simulators_in_real_time(&spec.params_file) => 1,
+        (None, true) => TRAINING_WORLDS,
+        (None, false) => 1,
+    })
+}
+
 /// The file of preset `name`, looked for in each of `dirs`.
 pub fn preset_file(name: &str, dirs: &[PathBuf]) -> Result<PathBuf, LaunchError> {
     let known = || {
@@ -144,21 +165,7 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
     let keys = entries(&spec.params_file)?;
     let training = keys.iter().any(|k| k == "trainer" || k == "/trainer");
     let streams = spec.streams.max(1);
-    let worlds = match (spec.worlds, training) {
-        (Some(0), _) => {
-            return Err(LaunchError::Setup("--worlds must be at least 1".into()));
-        }
-        (Some(n), false) if n > 1 => {
-            return Err(LaunchError::Setup(format!(
-                "{file} is a deployment (no trainer entry), which plays one world per simulator on the per-robot topics: --worlds is for training"
-            )));
-        }
-        (Some(n), _) => n,
-        // Real time and recording take one world's per-robot topics.
-        (None, true) if spec.record.is_some() || simulators_in_real_time(&spec.params_file) => 1,
-        (None, true) => TRAINING_WORLDS,
-        (None, false) => 1,
-    };
+    let worlds = worlds_per_simulator(spec, training)?;
     let mut out = Vec::new();
     let node = |kind: &str, ns: &str, extra: Vec<String>, main: bool, label: String| {
         let mut args = vec![

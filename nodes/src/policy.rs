@@ -205,6 +205,9 @@ fn answer_batch(
         ));
     }
     let n = batch.worlds.len();
+    if n == 0 {
+        return Err("a batch of no worlds".into());
+    }
     if batch.obs_dim as usize != obs_dim || batch.inputs.len() != n * obs_dim {
         return Err(format!(
             "a batch of {} inputs for {n} worlds of {} values; the agent needs {obs_dim} per world",
@@ -742,6 +745,18 @@ mod tests {
             ..batch.clone()
         };
         assert!(refused(short).contains("3 worlds"));
+        let simple_sized = AgentObservationBatch {
+            obs_dim: 4,
+            inputs: inputs[..3 * 4].to_vec(),
+            ..batch.clone()
+        };
+        assert!(refused(simple_sized).contains("needs 34 per world"));
+        let empty = AgentObservationBatch {
+            worlds: vec![],
+            inputs: vec![],
+            ..batch.clone()
+        };
+        assert!(refused(empty).contains("no worlds"));
         let mut nan = batch;
         nan.inputs[40] = f32::NAN;
         assert!(refused(nan).contains("input 40"));

@@ -45,7 +45,7 @@ maddpg_params::params! {
         /// The game
         #[param(read_only)]
         scenario: GameName = GameName::DEFAULT,
-        /// Seed of the episode stream (the trainer's seed plays the in-process run's episodes)
+        /// Seed of the episode stream (the trainer's seed: world 0 plays the in-process run's episodes)
         #[param(range(0, i64::MAX), read_only)]
         seed: u64 = 0,
         /// Which episode stream of the seed: stream s plays seed + s * 2^32, so simulators never repeat each other
@@ -1345,10 +1345,10 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
             refuse_controls(
                 &mut control,
                 "refused: the run is over; the simulator waits for the trainer to take its last transitions",
-                stats.steps,
+                at,
             );
             health.report_if_due(&Moment {
-                stamp: live.stamp(&node, stats.steps),
+                stamp: live.stamp(&node, at),
                 state: NodeState::Running,
                 stats: &stats,
                 published: stats.steps,
@@ -1394,7 +1394,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
     )?;
     // The last report beside the last status, with the same counts.
     health.report(&Moment {
-        stamp: live.stamp(&node, stats.steps),
+        stamp: live.stamp(&node, at),
         state,
         stats: &stats,
         published: stats.steps,
@@ -1404,11 +1404,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
     });
     let linger = Instant::now();
     while linger.elapsed() < crate::dds::FINAL_LINGER {
-        refuse_controls(
-            &mut control,
-            "refused: the simulator is stopping",
-            stats.steps,
-        );
+        refuse_controls(&mut control, "refused: the simulator is stopping", at);
         std::thread::sleep(Duration::from_millis(20));
     }
     node.log(&format!(
@@ -1690,6 +1686,11 @@ fn wait_for_graph(
 ) -> Result<bool, NodeError> {
     let start = Instant::now();
     let mut said = false;
+    // A policy for several worlds reads their batches.
+    let batch = match agents.first().map(|a| &a.link) {
+        Some(AgentTopics::Batch { .. }) => " -p inputs:=observation_batch",
+        _ => "",
+    };
     loop {
         let missing: Vec<String> = agents
             .iter()
@@ -1710,13 +1711,13 @@ fn wait_for_graph(
         if !said {
             said = true;
             node.log(&format!(
-                "waiting for {} (policy nodes: `maddpg node policy --ros-args -r __ns:=/<agent>`)",
+                "waiting for {} (policy nodes: `maddpg node policy --ros-args -r __ns:=/<agent>{batch}`)",
                 missing.join(", ")
             ));
         }
         if start.elapsed() > timeout {
             return Err(NodeError::Timeout(format!(
-                "no policy node answered for {} (and trainer: {wait_for_trainer}) within startup_timeout = {:.0} s; start `maddpg node policy --ros-args -p agent:=<name>` for each",
+                "no policy node answered for {} (and trainer: {wait_for_trainer}) within startup_timeout = {:.0} s; start `maddpg node policy --ros-args -p agent:=<name>{batch}` for each",
                 missing.join(", "),
                 timeout.as_secs_f64()
             )));
@@ -1865,7 +1866,12 @@ fn take_commands(
                     let Some(stamp) = stamp else { continue };
                     let speed = a.commands.command_speed;
                     let world = &rules.frames.world;
-                    if take_batch(&batch, stamp, active, world, speed, controls, stats) {
+                    let to = Answering {
+                        agent: i,
+                        stamp,
+                        active,
+                    };
+                    if take_batch(&batch, &to, world, speed, controls, stats) {
                         a.commands.answer_all();
                     }
                 }
@@ -1874,25 +1880,34 @@ fn take_commands(
     }
 }
 
-/// Takes a command batch answering the lock-step `stamp` for the `active` worlds into
-/// `controls` (by world), counting what is wrong: true when it answers the step. A batch
-/// for other worlds, or in a frame other than the world, is refused whole; a NaN or
+/// What a command batch must answer: agent `agent`'s step at `stamp` in the `active`
+/// worlds.
+struct Answering<'a> {
+    agent: usize,
+    stamp: Time,
+    active: &'a [usize],
+}
+
+/// Takes a command batch answering `to` into `controls` (by world), counting what is
+/// wrong: true when it answers the step. A batch of another agent, for other worlds, or
+/// in a frame other than the world, is refused whole (one refused command); a NaN or
 /// infinite velocity is refused for its world, which gets zero.
 fn take_batch(
     batch: &CommandBatch,
-    stamp: Time,
-    active: &[usize],
+    to: &Answering,
     world_frame: &str,
     command_speed: f64,
     controls: &mut [Control],
     stats: &mut SimulatorStats,
 ) -> bool {
-    if batch.header.stamp != stamp {
+    let active = to.active;
+    if batch.header.stamp != to.stamp {
         stats.stale_commands += batch.linear.len().max(1) as u64;
         return false;
     }
     let frame = &batch.header.frame_id;
-    let fits = batch.linear.len() == active.len()
+    let fits = usize::from(batch.agent_id) == to.agent
+        && batch.linear.len() == active.len()
         && batch.worlds.len() == active.len()
         && batch
             .worlds
@@ -2481,6 +2496,11 @@ mod tests {
             linear,
         };
         let v = Vector3::planar;
+        let to = Answering {
+            agent: 1,
+            stamp,
+            active: &[0, 2, 3],
+        };
         let mut controls = vec![Control(Vec2::new(9.0, 9.0)); 4];
         let mut stats = SimulatorStats::default();
         let good = batch(
@@ -2489,8 +2509,7 @@ mod tests {
         );
         assert!(take_batch(
             &good,
-            stamp,
-            &[0, 2, 3],
+            &to,
             "world",
             speed,
             &mut controls,
@@ -2518,8 +2537,7 @@ mod tests {
         };
         assert!(!take_batch(
             &late,
-            stamp,
-            &[0, 2, 3],
+            &to,
             "world",
             speed,
             &mut controls,
@@ -2530,24 +2548,24 @@ mod tests {
         let short = batch(vec![0, 2], vec![v(0.0, 0.0); 2]);
         let mut in_base_link = good.clone();
         in_base_link.header.frame_id = "uav/base_link".into();
-        for refused in [other_worlds, short, in_base_link] {
+        let mut another_agents = good.clone();
+        another_agents.agent_id = 2;
+        for refused in [other_worlds, short, in_base_link, another_agents] {
             assert!(!take_batch(
                 &refused,
-                stamp,
-                &[0, 2, 3],
+                &to,
                 "world",
                 speed,
                 &mut controls,
                 &mut stats
             ));
         }
-        assert_eq!(stats.refused_commands, 3);
+        assert_eq!(stats.refused_commands, 4);
         let mut unnamed = good;
         unnamed.header.frame_id.clear();
         assert!(take_batch(
             &unnamed,
-            stamp,
-            &[0, 2, 3],
+            &to,
             "world",
             speed,
             &mut controls,

@@ -276,13 +276,16 @@ impl Worlds {
         self.tick
     }
 
-    /// Where world 0's next step sits (the per-robot topics' world, the one shown), at the
-    /// simulator's stamp: a world that sat idle has fallen behind the clock.
-    pub fn meta(&mut self) -> StepMeta {
-        let stamp = self.stamp();
+    /// Where world 0's next step sits (the per-robot topics' world, the one shown), as
+    /// the last [`Self::plan`] left it, at the simulator's stamp (a world that sat idle
+    /// has fallen behind the clock; an idle world 0 still shows its last episode).
+    pub fn meta(&self) -> StepMeta {
+        let world = &self.streams[0];
         StepMeta {
-            stamp,
-            ..self.streams[0].meta()
+            stamp: self.stamp(),
+            episode: world.env.episode(),
+            step: world.env.step_in_episode(),
+            stream_id: world.stream_id.clone(),
         }
     }
 
@@ -550,5 +553,52 @@ mod tests {
         }
         assert_eq!(budgeted.len(), 3);
         assert_eq!(worlds.sim_step(), alone.sim_step());
+    }
+
+    #[test]
+    fn each_world_steps_with_its_own_agents_controls_and_the_clock_goes_on_when_world_0_idles() {
+        use maddpg_world::{GameName, Vec2};
+        // Episodes of 5, 9 and 12 steps and a budget of 4: world 0 plays two, then idles
+        // from step 10 while world 2 plays on to 12.
+        let envs = [5, 9, 12]
+            .iter()
+            .enumerate()
+            .map(|(w, &len)| Env::new(GameName::RangerPoacherUav, w as u64, len))
+            .collect();
+        let mut worlds = Worlds::new(envs, "/sim");
+        let u = |w: usize, i: usize| Control(Vec2::new(0.1 * w as f64, 0.25 * i as f64 - 0.5));
+        let controls: Vec<Control> = (0..3).flat_map(|w| (0..3).map(move |i| u(w, i))).collect();
+        let mut sent = Vec::new();
+        let mut idle_seen = false;
+        while !worlds.plan(4).is_empty() {
+            if !worlds.active().contains(&0) {
+                idle_seen = true;
+                let meta = worlds.meta();
+                assert_eq!(meta.stamp, stamp_of(worlds.sim_step()), "the clock's stamp");
+                assert_eq!(
+                    (meta.episode, meta.step),
+                    (1, 5),
+                    "world 0's last episode, ended"
+                );
+            }
+            worlds.step(&controls, 50);
+            for (_, stepped) in worlds.take_stepped() {
+                sent.extend(stepped.batch.into_iter().flat_map(|b| b.transitions));
+            }
+        }
+        assert!(idle_seen, "world 0 idled while world 2 played");
+        assert_eq!(worlds.sim_step(), 12);
+        for w in 0..3 {
+            let id = world_stream_id("/sim", w);
+            let want: Vec<f32> = (0..3)
+                .flat_map(|i| [u(w, i).0.x as f32, u(w, i).0.y as f32])
+                .collect();
+            let mine: Vec<&Transition> = sent.iter().filter(|t| t.stream_id == id).collect();
+            assert_eq!(mine.len(), [10, 9, 12][w], "{id}");
+            assert!(
+                mine.iter().all(|t| t.actions == want),
+                "{id} took its own controls"
+            );
+        }
     }
 }

@@ -1279,6 +1279,11 @@ def batches(args, rep, node):
         rep.add(f"{a}: observation batches hold {dim} inputs per world, in the world frame", len(b) >= 20 and not bad, f"{len(b)} batches, bad {bad[:3]}")
         rep.add(f"{a}: the first batch steps all {worlds} worlds", bool(b) and list(b[0].worlds) == list(range(worlds)), b[0].worlds if b else None)
         by_stamp = {ns(m.header.stamp): list(m.worlds) for m in b}
+        # One stamp a step, the same for every world; worlds only go idle (their share of
+        # the episodes played), so each step's worlds hold the next step's.
+        stamps = sorted(by_stamp)
+        shrinking = all(set(by_stamp[t]) >= set(by_stamp[u]) for t, u in zip(stamps, stamps[1:]))
+        rep.add(f"{a}: a batch per step, its worlds only ever going idle", shrinking, [len(by_stamp[t]) for t in stamps][-8:])
         c = cmds[a]
         unmatched = [ns(m.header.stamp) for m in c if by_stamp.get(ns(m.header.stamp)) != list(m.worlds) or len(m.linear) != len(m.worlds)]
         rep.add(f"{a}: every command batch answers an observation batch's stamp and worlds", len(c) >= 20 and not unmatched, f"{len(c)} answers, unmatched {unmatched[:5]}")
