@@ -425,18 +425,23 @@ mod tests {
         vec![Path::new(env!("CARGO_MANIFEST_DIR")).join("../params")]
     }
 
-    #[test]
-    fn training_steps_many_worlds_unless_told_or_in_real_time_or_recording() {
-        let file = preset_file("ranger_poacher_uav", &repo_params()).unwrap();
-        let spec = LaunchSpec {
-            params_file: file,
+    /// A launch of the shipped preset `preset` as `maddpg launch PRESET` plans it: one
+    /// stream, no option given.
+    fn spec_of(preset: &str) -> LaunchSpec {
+        LaunchSpec {
+            params_file: preset_file(preset, &repo_params()).unwrap(),
             streams: 1,
             worlds: None,
             weights: None,
             trainer_overrides: vec![],
             deploy_episodes: 0,
             record: None,
-        };
+        }
+    }
+
+    #[test]
+    fn training_steps_many_worlds_unless_told_or_in_real_time_or_recording() {
+        let spec = spec_of("ranger_poacher_uav");
         let worlds_of = |spec: &LaunchSpec| {
             let (plan, _) = plan(spec).unwrap();
             let arg = |label: &str, prefix: &str| {
@@ -486,10 +491,9 @@ mod tests {
         };
         assert!(plan(&zero).unwrap_err().to_string().contains("at least 1"));
         let deploy = LaunchSpec {
-            params_file: preset_file("deploy", &repo_params()).unwrap(),
             weights: Some(PathBuf::from("runs/x")),
             worlds: Some(4),
-            ..spec
+            ..spec_of("deploy")
         };
         let e = plan(&deploy).unwrap_err().to_string();
         assert!(e.contains("--worlds is for training"), "{e}");
@@ -497,15 +501,11 @@ mod tests {
 
     #[test]
     fn training_plan_gives_simulators_the_trainers_game_and_shares() {
-        let file = preset_file("ranger_poacher_uav", &repo_params()).unwrap();
         let spec = LaunchSpec {
-            params_file: file,
             streams: 2,
-            worlds: None,
-            weights: None,
             trainer_overrides: vec!["episodes:=11".into(), "seed:=5".into()],
-            deploy_episodes: 0,
             record: Some(PathBuf::from("bags/run")),
+            ..spec_of("ranger_poacher_uav")
         };
         let (plan, train) = plan(&spec).unwrap();
         let train = train.unwrap();
@@ -586,13 +586,8 @@ mod tests {
             static_peers_unsupported: false,
         };
         let training = |overrides: &[&str]| LaunchSpec {
-            params_file: preset_file("ranger_poacher_uav", &repo_params()).unwrap(),
-            streams: 1,
-            worlds: None,
-            weights: None,
             trainer_overrides: overrides.iter().map(|o| o.to_string()).collect(),
-            deploy_episodes: 0,
-            record: None,
+            ..spec_of("ranger_poacher_uav")
         };
         let (ok, _) = plan(&training(&["lr:=0.005"])).unwrap();
         check(&ok, env).unwrap();
@@ -655,16 +650,7 @@ mod tests {
 
     #[test]
     fn deployment_needs_weights_and_unknown_presets_are_named() {
-        let file = preset_file("deploy", &repo_params()).unwrap();
-        let spec = LaunchSpec {
-            params_file: file,
-            streams: 1,
-            worlds: None,
-            weights: None,
-            trainer_overrides: vec![],
-            deploy_episodes: 0,
-            record: None,
-        };
+        let spec = spec_of("deploy");
         let e = plan(&spec).unwrap_err().to_string();
         assert!(e.contains("--weights"), "{e}");
         let e = preset_file("tag", &repo_params()).unwrap_err().to_string();

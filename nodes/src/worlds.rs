@@ -199,25 +199,15 @@ pub fn world_stream_id(base: &str, w: usize) -> String {
     }
 }
 
-/// Where a world stands between steps.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Phase {
-    /// It has no episode under way: one begins at the next [`Worlds::plan`] if the
-    /// budget allows.
-    Ready,
-    /// An episode of its is under way.
-    Playing,
-    /// The budget was spent when it needed a new episode: it waits (the budget may grow).
-    Idle,
-}
-
 /// A simulator's worlds, stepped together at one clock: world `w` plays its own episode
 /// stream, and the worlds share one budget of episodes, so N worlds play as many
 /// episodes as one would (a world that needs a new episode when the budget is spent
 /// stops). One world is the per-robot simulator of old, step for step.
 pub struct Worlds {
     streams: Vec<GameStream>,
-    phases: Vec<Phase>,
+    /// By world: an episode of its is under way. A world without one begins one at the
+    /// next [`Self::plan`] if the budget allows, and otherwise waits (it may grow).
+    playing: Vec<bool>,
     /// Episodes begun over all worlds (a reset's successor replaces, does not add).
     begun: u64,
     /// Steps of the simulator: its clock's tick.
@@ -238,7 +228,7 @@ impl Worlds {
                 .enumerate()
                 .map(|(w, env)| GameStream::new(env, world_stream_id(base, w)))
                 .collect(),
-            phases: vec![Phase::Ready; n],
+            playing: vec![false; n],
             begun: 0,
             tick: 0,
             active: Vec::with_capacity(n),
@@ -300,15 +290,11 @@ impl Worlds {
     pub fn plan(&mut self, episodes: u64) -> &[usize] {
         self.active.clear();
         for w in 0..self.streams.len() {
-            if self.phases[w] != Phase::Playing {
-                if episodes == 0 || self.begun < episodes {
-                    self.begun += 1;
-                    self.phases[w] = Phase::Playing;
-                } else {
-                    self.phases[w] = Phase::Idle;
-                }
+            if !self.playing[w] && (episodes == 0 || self.begun < episodes) {
+                self.begun += 1;
+                self.playing[w] = true;
             }
-            if self.phases[w] == Phase::Playing {
+            if self.playing[w] {
                 self.streams[w].start_next_episode_if_ended();
                 self.active.push(w);
             }
@@ -330,7 +316,7 @@ impl Worlds {
             let stream = &mut self.streams[w];
             let stepped = stream.step(&controls[w * agents..(w + 1) * agents], per_message);
             if stepped.episode.is_some() {
-                self.phases[w] = Phase::Ready;
+                self.playing[w] = false;
             }
             self.stepped.push((w, stepped));
         }

@@ -120,6 +120,16 @@ def spin_until(node, done, timeout):
     return done()
 
 
+def unpause_once_seen(node, rep, seen, what):
+    """The graph waits, paused, until `seen()` (rclpy has matched what it must see from
+    the first step); then rclpy sets the simulator's `paused` false."""
+    rep.add(what, spin_until(node, seen, 120))
+    spin_until(node, lambda: False, 0.5)
+    sim = Params(node, "/simulator")
+    went = sim.wait() and sim.set("paused", False)
+    rep.add("setting the simulator's paused to false is accepted", bool(went and went[0]), went)
+
+
 def wait_for_service(node, client, timeout=20.0):
     end = time.time() + timeout
     while time.time() < end:
@@ -250,11 +260,7 @@ def watch(args, rep, node):
             node.count_publishers(f"/{a}/observation") > 0 for a in AGENTS
         )
 
-    rep.add("the paused graph's nodes and publishers are seen", spin_until(node, graph_seen, 120))
-    spin_until(node, lambda: False, 0.5)
-    sim = Params(node, "/simulator")
-    went = sim.wait() and sim.set("paused", False)
-    rep.add("setting the simulator's paused to false is accepted", bool(went and went[0]), went)
+    unpause_once_seen(node, rep, graph_seen, "the paused graph's nodes and publishers are seen")
 
     # The graph as ROS 2 tools list it, gathered while the run goes on (a short run may
     # end before discovery of every node has reached us at any single moment).
@@ -1232,15 +1238,10 @@ def batches(args, rep, node):
     node.create_subscription(SimulatorStatus, "/maddpg/simulator_status", lambda m: got["sim"].append(m), qos(100))
     node.create_subscription(TrainingStatus, "/maddpg/training_status", lambda m: got["train"].append(m), qos(100))
     ready()
-    # The graph waits, paused, until rclpy sees every batch publisher; then it goes on.
     seen = lambda: all(node.count_publishers(f"/{a}/observation_batch") > 0 for a in AGENTS) and all(
         node.count_publishers(f"/{a}/command_batch") > 0 for a in AGENTS
     )
-    rep.add("every agent's batch publishers are seen", spin_until(node, seen, 120))
-    spin_until(node, lambda: False, 0.5)
-    sim = Params(node, "/simulator")
-    went = sim.wait() and sim.set("paused", False)
-    rep.add("setting the simulator's paused to false is accepted", bool(went and went[0]), went)
+    unpause_once_seen(node, rep, seen, "every agent's batch publishers are seen")
     topics = {}
 
     def look():
@@ -1250,7 +1251,10 @@ def batches(args, rep, node):
     look()
     over = lambda: any(m.state == "finished" for m in got["sim"]) and any(m.state == "finished" for m in got["train"])
     spin_until(node, over, args["timeout"])
-    spin_until(node, lambda: False, 1.0)  # the last messages in flight
+    # The last transitions in flight: every one the simulator counted, or a generous wait.
+    sim_steps = lambda: next((m.steps for m in reversed(got["sim"]) if m.state == "finished"), None)
+    all_here = lambda: sim_steps() == sum(len(b.transitions) for b in got["transitions"])
+    spin_until(node, all_here, 60)
     rep.add("the simulator and the trainer reach 'finished'", over(), [m.state for m in got["sim"]][-3:])
     want = {f"/{a}/observation_batch": "maddpg_msgs/msg/AgentObservationBatch" for a in AGENTS}
     want.update({f"/{a}/command_batch": "maddpg_msgs/msg/CommandBatch" for a in AGENTS})
