@@ -95,6 +95,16 @@ pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
                 .into(),
         });
     }
+    for (name, algorithm) in [("good_policy", p.good_policy), ("adv_policy", p.adv_policy)] {
+        if !algorithm.learns() {
+            return Err(NodeError::Param {
+                name: name.into(),
+                message: format!(
+                    "'{algorithm:?}' trains in process only (maddpg train): the graph's transitions do not carry the script's control at the next state, which the critics need; use maddpg or ddpg here"
+                ),
+            });
+        }
+    }
     Ok(p)
 }
 
@@ -445,6 +455,7 @@ impl<W: PartialEq + Clone> TrainerCore<W> {
             &tr.rewards,
             &next_rows[..n],
             tr.done,
+            &[],
             &mut (),
         )?;
         stream.transitions += 1;

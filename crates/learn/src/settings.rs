@@ -78,10 +78,10 @@ maddpg_params::params! {
         /// Agents (from id 0) that form the adversary team
         #[param(range(0, i64::MAX), read_only, flag)]
         num_adversaries: usize = game.spec().num_adversaries,
-        /// maddpg or ddpg for the good team
+        /// maddpg, ddpg or scripted (plays the game's script, in process only) for the good team
         #[param(read_only, flag)]
         good_policy: Algorithm = Algorithm::Maddpg,
-        /// maddpg or ddpg for the adversaries
+        /// maddpg, ddpg or scripted (plays the game's script, in process only) for the adversaries
         #[param(read_only, flag)]
         adv_policy: Algorithm = Algorithm::Maddpg,
         /// original or shaped: the reward the learner is trained on

@@ -2,6 +2,7 @@
 
 use std::time::Instant;
 
+use maddpg_world::policy::{BuiltinPolicy, Policy};
 use maddpg_world::{AgentId, Control, Env, EpisodeOutcome, Vec2};
 
 use crate::LearnError;
@@ -151,7 +152,9 @@ impl Learning {
     }
 
     /// One step of experience of every agent: stores the transition with the reward
-    /// trained on, counts the step and runs an update round when one is due.
+    /// trained on (and each scripted agent's control at `next_obs`, in id order), counts
+    /// the step and runs an update round when one is due.
+    #[allow(clippy::too_many_arguments)]
     pub fn record_step(
         &mut self,
         obs: &[&[f32]],
@@ -159,10 +162,17 @@ impl Learning {
         train_rewards: &[f32],
         next_obs: &[&[f32]],
         done: bool,
+        next_scripted: &[[f32; 2]],
         observer: &mut dyn TrainObserver,
     ) -> Result<Option<UpdateStats>, LearnError> {
-        self.learner
-            .store(obs, actions, train_rewards, next_obs, done)?;
+        self.learner.store_with_scripted(
+            obs,
+            actions,
+            train_rewards,
+            next_obs,
+            done,
+            next_scripted,
+        )?;
         self.train_step += 1;
         let stats = self.learner.update(self.train_step);
         if let Some(stats) = &stats {
@@ -205,10 +215,44 @@ impl Learning {
     }
 }
 
+/// An agent that plays its game's scripted baseline while the others learn
+/// (`Algorithm::Scripted`): the script, and the control it chose for the state to come,
+/// so it acts once per state and its memory stays the one it plays with.
+struct ScriptedAgent {
+    agent: AgentId,
+    script: Box<dyn Policy>,
+    next: Option<Control>,
+}
+
+impl ScriptedAgent {
+    /// The control for the state the env is in now (the one chosen at the last step's
+    /// end, or, at an episode's start, the script's first choice).
+    fn control(&mut self, env: &Env) -> Control {
+        match self.next.take() {
+            Some(u) => u,
+            None => self.script.act(&env.game().observation(self.agent)),
+        }
+    }
+
+    /// Chooses the control for the state the env is in now, to play next.
+    fn choose_next(&mut self, env: &Env) -> [f32; 2] {
+        let u = self.script.act(&env.game().observation(self.agent));
+        self.next = Some(u);
+        [u.0.x as f32, u.0.y as f32]
+    }
+
+    fn reset(&mut self) {
+        self.script.reset();
+        self.next = None;
+    }
+}
+
 /// The game and the learning of one in-process training run, as the original `train.py`.
 pub struct Trainer {
     env: Env,
     learning: Learning,
+    scripted: Vec<ScriptedAgent>,
+    next_scripted: Vec<[f32; 2]>,
     obs: Vec<Vec<f32>>,
     next_obs: Vec<Vec<f32>>,
     obs64: Vec<f64>,
@@ -243,9 +287,20 @@ impl Trainer {
         let env = game_stream(learning.settings(), learning.episodes_done())?;
         let dims = learning.settings().scenario.obs_dims();
         let n = dims.len();
+        let settings = learning.settings();
+        let scripted: Vec<ScriptedAgent> = (0..n)
+            .filter(|&i| learning.learner().is_scripted(i).unwrap_or(false))
+            .map(|i| ScriptedAgent {
+                agent: AgentId(i),
+                script: BuiltinPolicy::Scripted.build(settings.scenario, AgentId(i), settings.seed),
+                next: None,
+            })
+            .collect();
         let mut t = Self {
             env,
             learning,
+            next_scripted: vec![[0.0; 2]; scripted.len()],
+            scripted,
             obs: dims.iter().map(|&d| vec![0.0; d]).collect(),
             next_obs: dims.iter().map(|&d| vec![0.0; d]).collect(),
             obs64: vec![0.0; dims.iter().copied().max().unwrap_or(0)],
@@ -315,8 +370,15 @@ impl Trainer {
         observer: &mut dyn TrainObserver,
     ) -> Result<Option<EpisodeOutcome>, LearnError> {
         self.actions.clear();
+        let mut scripted = self.scripted.iter_mut().peekable();
         for i in 0..self.obs.len() {
-            let a = self.learning.act(i, &self.obs[i], true)?;
+            let a = match scripted.next_if(|s| s.agent.0 == i) {
+                Some(s) => {
+                    let u = s.control(&self.env);
+                    Action::from_control([u.0.x as f32, u.0.y as f32])
+                }
+                None => self.learning.act(i, &self.obs[i], true)?,
+            };
             let u = a.control();
             self.controls[i] = Control(Vec2::new(f64::from(u[0]), f64::from(u[1])));
             self.actions.push(a);
@@ -330,15 +392,20 @@ impl Trainer {
         self.original.copy_from_slice(result.rewards);
         self.shaped.copy_from_slice(result.train_rewards);
         Self::observe_into(&self.env, &mut self.obs64, &mut self.next_obs);
+        for (s, u) in self.scripted.iter_mut().zip(&mut self.next_scripted) {
+            *u = s.choose_next(&self.env);
+        }
         let (learning, actions, rewards) = (&mut self.learning, &self.actions, &self.rewards);
+        let next_scripted = &self.next_scripted;
         with_slices(&self.obs, |obs| {
             with_slices(&self.next_obs, |next| {
-                learning.record_step(obs, actions, rewards, next, done, observer)
+                learning.record_step(obs, actions, rewards, next, done, next_scripted, observer)
             })
         })?;
         self.learning.add_rewards(&self.original, &self.shaped);
         if let Some(o) = &outcome {
             self.learning.end_episode(Some(o), observer);
+            self.scripted.iter_mut().for_each(ScriptedAgent::reset);
             self.env.reset();
             self.observe_into_obs();
         } else {
@@ -379,6 +446,8 @@ pub fn game_stream(settings: &TrainParams, first: u64) -> Result<Env, LearnError
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::maddpg::{Algorithm, NetKind};
+    use maddpg_nn::replay::Field;
     use maddpg_world::GameName;
 
     fn small(game: GameName, reward: RewardChoice) -> TrainParams {
@@ -441,5 +510,39 @@ mod tests {
         assert_eq!(shaped.blocks().len(), t.log().blocks().len());
         assert_ne!(shaped.finished_totals(), t.log().finished_totals());
         assert!(Trainer::new(small(GameName::Simple, RewardChoice::Shaped)).is_err());
+    }
+
+    #[test]
+    fn a_scripted_poacher_plays_the_control_it_stored_for_the_next_state() {
+        let mut p = small(GameName::RangerPoacherUav, RewardChoice::Original);
+        p.adv_policy = Algorithm::Scripted;
+        let mut t = Trainer::new(p).unwrap();
+        let actor = t.learner().network(0, NetKind::Actor).unwrap().clone();
+        t.run(&mut ()).unwrap();
+        assert!(t.learner().warmed_up(), "updates ran");
+        assert_eq!(t.learner().network(0, NetKind::Actor).unwrap(), &actor);
+        let replay = t.learner().replay();
+        let get = |row, f| replay.get(row, f).unwrap();
+        let mut followed = 0;
+        for row in 0..replay.len() - 1 {
+            let same_episode = get(row, Field::NextObs(0)) == get(row + 1, Field::Obs(0));
+            if same_episode && get(row, Field::Done) == [0.0] {
+                assert_eq!(
+                    get(row, Field::NextAct(0)),
+                    get(row + 1, Field::Act(0)),
+                    "row {row}"
+                );
+                followed += 1;
+            }
+        }
+        assert!(
+            followed > replay.len() / 2,
+            "{followed} of {}",
+            replay.len()
+        );
+        let mut both = small(GameName::RangerPoacherUav, RewardChoice::Original);
+        both.adv_policy = Algorithm::Scripted;
+        both.good_policy = Algorithm::Scripted;
+        assert!(Trainer::new(both).is_err());
     }
 }

@@ -4,7 +4,9 @@
 //! A transition is one contiguous f32 row:
 //! `[obs_0..obs_N-1 | act_0..act_N-1 | rew_0..rew_N-1 | next_obs_0..next_obs_N-1 | done]`,
 //! so the MADDPG critic's input (all observations, then all actions) is a
-//! single prefix copy. Rows live in fixed-size chunks allocated as the buffer
+//! single prefix copy. A layout may end with the next actions of agents that
+//! play a fixed policy (`next_act_0..next_act_K-1`), which the learners'
+//! critic targets take in place of a target actor's. Rows live in fixed-size chunks allocated as the buffer
 //! fills: memory follows use, and nothing is ever copied to grow.
 
 use std::ops::Range;
@@ -25,6 +27,8 @@ pub struct TransitionLayout {
     obs_dims: Vec<usize>,
     obs_offsets: Vec<usize>,
     act_dim: usize,
+    #[serde(default)]
+    next_acts: usize,
 }
 
 /// A part of a transition, for `gather`.
@@ -48,6 +52,8 @@ pub enum Field {
     AllNextObs,
     /// All observations then all actions: the MADDPG critic's input.
     CriticInput,
+    /// The `k`-th stored next action (of the `k`-th agent playing a fixed policy).
+    NextAct(usize),
 }
 
 impl TransitionLayout {
@@ -74,7 +80,19 @@ impl TransitionLayout {
             obs_dims: obs_dims.to_vec(),
             obs_offsets,
             act_dim,
+            next_acts: 0,
         })
+    }
+
+    /// This layout with `k` next-action blocks at the end of each row.
+    pub fn with_next_actions(mut self, k: usize) -> Self {
+        self.next_acts = k;
+        self
+    }
+
+    /// Next actions stored per row.
+    pub fn next_actions(&self) -> usize {
+        self.next_acts
     }
 
     /// Number of agents.
@@ -99,7 +117,10 @@ impl TransitionLayout {
 
     /// f32 values per transition.
     pub fn stride(&self) -> usize {
-        2 * self.obs_total() + self.num_agents() * (self.act_dim + 1) + 1
+        2 * self.obs_total()
+            + self.num_agents() * (self.act_dim + 1)
+            + 1
+            + self.next_acts * self.act_dim
     }
 
     /// Position of a field within a row.
@@ -141,6 +162,16 @@ impl TransitionLayout {
             Field::AllAct => acts..rews,
             Field::AllNextObs => next..done,
             Field::CriticInput => 0..rews,
+            Field::NextAct(k) => {
+                if k >= self.next_acts {
+                    return Err(LearnError::Input(format!(
+                        "next action {k} is not stored; rows hold {}",
+                        self.next_acts
+                    )));
+                }
+                let at = done + 1 + k * self.act_dim;
+                at..at + self.act_dim
+            }
         })
     }
 }
@@ -728,5 +759,24 @@ mod tests {
         );
         assert!(e.unwrap_err().to_string().contains("expected 2"));
         assert!(buf.is_empty());
+    }
+
+    #[test]
+    fn next_actions_end_the_row() {
+        let plain = TransitionLayout::new(&[2, 1], 2).unwrap();
+        let layout = plain.clone().with_next_actions(2);
+        assert_eq!(layout.next_actions(), 2);
+        assert_eq!(layout.stride(), plain.stride() + 2 * 2);
+        let done = layout.range(Field::Done).unwrap().start;
+        assert_eq!(done, plain.range(Field::Done).unwrap().start);
+        assert_eq!(layout.range(Field::NextAct(0)).unwrap(), done + 1..done + 3);
+        assert_eq!(layout.range(Field::NextAct(1)).unwrap(), done + 3..done + 5);
+        assert_eq!(
+            layout.range(Field::NextAct(1)).unwrap().end,
+            layout.stride()
+        );
+        let e = layout.range(Field::NextAct(2)).unwrap_err().to_string();
+        assert!(e.contains("next action 2 is not stored"), "{e}");
+        assert!(plain.range(Field::NextAct(0)).is_err());
     }
 }

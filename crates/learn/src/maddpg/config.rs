@@ -65,6 +65,17 @@ pub enum Algorithm {
     Maddpg,
     /// Critic on the agent's own observation and action (`local_q_func`).
     Ddpg,
+    /// Not learned: the agent plays its game's scripted baseline, and the learners'
+    /// critic targets take the script's stored action at the next state (not this
+    /// agent's target actor, which never trains). Needs the `Control` critic action.
+    Scripted,
+}
+
+impl Algorithm {
+    /// Whether the learner trains this agent's networks.
+    pub fn learns(self) -> bool {
+        self != Algorithm::Scripted
+    }
 }
 
 /// Which of an agent's four networks.
@@ -241,6 +252,6 @@ impl maddpg_params::ParamType for CriticAction {
 impl maddpg_params::ParamType for Algorithm {
     const KIND: maddpg_params::ParamKind = maddpg_params::ParamKind::String;
     fn choices() -> Option<Vec<&'static str>> {
-        Some(vec!["maddpg", "ddpg"])
+        Some(vec!["maddpg", "ddpg", "scripted"])
     }
 }

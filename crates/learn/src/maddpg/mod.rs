@@ -24,7 +24,8 @@ use crate::LearnError;
 use maddpg_nn::linalg::MatRef;
 use maddpg_nn::mlp::Mlp;
 use maddpg_nn::optim::Adam;
-use maddpg_nn::replay::{self, ReplayBuffer, TransitionLayout};
+use maddpg_nn::replay::{self, Field, ReplayBuffer, TransitionLayout};
+use maddpg_nn::tanh_head::CONTROL_DIM;
 
 mod checkpoint;
 mod config;
@@ -60,7 +61,7 @@ pub struct AgentStats {
 pub struct UpdateStats {
     /// The train step the round ran at.
     pub train_step: u64,
-    /// One entry per agent, in update order.
+    /// One entry per agent, in update order (all zero for a scripted agent, which is not updated).
     pub agents: Vec<AgentStats>,
 }
 
@@ -105,7 +106,26 @@ impl Maddpg {
                 algorithms.len()
             )));
         }
-        let layout = TransitionLayout::new(obs_dims, config.critic_action.dim())?;
+        let scripted = algorithms.iter().filter(|a| !a.learns()).count();
+        if scripted == algorithms.len() {
+            return Err(LearnError::Config(
+                "every agent is scripted, so there is nothing to learn; make at least one team maddpg or ddpg".into(),
+            ));
+        }
+        if scripted > update::MAX_SCRIPTED {
+            return Err(LearnError::Config(format!(
+                "{scripted} scripted agents; at most {} are supported",
+                update::MAX_SCRIPTED
+            )));
+        }
+        if scripted > 0 && config.critic_action != CriticAction::Control {
+            return Err(LearnError::Config(format!(
+                "a scripted agent gives the critics its control, but critic_action is {:?}; use critic_action control",
+                config.critic_action
+            )));
+        }
+        let layout = TransitionLayout::new(obs_dims, config.critic_action.dim())?
+            .with_next_actions(scripted);
         let mut init = ChaCha8Rng::seed_from_u64(seed);
         let mut agents = Vec::with_capacity(obs_dims.len());
         for (i, (&d, &algorithm)) in obs_dims.iter().zip(algorithms).enumerate() {
@@ -263,7 +283,8 @@ impl Maddpg {
     }
 
     /// Stores one transition of all agents; `done` is the environment's
-    /// terminal flag only (a time limit is not terminal).
+    /// terminal flag only (a time limit is not terminal). A learner with
+    /// scripted agents needs [`Maddpg::store_with_scripted`].
     pub fn store(
         &mut self,
         obs: &[&[f32]],
@@ -272,6 +293,41 @@ impl Maddpg {
         next_obs: &[&[f32]],
         done: bool,
     ) -> Result<(), LearnError> {
+        self.store_with_scripted(obs, actions, rewards, next_obs, done, &[])
+    }
+
+    /// Whether agent `i` plays a fixed script rather than learning.
+    pub fn is_scripted(&self, i: usize) -> Result<bool, LearnError> {
+        Ok(!self.agent(i)?.algorithm.learns())
+    }
+
+    /// [`Maddpg::store`], with the control each scripted agent (in id order) takes at
+    /// `next_obs`, which the learners' critic targets use.
+    pub fn store_with_scripted(
+        &mut self,
+        obs: &[&[f32]],
+        actions: &[Action],
+        rewards: &[f32],
+        next_obs: &[&[f32]],
+        done: bool,
+        next_scripted: &[[f32; CONTROL_DIM]],
+    ) -> Result<(), LearnError> {
+        let want_next = self.replay.layout().next_actions();
+        if next_scripted.len() != want_next {
+            return Err(LearnError::Input(format!(
+                "got next controls of {} scripted agents, but this learner has {want_next}",
+                next_scripted.len()
+            )));
+        }
+        if let Some((k, u)) = next_scripted
+            .iter()
+            .enumerate()
+            .find(|(_, u)| !u.iter().all(|v| v.is_finite()))
+        {
+            return Err(LearnError::Input(format!(
+                "next control {u:?} of scripted agent {k} is not finite"
+            )));
+        }
         let want = self.config.critic_action;
         for (j, a) in actions.iter().enumerate() {
             if a.critic_action() != want || a.critic_input().is_none() {
@@ -292,7 +348,13 @@ impl Maddpg {
             next_obs,
         )?;
         self.replay.push_with(|layout, row| {
-            replay::write_row(layout, row, obs, action, rewards, next_obs, done)
+            replay::write_row(layout, row, obs, action, rewards, next_obs, done);
+            for (k, u) in next_scripted.iter().enumerate() {
+                let r = layout
+                    .range(Field::NextAct(k))
+                    .expect("the layout holds one next action per scripted agent");
+                row[r].copy_from_slice(u);
+            }
         });
         Ok(())
     }
@@ -307,7 +369,13 @@ impl Maddpg {
             self.ws = Some(Box::new(self.build_workspace()));
         }
         let agents = (0..self.agents.len())
-            .map(|i| self.update_agent(i))
+            .map(|i| {
+                if self.agents[i].algorithm.learns() {
+                    self.update_agent(i)
+                } else {
+                    AgentStats::default()
+                }
+            })
             .collect();
         Some(UpdateStats { train_step, agents })
     }

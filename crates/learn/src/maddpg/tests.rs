@@ -844,3 +844,110 @@ fn pair_join_runs_both_and_propagates_panics() {
     drop(pair);
     drop(copy);
 }
+
+/// [`fill`] for a learner with scripted agents: their stored next control is `next(step)`.
+fn fill_scripted(m: &mut Maddpg, steps: usize, seed: u64, next: impl Fn(usize) -> [f32; 2]) {
+    let mut r = rng(seed);
+    let dims = m.obs_dims().to_vec();
+    let k = m.replay().layout().next_actions();
+    for s in 0..steps {
+        let obs: Vec<Vec<f32>> = dims.iter().map(|&d| rand_vec(&mut r, d, 1.0)).collect();
+        let nx: Vec<Vec<f32>> = dims.iter().map(|&d| rand_vec(&mut r, d, 1.0)).collect();
+        let acts: Vec<Action> = (0..dims.len())
+            .map(|_| {
+                let u = rand_vec(&mut r, 2, 1.0);
+                Action::from_control([u[0], u[1]])
+            })
+            .collect();
+        let rew = rand_vec(&mut r, dims.len(), 1.0);
+        let o: Vec<&[f32]> = obs.iter().map(|v| &v[..]).collect();
+        let n: Vec<&[f32]> = nx.iter().map(|v| &v[..]).collect();
+        let scripted = vec![next(s); k];
+        m.store_with_scripted(&o, &acts, &rew, &n, false, &scripted)
+            .unwrap();
+    }
+}
+
+#[test]
+fn scripted_agents_are_not_trained_and_feed_the_targets_their_stored_control() {
+    let algs = [Algorithm::Scripted, Algorithm::Maddpg, Algorithm::Maddpg];
+    let learner = || small(&[3, 4, 2], &algs, 4);
+    let mut m = learner();
+    assert!(m.is_scripted(0).unwrap() && !m.is_scripted(1).unwrap());
+    assert_eq!(m.replay().layout().next_actions(), 1);
+    fill_scripted(&mut m, 40, 1, |s| [0.5, -(s as f32) / 40.0]);
+    let row = m.replay().get(3, Field::NextAct(0)).unwrap().to_vec();
+    assert_eq!(row, [0.5, -3.0 / 40.0]);
+    let frozen: Vec<Mlp> = [NetKind::Actor, NetKind::Critic, NetKind::TargetActor]
+        .iter()
+        .map(|&k| m.network(0, k).unwrap().clone())
+        .collect();
+    let learned = m.network(1, NetKind::Critic).unwrap().clone();
+    let stats = m.update(0).unwrap();
+    assert_eq!(stats.agents[0], AgentStats::default());
+    assert!(stats.agents[1].q_loss > 0.0);
+    for (k, before) in [NetKind::Actor, NetKind::Critic, NetKind::TargetActor]
+        .iter()
+        .zip(&frozen)
+    {
+        assert_eq!(m.network(0, *k).unwrap(), before, "{k:?}");
+    }
+    assert_ne!(m.network(1, NetKind::Critic).unwrap(), &learned);
+
+    // The targets read the script's stored control, never the scripted agent's
+    // (untrained) target actor: scrambling that actor changes nothing...
+    let filled = |next: [f32; 2]| {
+        let mut m = learner();
+        fill_scripted(&mut m, 40, 1, |_| next);
+        m
+    };
+    let (mut a, mut b) = (filled([0.5, 0.5]), filled([0.5, 0.5]));
+    for v in b.network_mut(0, NetKind::TargetActor).unwrap().params_mut() {
+        *v = -*v + 0.25;
+    }
+    let sa = a.update(0).unwrap();
+    assert_eq!(sa, b.update(0).unwrap());
+    // ...while another stored control changes the learners' targets.
+    let sc = filled([-0.5, 0.25]).update(0).unwrap();
+    for i in [1, 2] {
+        assert_ne!(
+            sa.agents[i].mean_target_q_next,
+            sc.agents[i].mean_target_q_next
+        );
+    }
+}
+
+#[test]
+fn scripted_learners_are_refused_where_they_cannot_work() {
+    let e = Maddpg::new(&[3, 2], &[Algorithm::Scripted; 2], small_config(), 0).unwrap_err();
+    assert!(e.to_string().contains("nothing to learn"), "{e}");
+    let c = Config {
+        critic_action: CriticAction::Movement,
+        ..small_config()
+    };
+    let e = Maddpg::new(&[3, 2], &[Algorithm::Scripted, Algorithm::Maddpg], c, 0).unwrap_err();
+    assert!(e.to_string().contains("critic_action control"), "{e}");
+    let mut m = small(&[3, 2], &[Algorithm::Scripted, Algorithm::Maddpg], 0);
+    let (o, n): (&[&[f32]], &[&[f32]]) = (&[&[0.0; 3], &[0.0; 2]], &[&[0.0; 3], &[0.0; 2]]);
+    let acts = [
+        Action::from_control([0.0, 0.0]),
+        Action::from_control([0.0, 0.0]),
+    ];
+    let e = m.store(o, &acts, &[0.0, 0.0], n, false).unwrap_err();
+    assert!(e.to_string().contains("0 scripted agents"), "{e}");
+    let e = m
+        .store_with_scripted(o, &acts, &[0.0, 0.0], n, false, &[[f32::NAN, 0.0]])
+        .unwrap_err();
+    assert!(e.to_string().contains("not finite"), "{e}");
+    assert!(m.replay().is_empty());
+}
+
+#[test]
+fn checkpoint_keeps_scripted_agents_and_their_stored_controls_layout() {
+    let mut m = small(&[3, 2], &[Algorithm::Maddpg, Algorithm::Scripted], 5);
+    fill_scripted(&mut m, 40, 2, |_| [0.1, 0.2]);
+    m.update(0).unwrap();
+    let back: Maddpg = serde_json::from_str(&serde_json::to_string(&m).unwrap()).unwrap();
+    assert!(back.is_scripted(1).unwrap());
+    assert_eq!(back.replay().layout(), m.replay().layout());
+}

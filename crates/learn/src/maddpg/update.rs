@@ -42,24 +42,35 @@ impl<'a> Rows<'a> {
 
     pub(super) fn input(&self) -> usize {
         match self.algorithm {
-            Algorithm::Maddpg => self.obs_total() + self.obs_dims.len() * self.act_dim,
+            Algorithm::Maddpg | Algorithm::Scripted => {
+                self.obs_total() + self.obs_dims.len() * self.act_dim
+            }
             Algorithm::Ddpg => self.obs_dims[self.agent] + self.act_dim,
         }
     }
 
     pub(super) fn obs(&self, j: usize) -> Option<usize> {
         match self.algorithm {
-            Algorithm::Maddpg => Some(self.obs_dims[..j].iter().sum()),
+            Algorithm::Maddpg | Algorithm::Scripted => Some(self.obs_dims[..j].iter().sum()),
             Algorithm::Ddpg => (j == self.agent).then_some(0),
         }
     }
 
     pub(super) fn act(&self, j: usize) -> Option<usize> {
         match self.algorithm {
-            Algorithm::Maddpg => Some(self.obs_total() + j * self.act_dim),
+            Algorithm::Maddpg | Algorithm::Scripted => Some(self.obs_total() + j * self.act_dim),
             Algorithm::Ddpg => (j == self.agent).then_some(self.obs_dims[self.agent]),
         }
     }
+}
+
+/// Most agents playing a fixed policy in one learner (more is refused at its start).
+pub(super) const MAX_SCRIPTED: usize = 8;
+
+/// Which stored next action (`Field::NextAct`) is scripted agent `j`'s: its place among
+/// the scripted agents.
+pub(super) fn scripted_slot(agents: &[Agent], j: usize) -> usize {
+    agents[..j].iter().filter(|a| !a.algorithm.learns()).count()
 }
 
 /// The two fixed parts of a batch of `b` columns: `(first column, count)`.
@@ -242,7 +253,9 @@ impl Maddpg {
             start: rng.get_word_pos(),
             batch: b,
             targets: (0..obs_dims.len())
-                .filter(|&j| rows.obs(j).is_some() && rows.act(j).is_some())
+                .filter(|&j| {
+                    agents[j].algorithm.learns() && rows.obs(j).is_some() && rows.act(j).is_some()
+                })
                 .count(),
             gumbel: config.actor_head == ActorHead::Gumbel,
         };
@@ -361,7 +374,7 @@ pub(super) fn critic_half(r: Round<'_>, agents: &[Agent], h: &mut Half, i: usize
     let xn = &mut h.x_next[..cin * n];
     // (row range, first row in the column) of each part of x and x_next.
     let (x_parts, xn_part) = match rows.algorithm {
-        Algorithm::Maddpg => (
+        Algorithm::Maddpg | Algorithm::Scripted => (
             [(range(Field::CriticInput), 0), (0..0, 0)],
             range(Field::AllNextObs),
         ),
@@ -375,22 +388,38 @@ pub(super) fn critic_half(r: Round<'_>, agents: &[Agent], h: &mut Half, i: usize
     };
     let (rew_at, done_at) = (range(Field::Reward(i)).start, range(Field::Done).start);
     let (rew, done) = (&mut h.rew[..n], &mut h.done[..n]);
+    // The scripted agents this critic sees: (stored next action, its rows in x_next).
+    let mut scripted = [const { (0..0, 0) }; MAX_SCRIPTED];
+    let mut n_scripted = 0;
+    for (j, other) in agents.iter().enumerate() {
+        if let (false, Some(ar)) = (other.algorithm.learns(), rows.act(j)) {
+            scripted[n_scripted] = (range(Field::NextAct(scripted_slot(agents, j))), ar);
+            n_scripted += 1;
+        }
+    }
+    let scripted = &scripted[..n_scripted];
     // One pass over the sampled rows, each row read once for all its parts.
     replay.for_rows_unchecked(idx, |j, row| {
         let col = &mut x[j * cin..(j + 1) * cin];
         for (r, at) in &x_parts {
             col[*at..*at + r.len()].copy_from_slice(&row[r.clone()]);
         }
-        xn[j * cin..j * cin + xn_part.len()].copy_from_slice(&row[xn_part.clone()]);
+        let col_next = &mut xn[j * cin..(j + 1) * cin];
+        col_next[..xn_part.len()].copy_from_slice(&row[xn_part.clone()]);
+        for (r, at) in scripted {
+            col_next[*at..*at + r.len()].copy_from_slice(&row[r.clone()]);
+        }
         rew[j] = row[rew_at];
         done[j] = row[done_at];
     });
 
-    // Target actions: every target actor's *sample*, as the original's target_act.
+    // Target actions: every target actor's *sample*, as the original's target_act;
+    // a scripted agent's came from the replay row above.
     let mut rng = agent.train_rng.clone();
     let mut k = 0;
     for (j, other) in agents.iter().enumerate() {
-        let (Some(or), Some(ar)) = (rows.obs(j), rows.act(j)) else {
+        let (true, Some(or), Some(ar)) = (other.algorithm.learns(), rows.obs(j), rows.act(j))
+        else {
             continue;
         };
         let input = MatRef::from_parts(&xn[or..], obs_dims[j], n, cin);
