@@ -10,6 +10,8 @@ trainer:
     num_adversaries: 0
     good_policy: maddpg
     adv_policy: maddpg
+    good_demo_rate: 0.0
+    adv_demo_rate: 0.0
     reward: original
     lr: 0.01
     adam_beta1: 0.9

@@ -95,6 +95,19 @@ pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
                 .into(),
         });
     }
+    for (name, rate) in [
+        ("good_demo_rate", p.good_demo_rate),
+        ("adv_demo_rate", p.adv_demo_rate),
+    ] {
+        if rate > 0.0 {
+            return Err(NodeError::Param {
+                name: name.into(),
+                message: format!(
+                    "{rate}: demonstrations train in process only (maddpg train): the policy nodes play their networks; use 0 here"
+                ),
+            });
+        }
+    }
     for (name, algorithm) in [("good_policy", p.good_policy), ("adv_policy", p.adv_policy)] {
         if !algorithm.learns() {
             return Err(NodeError::Param {
@@ -899,5 +912,21 @@ mod tests {
             e.starts_with("command line: ") && e.contains("warm-up"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn what_trains_in_process_only_is_refused_by_name() {
+        let refused = |name: &str, value: Value| {
+            let mut t = params(GameName::RangerPoacherUav);
+            t.apply_json("batch_size", &Value::from(1024), "command line")
+                .unwrap();
+            t.apply_json(name, &value, "command line").unwrap();
+            let e = train_params(&t).unwrap_err().to_string();
+            assert!(e.contains(name) && e.contains("in process only"), "{e}");
+        };
+        refused("adv_policy", Value::from("scripted"));
+        refused("good_policy", Value::from("scripted"));
+        refused("adv_demo_rate", Value::from(0.5));
+        refused("good_demo_rate", Value::from(0.25));
     }
 }

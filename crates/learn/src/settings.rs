@@ -84,6 +84,12 @@ maddpg_params::params! {
         /// maddpg, ddpg or scripted (plays the game's script, in process only) for the adversaries
         #[param(read_only, flag)]
         adv_policy: Algorithm = Algorithm::Maddpg,
+        /// Share of episodes, in [0, 1], in which the good team plays the game's script while it learns from them as demonstrations (in process only; 0, the original, never)
+        #[param(range(0.0, 1.0), read_only)]
+        good_demo_rate: f64 = 0.0,
+        /// Share of episodes, in [0, 1], in which the adversaries play the game's script while they learn from them as demonstrations (in process only; 0, the original, never)
+        #[param(range(0.0, 1.0), read_only)]
+        adv_demo_rate: f64 = 0.0,
         /// original or shaped: the reward the learner is trained on
         #[param(read_only, flag)]
         reward: RewardChoice = RewardChoice::Original,
@@ -244,6 +250,21 @@ impl TrainParams {
             .validate()
             .map_err(|e| ParamError::Range(e.to_string()))?;
         self.check_ranges().map_err(ParamError::Range)?;
+        for (name, rate, algorithm) in [
+            ("good_demo_rate", self.good_demo_rate, self.good_policy),
+            ("adv_demo_rate", self.adv_demo_rate, self.adv_policy),
+        ] {
+            if rate > 0.0 && !algorithm.learns() {
+                return bad(format!(
+                    "{name} {rate} asks a scripted team, which plays its script in every episode, to demonstrate it; set {name} 0 or let the team learn (maddpg or ddpg)"
+                ));
+            }
+            if rate > 0.0 && self.critic_action != CriticAction::Control {
+                return bad(format!(
+                    "{name} {rate} needs critic_action control: a script's control has no 5-way movement sample to store"
+                ));
+            }
+        }
         if self.reward == RewardChoice::Shaped
             && Env::new(self.scenario, 0, 1)
                 .with_shaping(ShapingWeights::default(), 0.95)

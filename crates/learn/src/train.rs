@@ -247,11 +247,84 @@ impl ScriptedAgent {
     }
 }
 
+/// The agents of teams that demonstrate their script in some episodes
+/// (`good_demo_rate`, `adv_demo_rate`): the episodes are drawn from the run's seed and the
+/// episode's index, so a resumed run draws the same ones.
+struct Demonstrations {
+    /// Each learning agent of a demonstrating team, with its script.
+    agents: Vec<ScriptedAgent>,
+    /// Each agent's team (adversary or not) and the share of episodes it demonstrates,
+    /// beside `agents`.
+    teams: Vec<(bool, f64)>,
+    /// Whether each agent's team plays its script in the open episode.
+    now: Vec<bool>,
+    seed: u64,
+}
+
+impl Demonstrations {
+    /// Stream of the seed's generator the draws use, apart from every other use of the seed.
+    const STREAM: u64 = 0xde30;
+
+    fn new(settings: &TrainParams, learner: &Maddpg) -> Self {
+        let (mut agents, mut teams) = (Vec::new(), Vec::new());
+        for i in 0..settings.scenario.obs_dims().len() {
+            let adversary = i < settings.num_adversaries;
+            let rate = if adversary {
+                settings.adv_demo_rate
+            } else {
+                settings.good_demo_rate
+            };
+            if rate > 0.0 && !learner.is_scripted(i).unwrap_or(true) {
+                agents.push(ScriptedAgent {
+                    agent: AgentId(i),
+                    script: BuiltinPolicy::Scripted.build(
+                        settings.scenario,
+                        AgentId(i),
+                        settings.seed,
+                    ),
+                    next: None,
+                });
+                teams.push((adversary, rate));
+            }
+        }
+        let now = vec![false; agents.len()];
+        Self {
+            agents,
+            teams,
+            now,
+            seed: settings.seed,
+        }
+    }
+
+    /// Draws which teams demonstrate in episode `episode` (one draw per team).
+    fn draw(&mut self, episode: u64) {
+        use rand::{Rng, SeedableRng};
+        if self.agents.is_empty() {
+            return;
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(self.seed);
+        rng.set_stream(Self::STREAM);
+        rng.set_word_pos(u128::from(episode) * 4);
+        let (adv, good): (f64, f64) = (rng.random(), rng.random());
+        for (now, &(adversary, rate)) in self.now.iter_mut().zip(&self.teams) {
+            *now = if adversary { adv } else { good } < rate;
+        }
+        self.agents.iter_mut().for_each(ScriptedAgent::reset);
+    }
+
+    /// The script's control for agent `i` in this state, when its team demonstrates now.
+    fn control(&mut self, i: usize, env: &Env) -> Option<Control> {
+        let k = self.agents.iter().position(|s| s.agent.0 == i)?;
+        self.now[k].then(|| self.agents[k].control(env))
+    }
+}
+
 /// The game and the learning of one in-process training run, as the original `train.py`.
 pub struct Trainer {
     env: Env,
     learning: Learning,
     scripted: Vec<ScriptedAgent>,
+    demos: Demonstrations,
     next_scripted: Vec<[f32; 2]>,
     obs: Vec<Vec<f32>>,
     next_obs: Vec<Vec<f32>>,
@@ -296,8 +369,11 @@ impl Trainer {
                 next: None,
             })
             .collect();
+        let mut demos = Demonstrations::new(settings, learning.learner());
+        demos.draw(learning.episodes_done());
         let mut t = Self {
             env,
+            demos,
             learning,
             next_scripted: vec![[0.0; 2]; scripted.len()],
             scripted,
@@ -372,11 +448,12 @@ impl Trainer {
         self.actions.clear();
         let mut scripted = self.scripted.iter_mut().peekable();
         for i in 0..self.obs.len() {
-            let a = match scripted.next_if(|s| s.agent.0 == i) {
-                Some(s) => {
-                    let u = s.control(&self.env);
-                    Action::from_control([u.0.x as f32, u.0.y as f32])
-                }
+            let script = match scripted.next_if(|s| s.agent.0 == i) {
+                Some(s) => Some(s.control(&self.env)),
+                None => self.demos.control(i, &self.env),
+            };
+            let a = match script {
+                Some(u) => Action::from_control([u.0.x as f32, u.0.y as f32]),
                 None => self.learning.act(i, &self.obs[i], true)?,
             };
             let u = a.control();
@@ -406,6 +483,7 @@ impl Trainer {
         if let Some(o) = &outcome {
             self.learning.end_episode(Some(o), observer);
             self.scripted.iter_mut().for_each(ScriptedAgent::reset);
+            self.demos.draw(self.learning.episodes_done());
             self.env.reset();
             self.observe_into_obs();
         } else {
@@ -544,5 +622,60 @@ mod tests {
         both.adv_policy = Algorithm::Scripted;
         both.good_policy = Algorithm::Scripted;
         assert!(Trainer::new(both).is_err());
+    }
+
+    /// Whether the poacher's stored action of `row` is what its script plays at the row's
+    /// observation (own position, velocity and the animals, which are all the script reads).
+    fn poacher_row_is_scripted(replay: &maddpg_nn::replay::ReplayBuffer, row: usize) -> bool {
+        let o = replay.get(row, Field::Obs(0)).unwrap();
+        let v = |k: usize| Vec2::new(f64::from(o[k]), f64::from(o[k + 1]));
+        let (pos, vel) = (v(0), v(2));
+        let animals: Vec<Vec2> = (0..8).map(|k| pos + v(18 + 2 * k)).collect();
+        let far = (Vec2::new(5.0, 5.0), Vec2::new(0.0, 0.0));
+        let seen = GameName::RangerPoacherUav
+            .observation_at(&[(pos, vel), far, far], &animals, AgentId(0))
+            .unwrap();
+        let u = maddpg_world::policy::ScriptedPoacher.act(&seen);
+        let stored = replay.get(row, Field::Act(0)).unwrap();
+        (f64::from(stored[0]) - u.0.x).abs() < 1e-3 && (f64::from(stored[1]) - u.0.y).abs() < 1e-3
+    }
+
+    #[test]
+    fn a_demonstrating_poacher_plays_its_script_in_its_share_of_episodes_and_still_learns() {
+        let demo = |rate: f64| {
+            let mut p = small(GameName::RangerPoacherUav, RewardChoice::Original);
+            p.adv_demo_rate = rate;
+            let mut t = Trainer::new(p).unwrap();
+            let actor = t.learner().network(0, NetKind::Actor).unwrap().clone();
+            t.run(&mut ()).unwrap();
+            assert!(t.learner().warmed_up(), "updates ran");
+            assert_ne!(
+                t.learner().network(0, NetKind::Actor).unwrap(),
+                &actor,
+                "it learns"
+            );
+            let replay = t.learner().replay();
+            let scripted = (0..replay.len())
+                .filter(|&row| poacher_row_is_scripted(replay, row))
+                .count();
+            (scripted, replay.len())
+        };
+        let (all, rows) = demo(1.0);
+        assert_eq!(all, rows, "every step of every episode is the script's");
+        let (none, rows) = demo(0.0);
+        assert!(
+            none < rows / 10,
+            "{none} of {rows} rows look scripted without demonstrations"
+        );
+        let (some, rows) = demo(0.5);
+        assert!(
+            rows / 5 < some && some < rows * 4 / 5,
+            "{some} of {rows} rows scripted at rate 0.5"
+        );
+        let mut scripted = small(GameName::RangerPoacherUav, RewardChoice::Original);
+        scripted.adv_policy = Algorithm::Scripted;
+        scripted.adv_demo_rate = 0.5;
+        let e = scripted.validate().unwrap_err().to_string();
+        assert!(e.contains("adv_demo_rate"), "{e}");
     }
 }
