@@ -12,6 +12,7 @@ trainer:
     adv_policy: maddpg
     good_demo_rate: 0.0
     adv_demo_rate: 0.0
+    warm_start: ''
     reward: original
     lr: 0.01
     adam_beta1: 0.9

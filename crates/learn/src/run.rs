@@ -418,11 +418,14 @@ pub fn checkpoint_from_bytes(bytes: &[u8], file: &Path) -> Result<Checkpoint, Ru
         path: file.to_path_buf(),
         message: m,
     };
-    let ck: Checkpoint = serde_json::from_slice(bytes).map_err(|e| {
+    let not_ours = |e: serde_json::Error| {
         bad(format!(
             "not a checkpoint of this program (format {CHECKPOINT_FORMAT}): {e}"
         ))
-    })?;
+    };
+    let mut value: serde_json::Value = serde_json::from_slice(bytes).map_err(not_ours)?;
+    with_later_params(&mut value);
+    let ck: Checkpoint = serde_json::from_value(value).map_err(not_ours)?;
     if ck.format != CHECKPOINT_FORMAT {
         return Err(bad(format!(
             "checkpoint format {} is not the supported format {CHECKPOINT_FORMAT}",
@@ -439,6 +442,24 @@ pub fn checkpoint_from_bytes(bytes: &[u8], file: &Path) -> Result<Checkpoint, Ru
         )));
     }
     Ok(ck)
+}
+
+/// Gives a checkpoint written before a parameter existed that parameter's default for
+/// its game, which is the behaviour the run had (every parameter's default is the
+/// original's), so older run folders still resume and warm-start.
+fn with_later_params(checkpoint: &mut serde_json::Value) {
+    let Some(params) = checkpoint.get_mut("params").and_then(|p| p.as_object_mut()) else {
+        return;
+    };
+    let game = params
+        .get("scenario")
+        .and_then(|g| serde_json::from_value::<GameName>(g.clone()).ok());
+    let defaults = game.and_then(|g| serde_json::to_value(TrainParams::for_game(g)).ok());
+    if let Some(serde_json::Value::Object(defaults)) = defaults {
+        for (name, value) in defaults {
+            params.entry(name).or_insert(value);
+        }
+    }
 }
 
 /// The checkpoint to resume a run folder from: `None` when the run was stopped before

@@ -90,6 +90,9 @@ maddpg_params::params! {
         /// Share of episodes, in [0, 1], in which the adversaries play the game's script while they learn from them as demonstrations (in process only; 0, the original, never)
         #[param(range(0.0, 1.0), read_only)]
         adv_demo_rate: f64 = 0.0,
+        /// Run folder or checkpoint.json whose networks start this run's learning agents (a curriculum's earlier stage, e.g. self-play before --adv-policy scripted); empty, the original, starts fresh
+        #[param(read_only)]
+        warm_start: String = String::new(),
         /// original or shaped: the reward the learner is trained on
         #[param(read_only, flag)]
         reward: RewardChoice = RewardChoice::Original,

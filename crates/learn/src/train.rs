@@ -61,12 +61,28 @@ impl Learning {
     pub fn new(settings: TrainParams) -> Result<Self, LearnError> {
         check(&settings)?;
         let dims = settings.scenario.obs_dims();
-        let learner = Maddpg::new(
+        let mut learner = Maddpg::new(
             dims,
             &settings.algorithms(),
             settings.learner_config(),
             settings.seed,
         )?;
+        if !settings.warm_start.is_empty() {
+            let bad = |e: &dyn std::fmt::Display| {
+                LearnError::Config(format!("warm_start {}: {e}", settings.warm_start))
+            };
+            let from = crate::run::read_checkpoint(std::path::Path::new(&settings.warm_start))
+                .map_err(|e| bad(&e))?;
+            if from.params.scenario != settings.scenario {
+                return Err(bad(&format!(
+                    "it is a run of {}, this run plays {}; start from a run of the same game",
+                    from.params.scenario, settings.scenario
+                )));
+            }
+            learner
+                .warm_start_from(&from.learner)
+                .map_err(|e| bad(&e))?;
+        }
         let log = RewardLog::new(dims.len(), settings.save_rate);
         let shaped = (settings.reward == RewardChoice::Shaped).then(|| log.clone());
         Ok(Self::assemble(settings, learner, log, shaped, 0))
@@ -622,6 +638,59 @@ mod tests {
         both.adv_policy = Algorithm::Scripted;
         both.good_policy = Algorithm::Scripted;
         assert!(Trainer::new(both).is_err());
+    }
+
+    #[test]
+    fn a_warm_start_begins_the_learners_from_the_earlier_run_and_refuses_other_shapes() {
+        let dir = std::env::temp_dir().join(format!("warm-start-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let first = small(GameName::RangerPoacherUav, RewardChoice::Original);
+        let mut t = Trainer::new(first.clone()).unwrap();
+        t.run(&mut ()).unwrap();
+        crate::run::write_checkpoint(&dir, &first, t.learning()).unwrap();
+        // As a checkpoint written before these parameters existed: they take their defaults.
+        let file = dir.join("checkpoint.json");
+        let mut old: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+        for later in ["good_demo_rate", "adv_demo_rate", "warm_start"] {
+            old["params"]
+                .as_object_mut()
+                .unwrap()
+                .remove(later)
+                .unwrap();
+        }
+        std::fs::write(&file, serde_json::to_vec(&old).unwrap()).unwrap();
+        let mut next = small(GameName::RangerPoacherUav, RewardChoice::Original);
+        next.adv_policy = Algorithm::Scripted;
+        next.seed = 7;
+        next.warm_start = dir.display().to_string();
+        let warm = Trainer::new(next.clone()).unwrap();
+        let fresh = Trainer::new(TrainParams {
+            warm_start: String::new(),
+            ..next.clone()
+        })
+        .unwrap();
+        for kind in [NetKind::Actor, NetKind::Critic, NetKind::TargetActor] {
+            for i in [1, 2] {
+                let net = |t: &Trainer| t.learner().network(i, kind).unwrap().clone();
+                assert_eq!(
+                    net(&warm),
+                    net(&t),
+                    "agent {i} {kind:?} starts from the run"
+                );
+            }
+            // The scripted poacher plays its script: its networks stay this run's own.
+            let net = |t: &Trainer| t.learner().network(0, kind).unwrap().clone();
+            assert_eq!(net(&warm), net(&fresh));
+        }
+        assert_eq!(warm.train_step(), 0, "the step count starts over");
+        let wider = TrainParams {
+            hidden: vec![8, 16],
+            ..next
+        };
+        let e = Trainer::new(wider).err().unwrap().to_string();
+        assert!(e.contains("warm_start") && e.contains("agent 1"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     /// Whether the poacher's stored action of `row` is what its script plays at the row's

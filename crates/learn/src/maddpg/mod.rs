@@ -301,6 +301,42 @@ impl Maddpg {
         Ok(!self.agent(i)?.algorithm.learns())
     }
 
+    /// Starts every learning agent from `from`'s networks and optimiser states (a warm
+    /// start: a curriculum's earlier stage); the replay, the RNG streams and the step
+    /// count stay this learner's own. Refused where an agent's networks differ in shape.
+    pub fn warm_start_from(&mut self, from: &Maddpg) -> Result<(), LearnError> {
+        let head = |m: &Maddpg| std::mem::discriminant(&m.config.actor_head);
+        if from.agents.len() != self.agents.len() || head(from) != head(self) {
+            return Err(LearnError::Config(format!(
+                "the warm start holds {} agents with the {:?} actor head, this run {} with {:?}; start from a run of the same game and actor_head",
+                from.agents.len(),
+                from.config.actor_head,
+                self.agents.len(),
+                self.config.actor_head
+            )));
+        }
+        for (i, (to, src)) in self.agents.iter_mut().zip(&from.agents).enumerate() {
+            if !to.algorithm.learns() {
+                continue;
+            }
+            let shapes = |a: &Agent| (a.actor.net.sizes().to_vec(), a.critic.sizes().to_vec());
+            if shapes(to) != shapes(src) {
+                return Err(LearnError::Config(format!(
+                    "agent {i}: the warm start's actor and critic have layers {:?}, this run's {:?}; use the same hidden sizes and, for the critic, the same policy (maddpg or ddpg) as the run started from",
+                    shapes(src),
+                    shapes(to)
+                )));
+            }
+            to.actor.net = src.actor.net.clone();
+            to.target_actor = src.target_actor.clone();
+            to.critic = src.critic.clone();
+            to.target_critic = src.target_critic.clone();
+            to.actor_opt = src.actor_opt.clone();
+            to.critic_opt = src.critic_opt.clone();
+        }
+        Ok(())
+    }
+
     /// [`Maddpg::store`], with the control each scripted agent (in id order) takes at
     /// `next_obs`, which the learners' critic targets use.
     pub fn store_with_scripted(
