@@ -71,8 +71,9 @@ impl Learning {
             let bad = |e: &dyn std::fmt::Display| {
                 LearnError::Config(format!("warm_start {}: {e}", settings.warm_start))
             };
+            // The read error names the file already.
             let from = crate::run::read_checkpoint(std::path::Path::new(&settings.warm_start))
-                .map_err(|e| bad(&e))?;
+                .map_err(|e| LearnError::Config(format!("warm_start: {e}")))?;
             if from.params.scenario != settings.scenario {
                 return Err(bad(&format!(
                     "it is a run of {}, this run plays {}; start from a run of the same game",
@@ -684,6 +685,18 @@ mod tests {
             assert_eq!(net(&warm), net(&fresh));
         }
         assert_eq!(warm.train_step(), 0, "the step count starts over");
+        // This run's own learning rate, with the earlier run's optimiser moments.
+        let slower = Trainer::new(TrainParams {
+            lr: 0.001,
+            ..next.clone()
+        })
+        .unwrap();
+        let (actor_opt, critic_opt) = slower.learner().optimizers(1).unwrap();
+        let (earlier, _) = t.learner().optimizers(1).unwrap();
+        assert_eq!(actor_opt.m(), earlier.m());
+        for opt in [actor_opt, critic_opt] {
+            assert!((opt.config().lr - 0.001).abs() < 1e-9, "{:?}", opt.config());
+        }
         let wider = TrainParams {
             hidden: vec![8, 16],
             ..next

@@ -301,9 +301,9 @@ impl Maddpg {
         Ok(!self.agent(i)?.algorithm.learns())
     }
 
-    /// Starts every learning agent from `from`'s networks and optimiser states (a warm
-    /// start: a curriculum's earlier stage); the replay, the RNG streams and the step
-    /// count stay this learner's own. Refused where an agent's networks differ in shape.
+    /// Starts every learning agent from `from`'s networks and optimiser moments (a warm
+    /// start: a curriculum's earlier stage); the optimisers' settings, the replay, the RNG
+    /// streams and the step count stay this learner's own. Refused where an agent's networks differ in shape.
     pub fn warm_start_from(&mut self, from: &Maddpg) -> Result<(), LearnError> {
         let head = |m: &Maddpg| std::mem::discriminant(&m.config.actor_head);
         if from.agents.len() != self.agents.len() || head(from) != head(self) {
@@ -331,8 +331,15 @@ impl Maddpg {
             to.target_actor = src.target_actor.clone();
             to.critic = src.critic.clone();
             to.target_critic = src.target_critic.clone();
-            to.actor_opt = src.actor_opt.clone();
-            to.critic_opt = src.critic_opt.clone();
+            // The moments carry over; the learning rate and betas stay this run's.
+            for (opt, from) in [
+                (&mut to.actor_opt, &src.actor_opt),
+                (&mut to.critic_opt, &src.critic_opt),
+            ] {
+                let own = *opt.config();
+                *opt = from.clone();
+                opt.set_config(own);
+            }
         }
         Ok(())
     }
