@@ -107,6 +107,17 @@ impl Learning {
                 settings.scenario.obs_dims()
             )));
         }
+        // The learner's algorithms are its own (a scripted agent stores more per row): a
+        // changed good_policy or adv_policy cannot take effect, so it is refused.
+        let wanted = settings.algorithms();
+        let had = (0..wanted.len())
+            .map(|i| learner.algorithm(i))
+            .collect::<Result<Vec<_>, _>>()?;
+        if had != wanted {
+            return Err(LearnError::Checkpoint(format!(
+                "the checkpoint's agents play {had:?}, the parameters ask for {wanted:?}; resume with the run's own good_policy and adv_policy"
+            )));
+        }
         let shaped_log = match settings.reward {
             RewardChoice::Shaped => Some(shaped_log.unwrap_or_else(|| log.clone())),
             RewardChoice::Original => None,
@@ -697,6 +708,38 @@ mod tests {
         for opt in [actor_opt, critic_opt] {
             assert!((opt.config().lr - 0.001).abs() < 1e-9, "{:?}", opt.config());
         }
+        // An agent that played its script in the earlier run has nothing to start from.
+        let scripted_first = TrainParams {
+            warm_start: String::new(),
+            ..next.clone()
+        };
+        let mut s = Trainer::new(scripted_first.clone()).unwrap();
+        s.run(&mut ()).unwrap();
+        let from_script = dir.join("from-script");
+        std::fs::create_dir_all(&from_script).unwrap();
+        crate::run::write_checkpoint(&from_script, &scripted_first, s.learning()).unwrap();
+        let e = Trainer::new(TrainParams {
+            adv_policy: Algorithm::Maddpg,
+            warm_start: from_script.display().to_string(),
+            ..next.clone()
+        })
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(e.contains("agent 0 played its script"), "{e}");
+        // Nor can a resume change who plays the script.
+        let ck = crate::run::read_checkpoint(&from_script).unwrap();
+        let e = Learning::resume(
+            first.clone(),
+            ck.learner,
+            ck.log,
+            ck.shaped_log,
+            ck.train_step,
+        )
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(e.contains("resume with the run's own"), "{e}");
         let wider = TrainParams {
             hidden: vec![8, 16],
             ..next

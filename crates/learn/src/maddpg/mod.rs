@@ -319,6 +319,11 @@ impl Maddpg {
             if !to.algorithm.learns() {
                 continue;
             }
+            if !src.algorithm.learns() {
+                return Err(LearnError::Config(format!(
+                    "agent {i} played its script in the warm start's run, so its networks never trained; start from a run in which it learned"
+                )));
+            }
             let shapes = |a: &Agent| (a.actor.net.sizes().to_vec(), a.critic.sizes().to_vec());
             if shapes(to) != shapes(src) {
                 return Err(LearnError::Config(format!(
