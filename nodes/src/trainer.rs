@@ -112,9 +112,7 @@ pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
         if !algorithm.learns() {
             return Err(NodeError::Param {
                 name: name.into(),
-                message: format!(
-                    "'{algorithm:?}' trains in process only (maddpg train): the graph's transitions do not carry the script's control at the next state, which the critics need; use maddpg or ddpg here"
-                ),
+                message: "'scripted' trains in process only (maddpg train): the graph's transitions do not carry the script's control at the next state, which the critics need; use maddpg or ddpg here".into(),
             });
         }
     }

@@ -230,6 +230,7 @@ pub struct Checkpoint {
     /// [`CHECKPOINT_FORMAT`].
     pub format: u32,
     /// Every parameter of the run.
+    #[serde(deserialize_with = "params_with_later_defaults")]
     pub params: TrainParams,
     /// Observation size of each agent (checked against the game on load).
     pub obs_dims: Vec<usize>,
@@ -418,14 +419,11 @@ pub fn checkpoint_from_bytes(bytes: &[u8], file: &Path) -> Result<Checkpoint, Ru
         path: file.to_path_buf(),
         message: m,
     };
-    let not_ours = |e: serde_json::Error| {
+    let ck: Checkpoint = serde_json::from_slice(bytes).map_err(|e| {
         bad(format!(
             "not a checkpoint of this program (format {CHECKPOINT_FORMAT}): {e}"
         ))
-    };
-    let mut value: serde_json::Value = serde_json::from_slice(bytes).map_err(not_ours)?;
-    with_later_params(&mut value);
-    let ck: Checkpoint = serde_json::from_value(value).map_err(not_ours)?;
+    })?;
     if ck.format != CHECKPOINT_FORMAT {
         return Err(bad(format!(
             "checkpoint format {} is not the supported format {CHECKPOINT_FORMAT}",
@@ -444,13 +442,15 @@ pub fn checkpoint_from_bytes(bytes: &[u8], file: &Path) -> Result<Checkpoint, Ru
     Ok(ck)
 }
 
-/// Gives a checkpoint written before a parameter existed that parameter's default for
-/// its game, which is the behaviour the run had (every parameter's default is the
-/// original's), so older run folders still resume and warm-start.
-fn with_later_params(checkpoint: &mut serde_json::Value) {
-    let Some(params) = checkpoint.get_mut("params").and_then(|p| p.as_object_mut()) else {
-        return;
-    };
+/// A checkpoint's parameters, where one written before a parameter existed gets that
+/// parameter's default for its game: the behaviour the run had (every parameter's
+/// default is the original's), so older run folders still resume and warm-start. Only
+/// the parameters pass through a JSON tree, not the weights.
+fn params_with_later_defaults<'de, D>(de: D) -> Result<TrainParams, D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    let mut params = serde_json::Map::<String, serde_json::Value>::deserialize(de)?;
     let game = params
         .get("scenario")
         .and_then(|g| serde_json::from_value::<GameName>(g.clone()).ok());
@@ -460,6 +460,7 @@ fn with_later_params(checkpoint: &mut serde_json::Value) {
             params.entry(name).or_insert(value);
         }
     }
+    serde_json::from_value(serde_json::Value::Object(params)).map_err(serde::de::Error::custom)
 }
 
 /// The checkpoint to resume a run folder from: `None` when the run was stopped before

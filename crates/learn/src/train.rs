@@ -243,9 +243,9 @@ impl Learning {
     }
 }
 
-/// An agent that plays its game's scripted baseline while the others learn
-/// (`Algorithm::Scripted`): the script, and the control it chose for the state to come,
-/// so it acts once per state and its memory stays the one it plays with.
+/// An agent that plays its game's scripted baseline (`Algorithm::Scripted`, or a
+/// demonstrating team's episode): the script, and the control it chose for the state to
+/// come, so it acts once per state and its memory stays the one it plays with.
 struct ScriptedAgent {
     agent: AgentId,
     script: Box<dyn Policy>,
@@ -253,6 +253,15 @@ struct ScriptedAgent {
 }
 
 impl ScriptedAgent {
+    /// Agent `i` of the run's game, playing its script.
+    fn new(settings: &TrainParams, i: usize) -> Self {
+        Self {
+            agent: AgentId(i),
+            script: BuiltinPolicy::Scripted.build(settings.scenario, AgentId(i), settings.seed),
+            next: None,
+        }
+    }
+
     /// The control for the state the env is in now (the one chosen at the last step's
     /// end, or, at an episode's start, the script's first choice).
     fn control(&mut self, env: &Env) -> Control {
@@ -303,15 +312,7 @@ impl Demonstrations {
                 settings.good_demo_rate
             };
             if rate > 0.0 && !learner.is_scripted(i).unwrap_or(true) {
-                agents.push(ScriptedAgent {
-                    agent: AgentId(i),
-                    script: BuiltinPolicy::Scripted.build(
-                        settings.scenario,
-                        AgentId(i),
-                        settings.seed,
-                    ),
-                    next: None,
-                });
+                agents.push(ScriptedAgent::new(settings, i));
                 teams.push((adversary, rate));
             }
         }
@@ -391,11 +392,7 @@ impl Trainer {
         let settings = learning.settings();
         let scripted: Vec<ScriptedAgent> = (0..n)
             .filter(|&i| learning.learner().is_scripted(i).unwrap_or(false))
-            .map(|i| ScriptedAgent {
-                agent: AgentId(i),
-                script: BuiltinPolicy::Scripted.build(settings.scenario, AgentId(i), settings.seed),
-                next: None,
-            })
+            .map(|i| ScriptedAgent::new(settings, i))
             .collect();
         let mut demos = Demonstrations::new(settings, learning.learner());
         demos.draw(learning.episodes_done());

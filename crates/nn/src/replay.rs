@@ -6,8 +6,9 @@
 //! so the MADDPG critic's input (all observations, then all actions) is a
 //! single prefix copy. A layout may end with the next actions of agents that
 //! play a fixed policy (`next_act_0..next_act_K-1`), which the learners'
-//! critic targets take in place of a target actor's. Rows live in fixed-size chunks allocated as the buffer
-//! fills: memory follows use, and nothing is ever copied to grow.
+//! critic targets take in place of a target actor's. Rows live in fixed-size
+//! chunks allocated as the buffer fills: memory follows use, and nothing is
+//! ever copied to grow.
 
 use std::ops::Range;
 
@@ -296,6 +297,12 @@ impl ReplayBuffer {
         next_obs: &[&[f32]],
         done: bool,
     ) -> Result<(), LearnError> {
+        if self.layout.next_acts > 0 {
+            return Err(LearnError::Input(format!(
+                "these rows also hold {} next actions, which push does not write; fill them through push_with",
+                self.layout.next_acts
+            )));
+        }
         validate_transition(
             &self.layout,
             obs,
@@ -778,5 +785,18 @@ mod tests {
         let e = layout.range(Field::NextAct(2)).unwrap_err().to_string();
         assert!(e.contains("next action 2 is not stored"), "{e}");
         assert!(plain.range(Field::NextAct(0)).is_err());
+        let mut buf = ReplayBuffer::new(layout, 4).unwrap();
+        let e = buf
+            .push(
+                &[&[0.0; 2], &[0.0]],
+                &[&[0.0; 2], &[0.0; 2]],
+                &[0.0, 0.0],
+                &[&[0.0; 2], &[0.0]],
+                false,
+            )
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("push_with"), "{e}");
+        assert!(buf.is_empty());
     }
 }

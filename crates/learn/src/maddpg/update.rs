@@ -67,12 +67,6 @@ impl<'a> Rows<'a> {
 /// Most agents playing a fixed policy in one learner (more is refused at its start).
 pub(super) const MAX_SCRIPTED: usize = 8;
 
-/// Which stored next action (`Field::NextAct`) is scripted agent `j`'s: its place among
-/// the scripted agents.
-pub(super) fn scripted_slot(agents: &[Agent], j: usize) -> usize {
-    agents[..j].iter().filter(|a| !a.algorithm.learns()).count()
-}
-
 /// The two fixed parts of a batch of `b` columns: `(first column, count)`.
 /// Always the same split, whatever the thread count, so results do not depend on it.
 pub(super) fn halves(b: usize) -> [(usize, usize); 2] {
@@ -388,12 +382,17 @@ pub(super) fn critic_half(r: Round<'_>, agents: &[Agent], h: &mut Half, i: usize
     };
     let (rew_at, done_at) = (range(Field::Reward(i)).start, range(Field::Done).start);
     let (rew, done) = (&mut h.rew[..n], &mut h.done[..n]);
-    // The scripted agents this critic sees: (stored next action, its rows in x_next).
+    // The scripted agents this critic sees: (stored next action, its rows in x_next). The
+    // k-th scripted agent in id order stores the k-th next action.
     let mut scripted = [const { (0..0, 0) }; MAX_SCRIPTED];
     let mut n_scripted = 0;
-    for (j, other) in agents.iter().enumerate() {
-        if let (false, Some(ar)) = (other.algorithm.learns(), rows.act(j)) {
-            scripted[n_scripted] = (range(Field::NextAct(scripted_slot(agents, j))), ar);
+    let scripted_ids = agents
+        .iter()
+        .enumerate()
+        .filter(|(_, a)| !a.algorithm.learns());
+    for (slot, (j, _)) in scripted_ids.enumerate() {
+        if let Some(ar) = rows.act(j) {
+            scripted[n_scripted] = (range(Field::NextAct(slot)), ar);
             n_scripted += 1;
         }
     }
