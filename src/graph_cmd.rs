@@ -8,7 +8,9 @@ use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use maddpg_nodes::NodeKind;
 use maddpg_nodes::executable::stop_on_signal;
-use maddpg_nodes::launch::{LaunchSpec, check, plan, preset_file, ros_override, supervise};
+use maddpg_nodes::launch::{
+    ChildPlan, LaunchSpec, check, plan, preset_file, ros_override, supervise,
+};
 
 /// Which node.
 #[derive(Clone, Copy, ValueEnum)]
@@ -79,9 +81,47 @@ pub struct LaunchArgs {
     /// stream): what `ros2 bag play` and Foxglove open.
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Run every node secured (SROS2 DDS Security, enforced), each with its own enclave
+    /// from this keystore; the keystore and any enclave it lacks are made first.
+    #[arg(long)]
+    keystore: Option<PathBuf>,
 }
 
 pub fn launch(args: &LaunchArgs) -> Result<()> {
+    let spec = launch_spec(args)?;
+    let (children, train) = plan(&spec)?;
+    // Every process checked first, so that a bad value is one error and nothing starts.
+    check(&children, maddpg_nodes::RosEnv::from_env()?)?;
+    if let Some(keystore) = &spec.keystore {
+        secure_enclaves(keystore, &children)?;
+    }
+    let stop = stop_on_signal().map_err(|e| anyhow::anyhow!("cannot catch Ctrl-C: {e}"))?;
+    match &train {
+        Some(p) => eprintln!(
+            "launch: training {} for {} episodes through the graph: {} processes ({} stream(s) of {} world(s)); Ctrl-C stops all",
+            p.scenario,
+            p.episodes,
+            children.len(),
+            spec.streams,
+            maddpg_nodes::launch::worlds_per_simulator(&spec, true)?
+        ),
+        None => eprintln!(
+            "launch: deployment of {}: {} processes; Ctrl-C stops all",
+            spec.weights
+                .as_ref()
+                .map(|w| w.display().to_string())
+                .unwrap_or_default(),
+            children.len()
+        ),
+    }
+    let start = std::time::Instant::now();
+    supervise(&std::env::current_exe()?, children, stop)?;
+    eprintln!("launch: done in {:.1} s", start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// The launch `args` describe.
+pub fn launch_spec(args: &LaunchArgs) -> Result<LaunchSpec> {
     if args.streams == 0 {
         bail!("--streams must be at least 1");
     }
@@ -122,31 +162,23 @@ pub fn launch(args: &LaunchArgs) -> Result<()> {
             0
         },
         record: args.record.clone(),
+        keystore: args.keystore.clone(),
     };
-    let (children, train) = plan(&spec)?;
-    // Every process checked first, so that a bad value is one error and nothing starts.
-    check(&children, maddpg_nodes::RosEnv::from_env()?)?;
-    let stop = stop_on_signal().map_err(|e| anyhow::anyhow!("cannot catch Ctrl-C: {e}"))?;
-    match &train {
-        Some(p) => eprintln!(
-            "launch: training {} for {} episodes through the graph: {} processes ({} stream(s) of {} world(s)); Ctrl-C stops all",
-            p.scenario,
-            p.episodes,
-            children.len(),
-            spec.streams,
-            maddpg_nodes::launch::worlds_per_simulator(&spec, true)?
-        ),
-        None => eprintln!(
-            "launch: deployment of {}: {} processes; Ctrl-C stops all",
-            spec.weights
-                .as_ref()
-                .map(|w| w.display().to_string())
-                .unwrap_or_default(),
-            children.len()
-        ),
+    Ok(spec)
+}
+
+/// Makes the enclaves of `children` that `keystore` lacks and checks them all.
+pub fn secure_enclaves(keystore: &std::path::Path, children: &[ChildPlan]) -> Result<()> {
+    let roles: Vec<_> = children.iter().map(|c| c.role.clone()).collect();
+    let made = maddpg_nodes::security::ensure_graph_enclaves(keystore, &roles)
+        .map_err(|e| anyhow::anyhow!("keystore {}: {e}", keystore.display()))?;
+    if !made.is_empty() {
+        eprintln!(
+            "launch: made {} enclave(s) in {}: {}",
+            made.len(),
+            keystore.display(),
+            made.join(" ")
+        );
     }
-    let start = std::time::Instant::now();
-    supervise(&std::env::current_exe()?, children, stop)?;
-    eprintln!("launch: done in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
 }

@@ -8,6 +8,7 @@ mod export_cmd;
 mod graph_cmd;
 mod render_cmd;
 mod reproduce_cmd;
+mod security_cmd;
 mod train_cmd;
 
 use std::process::ExitCode;
@@ -47,6 +48,8 @@ enum Command {
     Launch(graph_cmd::LaunchArgs),
     /// Run one ROS 2 node (simulator, policy or trainer), e.g. from your own launch file.
     Node(graph_cmd::NodeArgs),
+    /// SROS2 keystores and enclaves (DDS Security) for the graph, without the Python tools.
+    Security(security_cmd::SecurityArgs),
 }
 
 fn main() -> ExitCode {
@@ -62,6 +65,7 @@ fn main() -> ExitCode {
         Command::Export(args) => export_cmd::export(args),
         Command::Launch(args) => graph_cmd::launch(args),
         Command::Node(args) => graph_cmd::node(args),
+        Command::Security(args) => security_cmd::security(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

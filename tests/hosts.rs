@@ -89,6 +89,7 @@ fn the_script_starts_each_node_with_the_arguments_launch_gives_it() {
         trainer_overrides: overrides,
         deploy_episodes: 0,
         record: None,
+        keystore: None,
     };
     let (children, _) = plan(&spec).unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);

@@ -54,6 +54,9 @@ pub enum NodeError {
     /// The node's work failed otherwise (a thread, the poller...).
     #[error("{0}")]
     Run(String),
+    /// Security was enforced and the enclave's files are missing or bad.
+    #[error(transparent)]
+    Security(#[from] crate::security::SecurityEnvError),
 }
 
 impl NodeError {
@@ -67,7 +70,8 @@ impl NodeError {
             | NodeError::Param { .. }
             | NodeError::Training(_)
             | NodeError::Learner(_)
-            | NodeError::Params(_) => false,
+            | NodeError::Params(_)
+            | NodeError::Security(_) => false,
         }
     }
 }
@@ -362,6 +366,25 @@ impl RosNode {
             .same_host_loopback(dds.same_host_loopback);
         if let Some(nets) = dds.only_networks.clone() {
             builder = builder.with_only_networks(nets);
+        }
+        let security =
+            crate::security::SecurityEnv::from_env().resolve(startup.args.enclave.as_deref())?;
+        match security {
+            crate::security::Security::Off => {}
+            crate::security::Security::Unsecured { reason } => eprintln!(
+                "[{}] SECURITY WARNING: {reason}",
+                startup.identity.fully_qualified_name()
+            ),
+            crate::security::Security::On { enclave, dir } => {
+                log::info!("DDS Security on, enclave {enclave} ({})", dir.display());
+                // Unencrypted keys, as SROS2 writes them: no password.
+                builder = builder.builtin_security(
+                    rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
+                        dir,
+                        String::new(),
+                    ),
+                );
+            }
         }
         let participant = builder
             .build()

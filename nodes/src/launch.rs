@@ -13,6 +13,7 @@ use maddpg_params::Params;
 use maddpg_world::GameName;
 use serde_json::Value;
 
+use crate::security::{self, GraphRole};
 use crate::{NodeKind, RosEnv};
 
 /// The presets in `params/`: name, file, what it is.
@@ -69,6 +70,8 @@ pub struct LaunchSpec {
     /// Record each simulator's run as a rosbag2 bag: this folder, or `<folder>_s<k>` per
     /// stream when there are several.
     pub record: Option<PathBuf>,
+    /// Run every node secured (SROS2, Enforce) with its enclave from this keystore.
+    pub keystore: Option<PathBuf>,
 }
 
 /// One process of the plan.
@@ -80,6 +83,10 @@ pub struct ChildPlan {
     pub args: Vec<String>,
     /// The run is over when every process marked `main` has exited.
     pub main: bool,
+    /// What it is in the graph (its SROS2 enclave and permissions follow from it).
+    pub role: GraphRole,
+    /// Environment variables it gets on top of the launcher's (security's).
+    pub env: Vec<(String, String)>,
 }
 
 /// The worlds each simulator of `spec` steps: `--worlds`, else [`TRAINING_WORLDS`] when
@@ -167,7 +174,15 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
     let streams = spec.streams.max(1);
     let worlds = worlds_per_simulator(spec, training)?;
     let mut out = Vec::new();
-    let node = |kind: &str, ns: &str, extra: Vec<String>, main: bool, label: String| {
+    let security_env = match &spec.keystore {
+        Some(k) => security::launch_env(
+            &std::path::absolute(k)
+                .map_err(|e| LaunchError::Setup(format!("--keystore {}: {e}", k.display())))?,
+        ),
+        None => Vec::new(),
+    };
+    let node = |kind: &str, ns: &str, extra: Vec<String>, main: bool, role: GraphRole| {
+        let label = role.fully_qualified_name();
         let mut args = vec![
             "node".to_string(),
             kind.to_string(),
@@ -178,10 +193,19 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
         if ns != "/" {
             args.extend(["-r".into(), format!("__ns:={ns}")]);
         }
+        if spec.keystore.is_some() {
+            args.extend(["--enclave".into(), role.enclave()]);
+        }
         for p in extra {
             args.extend(["-p".into(), p]);
         }
-        ChildPlan { label, args, main }
+        ChildPlan {
+            label,
+            args,
+            main,
+            role,
+            env: security_env.clone(),
+        }
     };
     let (game, train) = if training {
         // The training parameters settle the simulators' game, seed and shares; the
@@ -207,7 +231,7 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
             .map_err(|e| LaunchError::Setup(e.to_string()))?;
         let mut extra = spec.trainer_overrides.clone();
         extra.push("progress:=true".into());
-        out.push(node("trainer", "/", extra, true, "/trainer".into()));
+        out.push(node("trainer", "/", extra, true, GraphRole::Trainer));
         (p.scenario, Some(p))
     } else {
         if spec.weights.is_none() {
@@ -262,13 +286,9 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
             };
             sim.push(format!("record:={dir}"));
         }
-        let label = if ns == "/" {
-            "/simulator".to_string()
-        } else {
-            format!("{ns}/simulator")
-        };
+        let stream = GraphRole::Simulator { stream: ns.clone() };
         // In deployment the simulators end the run; in training the trainer does.
-        out.push(node("simulator", &ns, sim, !training, label));
+        out.push(node("simulator", &ns, sim, !training, stream));
         for agent in game.agent_names() {
             let pns = if ns == "/" {
                 format!("/{agent}")
@@ -289,7 +309,11 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
                     p.push("inputs:=observation_batch".into());
                 }
             }
-            out.push(node("policy", &pns, p, false, format!("{pns}/policy")));
+            let role = GraphRole::Policy {
+                stream: ns.clone(),
+                agent: agent.to_string(),
+            };
+            out.push(node("policy", &pns, p, false, role));
         }
     }
     Ok((out, train))
@@ -375,6 +399,7 @@ pub fn supervise(exe: &Path, plan: Vec<ChildPlan>, stop: &AtomicBool) -> Result<
     for p in plan {
         match Command::new(exe)
             .args(p.args.iter().map(OsString::from))
+            .envs(p.env.iter().map(|(k, v)| (k, v)))
             .spawn()
         {
             Ok(child) => running.push(Running {
@@ -436,6 +461,7 @@ mod tests {
             trainer_overrides: vec![],
             deploy_episodes: 0,
             record: None,
+            keystore: None,
         }
     }
 
@@ -553,6 +579,7 @@ mod tests {
             trainer_overrides: vec![],
             deploy_episodes: 0,
             record: None,
+            keystore: None,
         };
         let sims = |file: &str| -> Vec<bool> {
             let (plan, _) = plan(&deploy(file)).unwrap();

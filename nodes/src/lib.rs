@@ -23,6 +23,7 @@ pub mod policy;
 pub mod record;
 pub mod reference;
 pub mod ros_args;
+pub mod security;
 pub mod sim_control;
 pub mod simulator;
 pub mod standard_inputs;
