@@ -9,6 +9,8 @@
 //!   policy example (`tests/policy_example.rs`) cannot run.
 //! - `not_root`: the build does not run as root, so the full-disk test (`tests/cli.rs`),
 //!   which mounts a small tmpfs, cannot run.
+//! - `no_tcpdump`: no `tcpdump` here, or not root, so the capture of a secured graph's
+//!   traffic (`tests/security.rs`) cannot run.
 //!
 //! Under `CI` neither is ever set: there a missing venv or numpy fails the tests that
 //! need them instead of skipping them.
@@ -27,6 +29,7 @@ fn main() {
     println!("cargo::rustc-check-cfg=cfg(no_jazzy)");
     println!("cargo::rustc-check-cfg=cfg(no_numpy)");
     println!("cargo::rustc-check-cfg=cfg(not_root)");
+    println!("cargo::rustc-check-cfg=cfg(no_tcpdump)");
     println!("cargo::rerun-if-env-changed=JAZZY_VENV");
     println!("cargo::rerun-if-env-changed=CI");
     println!("cargo::rerun-if-changed=build.rs");
@@ -43,7 +46,15 @@ fn main() {
         println!("cargo::rustc-cfg=no_numpy");
     }
     let uid = Command::new("id").arg("-u").output();
-    if !uid.is_ok_and(|o| o.stdout.trim_ascii() == b"0") {
+    let root = uid.is_ok_and(|o| o.stdout.trim_ascii() == b"0");
+    if !root {
         println!("cargo::rustc-cfg=not_root");
+    }
+    let tcpdump = Command::new("tcpdump")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !(root && tcpdump) {
+        println!("cargo::rustc-cfg=no_tcpdump");
     }
 }

@@ -1207,3 +1207,57 @@ print(json.dumps({
         );
     }
 }
+
+#[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
+fn an_unsecured_rclpy_node_gets_nothing_from_a_secured_graph_and_nothing_in() {
+    let venv = venv();
+    let _g = lock();
+    let dir = scratch("interop-outsider");
+    let stop = dir.join("stop");
+    // The outsider is up (its subscriptions made, its timer publishing) before the graph.
+    let rclpy = Rclpy::start(
+        &venv,
+        84,
+        "outsider",
+        json!({"timeout": 600, "stop_file": path(&stop)}),
+        &dir,
+    );
+    // One world: the per-robot cmd_vel the outsider forges is what the simulator reads.
+    let o = maddpg_cmd(84)
+        .args(["launch", "--episodes", "100", "--worlds", "1"])
+        .args(["--keystore", path(&dir.join("keystore"))])
+        .args(["--out", path(&dir.join("run"))])
+        .output()
+        .unwrap();
+    std::fs::write(&stop, "").unwrap();
+    let log = text(&o);
+    assert!(o.status.success(), "{log}");
+    rclpy.assert_all(Duration::from_secs(60), &log);
+    let line = |who: &str| {
+        log.lines()
+            .find(|l| {
+                l.contains(&format!("[{who}] stopped")) || l.contains(&format!("[{who}] finished"))
+            })
+            .unwrap_or_else(|| panic!("no summary of {who}:\n{log}"))
+            .to_string()
+    };
+    // Nothing it sent was taken: no command refused or clamped, no weights refused, no
+    // transition refused, and the trainer learned from the simulator's steps alone.
+    let sim = line("/simulator");
+    assert!(sim.contains("0 refused (NaN/inf), 0 clamped"), "{sim}");
+    let steps = number_after(&sim, "stopped after ").unwrap();
+    let trainer = line("/trainer");
+    assert!(
+        trainer.contains(&format!(
+            "transitions per stream {{\"/simulator\": {steps}}}; 0 refused"
+        )),
+        "{trainer}"
+    );
+    let uav = line("/uav/policy");
+    assert_eq!(number_before(&uav, " messages refused"), Some(0), "{uav}");
+    assert!(!uav.contains("latest version 1000000000"), "{uav}");
+}

@@ -186,3 +186,155 @@ fn a_policy_enclave_cannot_publish_another_agents_commands() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// How often `needle` occurs in `haystack`.
+fn occurrences(haystack: &[u8], needle: &[u8]) -> usize {
+    haystack
+        .windows(needle.len())
+        .filter(|w| *w == needle)
+        .count()
+}
+
+/// The UDP payloads of a pcap capture of `lo` (Ethernet link type, IPv4).
+fn udp_payloads(pcap: &[u8]) -> Vec<&[u8]> {
+    let u32_at = |i: usize| u32::from_le_bytes([pcap[i], pcap[i + 1], pcap[i + 2], pcap[i + 3]]);
+    assert_eq!(u32_at(0), 0xa1b2_c3d4, "not a little-endian pcap file");
+    let mut out = Vec::new();
+    let mut i = 24;
+    while i + 16 <= pcap.len() {
+        let len = u32_at(i + 8) as usize;
+        let Some(frame) = pcap.get(i + 16..i + 16 + len) else {
+            break;
+        };
+        i += 16 + len;
+        // Ethernet (14 bytes), IPv4 (its header length), UDP (8 bytes).
+        let Some(ip) = frame.get(14..) else { continue };
+        if ip.len() < 20 || ip[0] >> 4 != 4 || ip[9] != 17 {
+            continue;
+        }
+        if let Some(udp) = ip.get(usize::from(ip[0] & 0x0f) * 4 + 8..) {
+            out.push(udp);
+        }
+    }
+    out
+}
+
+/// The plaintext RTPS DATA submessages in a capture: each one's writer entity id and
+/// body. Each datagram is `RTPS` and a 20-byte header, then submessages (RTPS 2.5, 9.4),
+/// each a 4-byte header (id, flags with the endianness bit, length). Encrypted
+/// submessages (SEC_BODY) are not DATA, so they are not in the list.
+fn plaintext_data(pcap: &[u8]) -> Vec<([u8; 4], &[u8])> {
+    const DATA: u8 = 0x15;
+    let mut out = Vec::new();
+    for datagram in udp_payloads(pcap)
+        .into_iter()
+        .filter(|d| d.starts_with(b"RTPS"))
+    {
+        let mut i = 20;
+        while i + 4 <= datagram.len() {
+            let (id, flags) = (datagram[i], datagram[i + 1]);
+            let len_bytes = [datagram[i + 2], datagram[i + 3]];
+            let len = if flags & 1 == 1 {
+                u16::from_le_bytes(len_bytes)
+            } else {
+                u16::from_be_bytes(len_bytes)
+            } as usize;
+            let Some(body) = datagram.get(i + 4..i + 4 + len) else {
+                break;
+            };
+            if id == DATA && body.len() >= 12 {
+                out.push(([body[8], body[9], body[10], body[11]], body));
+            }
+            if len == 0 {
+                break;
+            }
+            i += 4 + len;
+        }
+    }
+    out
+}
+
+/// RustDDS's DCPSTopic writer (ENTITYID_SEDP_BUILTIN_TOPIC_WRITER), which DDS Security
+/// does not protect: it names topics and types, never data.
+const DCPS_TOPIC_WRITER: [u8; 4] = [0, 0, 2, 0xc2];
+/// The authentication handshake's writer (ENTITYID_P2P_BUILTIN_PARTICIPANT_STATELESS_WRITER):
+/// DDS Security sends each participant's certificate and permissions document in the
+/// clear there, and the permissions name the topics it may use.
+const HANDSHAKE_WRITER: [u8; 4] = [0, 2, 1, 0xc3];
+/// The plain SEDP writers of publications and subscriptions (a secured participant
+/// announces its endpoints on the secure ones, 0xff0003c2 and 0xff0004c2, encrypted).
+const SEDP_WRITERS: [[u8; 4]; 2] = [[0, 0, 3, 0xc2], [0, 0, 4, 0xc2]];
+
+/// The UDP traffic on this namespace's loopback while `maddpg launch` runs with `args`:
+/// the capture file's bytes.
+fn captured_launch(domain: u16, dir: &Path, name: &str, args: &[&str]) -> Vec<u8> {
+    let pcap = dir.join(format!("{name}.pcap"));
+    let mut tcpdump = common::Watched::spawn(
+        Command::new("tcpdump")
+            .args(["-i", "lo", "-U", "-n", "-s", "0", "-w"])
+            .arg(&pcap)
+            .arg("udp"),
+    );
+    tcpdump.wait_for("listening on lo", std::time::Duration::from_secs(60));
+    let o = maddpg(domain)
+        .args(["launch", "--episodes", "100", "--worlds", "1"])
+        .args(["--out", path(&dir.join(name))])
+        .args(args)
+        .output()
+        .unwrap();
+    interrupt(&mut tcpdump.child);
+    assert!(o.status.success(), "{}", text(&o));
+    std::fs::read(&pcap).unwrap()
+}
+
+#[test]
+#[cfg_attr(
+    no_tcpdump,
+    ignore = "needs tcpdump and root (.ci/run installs it): sudo apt-get install tcpdump"
+)]
+fn on_the_wire_a_secured_graphs_observations_and_endpoints_are_not_plaintext() {
+    let _g = lock();
+    let dir = scratch("secure-wire");
+    // Every observation names its game (`scenario`); endpoint discovery names the topics.
+    let game: &[u8] = b"ranger_poacher_uav";
+    let topic: &[u8] = b"rt/ranger/observation";
+    let plain = captured_launch(164, &dir, "plain", &[]);
+    let plain_data = plaintext_data(&plain);
+    assert!(
+        occurrences(&plain, game) > 100,
+        "the unsecured capture lacks the observations' plaintext: the check could not fail"
+    );
+    assert!(
+        plain_data
+            .iter()
+            .any(|(w, body)| SEDP_WRITERS.contains(w) && occurrences(body, topic) > 0),
+        "the unsecured capture lacks the endpoints' discovery"
+    );
+    let keystore = dir.join("keystore");
+    let secured = captured_launch(164, &dir, "secured", &["--keystore", path(&keystore)]);
+    // The same amount of RTPS traffic went by...
+    let datagrams = occurrences(&secured, b"RTPS");
+    assert!(
+        datagrams > occurrences(&plain, b"RTPS") / 2,
+        "{datagrams} RTPS datagrams captured"
+    );
+    // ...but no observation is readable, and no endpoint's topic is announced in the clear.
+    assert_eq!(occurrences(&secured, game), 0, "observations readable");
+    // Topic names go by in the clear only in the handshake (the permissions document, as
+    // the DDS Security specification has it) and on RustDDS's DCPSTopic writer (a known
+    // limit, docs/upstream-security.md); what the plain SEDP writers still send (a
+    // secured participant's disposals) names none.
+    let data = plaintext_data(&secured);
+    let named: Vec<[u8; 4]> = data
+        .iter()
+        .filter(|(_, body)| occurrences(body, b"rt/") > 0)
+        .map(|(w, _)| *w)
+        .collect();
+    assert!(
+        named
+            .iter()
+            .all(|w| *w == DCPS_TOPIC_WRITER || *w == HANDSHAKE_WRITER),
+        "topic names from writers {named:02x?}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -1314,12 +1314,80 @@ def batches(args, rep, node):
     )
 
 
+# outsider: an rclpy node without DDS Security beside a secured graph
+
+
+@check("outsider")
+def outsider(args, rep, node):
+    """Publishes, unasked and all along, what would disturb the graph if it got in (NaN and
+    too-fast commands, out-of-range transitions of a stream of its own, NaN weights far
+    ahead) and listens to everything the graph sends, until args["stop_file"] exists."""
+    nan_pub = node.create_publisher(TwistStamped, "/uav/cmd_vel", qos(10))
+    fast_pub = node.create_publisher(TwistStamped, "/ranger/cmd_vel", qos(10))
+    forged_pub = node.create_publisher(TransitionBatch, "/maddpg/transitions", qos(100))
+    weights_pub = node.create_publisher(PolicyWeights, "/uav/policy_weights", qos(1, latched=True))
+    sent = {"nan commands": 0, "fast commands": 0, "forged transitions": 0, "nan weights": 0}
+    got = {}
+
+    def count(what):
+        def on(_m):
+            got[what] = got.get(what, 0) + 1
+
+        return on
+
+    for topic, kind, q in [
+        ("/ranger/observation", AgentObservation, qos(10)),
+        ("/ranger/observation_batch", AgentObservationBatch, qos(10)),
+        ("/ranger/odom", Odometry, qos(10)),
+        ("/maddpg/episodes", Episode, qos(100)),
+        ("/maddpg/training_status", TrainingStatus, qos(100)),
+        ("/maddpg/simulator_status", SimulatorStatus, qos(100)),
+        ("/ranger/policy_weights", PolicyWeights, qos(1, latched=True)),
+        ("/rosout", Log, qos(latched=True)),
+        ("/clock", Clock, qos(10, reliable=False)),
+    ]:
+        node.create_subscription(kind, topic, count(topic), q)
+
+    def forge():
+        now = node.get_clock().now().to_msg()
+        for pub, value, key in [(nan_pub, float("nan"), "nan commands"), (fast_pub, 1.0e9, "fast commands")]:
+            cmd = TwistStamped()
+            cmd.header.stamp = now
+            cmd.header.frame_id = "world"
+            cmd.twist.linear.x = value
+            pub.publish(cmd)
+            sent[key] += 1
+        batch = TransitionBatch()
+        batch.transitions = []
+        forged_pub.publish(batch)
+        sent["forged transitions"] += 1
+        w = PolicyWeights()
+        w.agent_id, w.agent_name, w.version, w.train_step = 2, "uav", 10**9, 0
+        w.layer_sizes, w.actor_head = [34, 4, 2], "tanh"
+        w.params = [float("nan")] * (34 * 4 + 4 + 4 * 2 + 2)
+        weights_pub.publish(w)
+        sent["nan weights"] += 1
+
+    node.create_timer(0.02, forge)
+    ready()
+    stop = Path(args["stop_file"])
+    spin_until(node, stop.exists, args["timeout"])
+    rep.add("the graph ran while the outsider was there", stop.exists())
+    rep.add("it sent commands, transitions and weights all along", all(v > 10 for v in sent.values()), sent)
+    # Its own endpoints aside, the graph's are invisible to it.
+    seen = {t: node.count_publishers(t) for t in ["/ranger/observation", "/maddpg/training_status", "/maddpg/episodes", "/clock"]}
+    seen.update({f"{t} (readers)": node.count_subscribers(t) for t in ["/uav/cmd_vel", "/maddpg/transitions", "/uav/policy_weights"]})
+    rep.add("it discovered none of the graph's publishers or subscribers", all(v == 0 for v in seen.values()), seen)
+    rep.add("it received nothing the graph published", not got, got)
+
+
 def main():
     check = sys.argv[1]
     args = json.loads(sys.argv[2]) if len(sys.argv) > 2 else {}
     checks = {"watch": watch, "params": params, "policy": policy, "world": world, "hostile": hostile, "hung": hung}
     checks.update({"conventions": conventions, "control": control, "health_error": health_error, "answers": answers})
     checks.update({"odometry_inputs": odometry_inputs, "installed": installed, "batches": batches})
+    checks.update({"outsider": outsider})
     checks[check](args)
 
 
