@@ -152,7 +152,7 @@ fn tampered_permissions_stop_a_node_at_start_naming_the_file() {
 }
 
 #[test]
-fn a_policy_enclave_cannot_publish_another_agents_commands() {
+fn a_policy_enclave_cannot_publish_another_agents_commands_or_weights() {
     let dir = scratch("secure-permissions");
     let keystore = dir.join("keystore");
     let o = maddpg(163)
@@ -184,6 +184,60 @@ fn a_policy_enclave_cannot_publish_another_agents_commands() {
         said.contains("not allowed by security") && said.contains("rt/poacher/cmd_vel"),
         "{said}"
     );
+    // The same identity writing on a weights topic (what it writes does not matter:
+    // permissions go by the topic's name).
+    let o = secured(
+        163,
+        &keystore,
+        &[
+            "node",
+            "policy",
+            "--ros-args",
+            "-r",
+            "__ns:=/ranger",
+            "-r",
+            "/ranger/cmd_vel:=/uav/policy_weights",
+            "--enclave",
+            "/maddpg/ranger/policy",
+            "-p",
+            "inputs:=observation",
+        ],
+    );
+    let said = text(&o);
+    assert!(!o.status.success(), "{said}");
+    assert!(
+        said.contains("not allowed by security") && said.contains("rt/uav/policy_weights"),
+        "{said}"
+    );
+    // Its own topics it may use: unremapped, it starts (and waits for a simulator).
+    let mut own = Reaped(
+        maddpg(163)
+            .env("ROS_SECURITY_ENABLE", "true")
+            .env("ROS_SECURITY_STRATEGY", "Enforce")
+            .env("ROS_SECURITY_KEYSTORE", &keystore)
+            .args(["node", "policy", "--ros-args", "-r", "__ns:=/ranger"])
+            .args([
+                "--enclave",
+                "/maddpg/ranger/policy",
+                "-p",
+                "inputs:=observation",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    // Its start-up lines, until it says it drives the ranger (or stops first).
+    let err = own.0.stderr.take().unwrap();
+    use std::io::BufRead;
+    let mut said = Vec::new();
+    let started = std::io::BufReader::new(err)
+        .lines()
+        .map_while(Result::ok)
+        .inspect(|l| said.push(l.clone()))
+        .any(|l| l.contains("driving ranger"));
+    assert!(started, "the ranger's policy did not start: {said:?}");
+    interrupt(&mut own);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
