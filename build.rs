@@ -11,12 +11,18 @@
 //!   which mounts a small tmpfs, cannot run.
 //! - `no_tcpdump`: no `tcpdump` here, or not root, so the capture of a secured graph's
 //!   traffic (`tests/security.rs`) cannot run.
+//! - `no_cyclone`: no Cyclone DDS with its security plugins (Debian's `cyclonedds-dev`,
+//!   `cyclonedds-tools`: `idlc` and `libddsc`), so the secured peer of another vendor
+//!   (`tests/security.rs`, `tests/cyclone/`) cannot be built.
 //!
 //! Under `CI` neither is ever set: there a missing venv or numpy fails the tests that
 //! need them instead of skipping them.
 
 use std::path::PathBuf;
 use std::process::Command;
+
+/// Where Debian's libddsc0debian keeps Cyclone DDS's security plugins.
+const CYCLONE_PLUGINS: &str = "/usr/lib/x86_64-linux-gnu/libddsc0debian";
 
 fn imports_numpy(python: &PathBuf) -> bool {
     Command::new(python)
@@ -30,6 +36,7 @@ fn main() {
     println!("cargo::rustc-check-cfg=cfg(no_numpy)");
     println!("cargo::rustc-check-cfg=cfg(not_root)");
     println!("cargo::rustc-check-cfg=cfg(no_tcpdump)");
+    println!("cargo::rustc-check-cfg=cfg(no_cyclone)");
     println!("cargo::rerun-if-env-changed=JAZZY_VENV");
     println!("cargo::rerun-if-env-changed=CI");
     println!("cargo::rerun-if-changed=build.rs");
@@ -56,5 +63,12 @@ fn main() {
         .is_ok_and(|o| o.status.success());
     if !(root && tcpdump) {
         println!("cargo::rustc-cfg=no_tcpdump");
+    }
+    let idlc = Command::new("idlc")
+        .arg("-v")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !(idlc && std::path::Path::new(CYCLONE_PLUGINS).is_dir()) {
+        println!("cargo::rustc-cfg=no_cyclone");
     }
 }

@@ -104,7 +104,7 @@ fn a_secured_launch_trains_its_run_folder_as_without_security_and_an_outsider_ge
 }
 
 #[test]
-fn tampered_permissions_stop_a_node_at_start_naming_the_file() {
+fn tampered_permissions_or_another_cas_identity_stop_a_node_at_start_naming_the_file() {
     let dir = scratch("secure-tampered");
     let keystore = dir.join("keystore");
     let o = maddpg(162)
@@ -134,6 +134,40 @@ fn tampered_permissions_stop_a_node_at_start_naming_the_file() {
     assert_eq!(o.status.code(), Some(2), "{said}");
     assert!(
         said.contains("permissions.p7s") && said.contains("does not verify"),
+        "{said}"
+    );
+    // The policy's identity issued by another keystore's CA.
+    let other = dir.join("other");
+    let o = maddpg(162)
+        .args(["security", "create-graph", path(&other)])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let policy = keystore.join("enclaves/maddpg/ranger/policy");
+    for f in ["cert.pem", "key.pem"] {
+        std::fs::copy(
+            other.join("enclaves/maddpg/ranger/policy").join(f),
+            policy.join(f),
+        )
+        .unwrap();
+    }
+    let o = secured(
+        162,
+        &keystore,
+        &[
+            "node",
+            "policy",
+            "--ros-args",
+            "-r",
+            "__ns:=/ranger",
+            "--enclave",
+            "/maddpg/ranger/policy",
+        ],
+    );
+    let said = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{said}");
+    assert!(
+        said.contains("cert.pem") && said.contains("another CA"),
         "{said}"
     );
     // A launch refuses the keystore before starting anything.
@@ -392,3 +426,89 @@ fn on_the_wire_a_secured_graphs_observations_and_endpoints_are_not_plaintext() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+#[cfg_attr(
+    no_cyclone,
+    ignore = "needs Cyclone DDS with its security plugins (.ci/run installs them): sudo apt-get install cyclonedds-dev cyclonedds-tools libddsc0debian"
+)]
+fn a_cyclone_dds_peer_and_our_node_fail_the_security_handshake_where_the_readme_says() {
+    let dir = scratch("secure-cyclone");
+    // The peer, built from Debian's Cyclone DDS 0.10 (idlc for the Clock type).
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/cyclone");
+    let idlc = Command::new("idlc")
+        .arg("-o")
+        .arg(&dir)
+        .arg(src.join("Clock.idl"))
+        .output()
+        .unwrap();
+    assert!(idlc.status.success(), "{}", text(&idlc));
+    let peer = dir.join("clock_peer");
+    let gcc = Command::new("gcc")
+        .args(["-O1", "-Wall", "-I"])
+        .arg(&dir)
+        .arg("-o")
+        .arg(&peer)
+        .arg(src.join("clock_peer.c"))
+        .arg(dir.join("Clock.c"))
+        .arg("-lddsc")
+        .output()
+        .unwrap();
+    assert!(gcc.status.success(), "{}", text(&gcc));
+    let keystore = dir.join("keystore");
+    for args in [
+        vec!["security", "create-graph", path(&keystore)],
+        vec![
+            "security",
+            "create-enclave",
+            path(&keystore),
+            "/maddpg/cyclone_peer",
+        ],
+    ] {
+        let o = maddpg(165).args(&args).output().unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+    }
+    let mut cyclone = common::Watched::spawn(
+        Command::new(&peer)
+            .arg(keystore.join("enclaves/maddpg/cyclone_peer"))
+            .args([CYCLONE_PLUGINS, "165", "120"]),
+    );
+    cyclone.wait_for("ready", std::time::Duration::from_secs(60));
+    let mut node = common::Watched::spawn(
+        maddpg(165)
+            .env("ROS_SECURITY_ENABLE", "true")
+            .env("ROS_SECURITY_STRATEGY", "Enforce")
+            .env("ROS_SECURITY_KEYSTORE", &keystore)
+            .env("MADDPG_DDS_LOG", "info")
+            .args(["node", "policy", "--ros-args", "-r", "__ns:=/ranger"])
+            .args(["--enclave", "/maddpg/ranger/policy"]),
+    );
+    // Which side asks first depends on the participants' GUIDs: either way the
+    // handshake breaks at the step docs/upstream-security.md names.
+    let refused_request =
+        r#"Unexpected c_kagree_algo in handshake request: b"ECDH+prime256v1-CEUM\0""#;
+    let refused_reply = "Validating handshake reply message failed";
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    let said = loop {
+        let said = node.text();
+        if said.contains(refused_request) || said.contains(refused_reply) {
+            break said;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no handshake with the Cyclone peer within 120 s:\n{said}\n{}",
+            cyclone.text()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    };
+    assert!(
+        !said.contains("Authenticated successfully"),
+        "the handshake with Cyclone DDS succeeded: update the README's Security section and this test\n{said}"
+    );
+    interrupt(&mut node.child);
+    interrupt(&mut cyclone.child);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Where Debian's libddsc0debian keeps Cyclone DDS's security plugins (as build.rs).
+const CYCLONE_PLUGINS: &str = "/usr/lib/x86_64-linux-gnu/libddsc0debian";

@@ -3,8 +3,9 @@
 
 use crate::pki::Validity;
 
-/// The domains a keystore's documents cover: every domain whose ports fit RTPS.
-const DOMAINS: &str = "<id_range><min>0</min><max>232</max></id_range>";
+/// The domains a keystore's documents cover: 0 to 230, as SROS2's (Cyclone DDS refuses
+/// documents naming a domain above 230, its largest).
+const DOMAINS: &str = "<id_range><min>0</min><max>230</max></id_range>";
 
 /// The governance: no unauthenticated participant may join, discovery and liveliness
 /// are encrypted, every message is signed, and every topic's submessages (metadata and

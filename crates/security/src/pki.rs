@@ -30,11 +30,14 @@ pub struct Validity {
 }
 
 impl Validity {
-    /// From now for `years` years of 365 days (SROS2 gives 10).
+    /// From a minute ago for `years` years of 365 days (SROS2 gives 10). The minute is
+    /// for clocks a little behind ours: OpenSSL's `time()` is the kernel's coarse clock,
+    /// which can still be in the previous second when `SystemTime` is in the next, and a
+    /// certificate checked just after it is made must already be valid.
     pub fn years(years: u32) -> Self {
         let now = unix_now();
         Self {
-            not_before: now,
+            not_before: now - 60,
             not_after: now + i64::from(years) * 365 * 86_400,
         }
     }
