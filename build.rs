@@ -21,9 +21,6 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-/// Where Debian's libddsc0debian keeps Cyclone DDS's security plugins.
-const CYCLONE_PLUGINS: &str = "/usr/lib/x86_64-linux-gnu/libddsc0debian";
-
 fn imports_numpy(python: &PathBuf) -> bool {
     Command::new(python)
         .args(["-c", "import numpy"])
@@ -40,6 +37,11 @@ fn main() {
     println!("cargo::rerun-if-env-changed=JAZZY_VENV");
     println!("cargo::rerun-if-env-changed=CI");
     println!("cargo::rerun-if-changed=build.rs");
+    // Where Debian's libddsc0debian keeps Cyclone DDS's security plugins (its
+    // multiarch folder), for the Cyclone peer's test.
+    let arch = std::env::var("CARGO_CFG_TARGET_ARCH").unwrap_or_else(|_| "x86_64".into());
+    let cyclone_plugins = format!("/usr/lib/{arch}-linux-gnu/libddsc0debian");
+    println!("cargo::rustc-env=CYCLONE_PLUGINS={cyclone_plugins}");
     if std::env::var_os("CI").is_some() {
         return;
     }
@@ -68,7 +70,7 @@ fn main() {
         .arg("-v")
         .output()
         .is_ok_and(|o| o.status.success());
-    if !(idlc && std::path::Path::new(CYCLONE_PLUGINS).is_dir()) {
+    if !(idlc && std::path::Path::new(&cyclone_plugins).is_dir()) {
         println!("cargo::rustc-cfg=no_cyclone");
     }
 }

@@ -27,7 +27,11 @@ enum SecurityCommand {
         dir: PathBuf,
     },
     /// Make one enclave (key, certificate, signed permissions), e.g. `/my_tool`. Without
-    /// --publish/--subscribe it may use every topic, as SROS2's create_enclave allows.
+    /// --publish/--subscribe it may use every topic, as SROS2's create_enclave allows;
+    /// with them, those topics and what every ROS 2 node needs (`rt/rosout`,
+    /// `rt/parameter_events`, `ros_discovery_info`). Made again, it keeps its key and
+    /// certificate if this keystore issued them and they have not expired, and rewrites
+    /// its permissions.
     CreateEnclave {
         /// The keystore's folder (made if absent).
         dir: PathBuf,
@@ -44,7 +48,8 @@ enum SecurityCommand {
         years: u32,
     },
     /// Make the enclave of every node a `maddpg launch` with these options starts, with
-    /// the permissions that follow the graph (what `launch --keystore` makes by itself).
+    /// the permissions that follow the graph (what `launch --keystore` makes by itself);
+    /// enclaves already there are kept as they are.
     CreateGraph {
         /// The keystore's folder (made if absent).
         dir: PathBuf,
@@ -71,10 +76,10 @@ pub fn security(args: &SecurityArgs) -> Result<()> {
             let permissions = if publish.is_empty() && subscribe.is_empty() {
                 Permissions::allow_all()
             } else {
-                Permissions {
+                maddpg_nodes::security::ros_node_basics(Permissions {
                     publish: publish.clone(),
                     subscribe: subscribe.clone(),
-                }
+                })
             };
             let enclave = Keystore::create(dir)?.create_enclave(
                 &name,

@@ -1217,47 +1217,68 @@ fn an_unsecured_rclpy_node_gets_nothing_from_a_secured_graph_and_nothing_in() {
     let venv = venv();
     let _g = lock();
     let dir = scratch("interop-outsider");
-    let stop = dir.join("stop");
-    // The outsider is up (its subscriptions made, its timer publishing) before the graph.
-    let rclpy = Rclpy::start(
-        &venv,
-        84,
-        "outsider",
-        json!({"timeout": 600, "stop_file": path(&stop)}),
-        &dir,
-    );
-    // One world: the per-robot cmd_vel the outsider forges is what the simulator reads.
-    let o = maddpg_cmd(84)
-        .args(["launch", "--episodes", "100", "--worlds", "1"])
-        .args(["--keystore", path(&dir.join("keystore"))])
-        .args(["--out", path(&dir.join("run"))])
-        .output()
-        .unwrap();
-    std::fs::write(&stop, "").unwrap();
-    let log = text(&o);
-    assert!(o.status.success(), "{log}");
-    rclpy.assert_all(Duration::from_secs(60), &log);
-    let line = |who: &str| {
-        log.lines()
-            .find(|l| {
-                l.contains(&format!("[{who}] stopped")) || l.contains(&format!("[{who}] finished"))
-            })
-            .unwrap_or_else(|| panic!("no summary of {who}:\n{log}"))
-            .to_string()
-    };
-    // Nothing it sent was taken: no command refused or clamped, no weights refused, no
-    // transition refused, and the trainer learned from the simulator's steps alone.
-    let sim = line("/simulator");
-    assert!(sim.contains("0 refused (NaN/inf), 0 clamped"), "{sim}");
-    let steps = number_after(&sim, "stopped after ").unwrap();
-    let trainer = line("/trainer");
-    assert!(
-        trainer.contains(&format!(
-            "transitions per stream {{\"/simulator\": {steps}}}; 0 refused"
-        )),
-        "{trainer}"
-    );
-    let uav = line("/uav/policy");
-    assert_eq!(number_before(&uav, " messages refused"), Some(0), "{uav}");
-    assert!(!uav.contains("latest version 1000000000"), "{uav}");
+    // Once beside a secured graph, once (the control: the same node sees and disturbs it)
+    // beside an unsecured one.
+    for (domain, secured) in [(84, true), (85, false)] {
+        let stop = dir.join(format!("stop-{secured}"));
+        // The outsider is up (subscriptions made, timer publishing) before the graph.
+        let rclpy = Rclpy::start(
+            &venv,
+            domain,
+            "outsider",
+            json!({"timeout": 600, "stop_file": path(&stop), "secured": secured}),
+            &dir,
+        );
+        // One world: the per-robot cmd_vel the outsider forges is what the simulator reads.
+        let mut launch = maddpg_cmd(domain);
+        launch
+            .args(["launch", "--episodes", "100", "--worlds", "1"])
+            .args(["--out", path(&dir.join(format!("run-{secured}")))]);
+        if secured {
+            launch.args(["--keystore", path(&dir.join("keystore"))]);
+        }
+        let o = launch.output().unwrap();
+        std::fs::write(&stop, "").unwrap();
+        let log = text(&o);
+        assert!(o.status.success(), "{log}");
+        rclpy.assert_all(Duration::from_secs(60), &log);
+        let line = |who: &str| {
+            log.lines()
+                .find(|l| {
+                    l.contains(&format!("[{who}] stopped"))
+                        || l.contains(&format!("[{who}] finished"))
+                })
+                .unwrap_or_else(|| panic!("no summary of {who}:\n{log}"))
+                .to_string()
+        };
+        let sim = line("/simulator");
+        let steps = number_after(&sim, "stopped after ").unwrap();
+        let trainer = line("/trainer");
+        let uav = line("/uav/policy");
+        if secured {
+            // Nothing it sent was taken: no command refused or clamped, no weights or
+            // transitions refused, and the trainer learned from the simulator's steps alone.
+            assert!(sim.contains("0 refused (NaN/inf), 0 clamped"), "{sim}");
+            assert!(
+                trainer.contains(&format!(
+                    "transitions per stream {{\"/simulator\": {steps}}}; 0 refused"
+                )),
+                "{trainer}"
+            );
+            assert_eq!(number_before(&uav, " messages refused"), Some(0), "{uav}");
+            assert!(!uav.contains("latest version 1000000000"), "{uav}");
+        } else {
+            // Beside an unsecured graph the same outsider's messages arrive (and are
+            // refused): the checks above could fail.
+            assert!(
+                number_before(&sim, " refused (NaN/inf)").unwrap_or(0) > 0,
+                "{sim}"
+            );
+            assert!(!trainer.contains("; 0 refused"), "{trainer}");
+            assert!(
+                number_before(&uav, " messages refused").unwrap_or(0) > 0,
+                "{uav}"
+            );
+        }
+    }
 }

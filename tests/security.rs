@@ -58,15 +58,18 @@ fn a_secured_launch_trains_its_run_folder_as_without_security_and_an_outsider_ge
     let dir = scratch("secure-launch");
     let keystore = dir.join("keystore");
     // An unsecured policy for one of the agents, on the same domain all along.
+    let outsider = |domain: u16, log: &Path| {
+        Reaped(
+            maddpg(domain)
+                .args(["node", "policy", "--ros-args", "-r", "__ns:=/ranger"])
+                .stdout(Stdio::null())
+                .stderr(std::fs::File::create(log).unwrap())
+                .spawn()
+                .unwrap(),
+        )
+    };
     let outsider_log = dir.join("outsider.log");
-    let mut outsider = Reaped(
-        maddpg(160)
-            .args(["node", "policy", "--ros-args", "-r", "__ns:=/ranger"])
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&outsider_log).unwrap())
-            .spawn()
-            .unwrap(),
-    );
+    let mut intruder = outsider(160, &outsider_log);
     let run = dir.join("secured");
     let o = maddpg(160)
         .args(["launch", "--episodes", "100", "--keystore", path(&keystore)])
@@ -86,18 +89,28 @@ fn a_secured_launch_trains_its_run_folder_as_without_security_and_an_outsider_ge
         log.contains("[/trainer] finished after 100 episodes"),
         "{log}"
     );
-    interrupt(&mut outsider);
+    interrupt(&mut intruder);
     let outsider_said = std::fs::read_to_string(&outsider_log).unwrap();
     assert!(
         outsider_said.contains("stopped: 0 commands (0 repeated), 0 weight messages"),
         "the unsecured policy got weights or observations from the secured graph:\n{outsider_said}"
     );
+    // The same without security: the same files, and the same outsider gets the weights
+    // (so the check above could fail).
     let plain = dir.join("plain");
+    let control_log = dir.join("control.log");
+    let mut control = outsider(161, &control_log);
     let o = maddpg(161)
         .args(["launch", "--episodes", "100", "--out", path(&plain)])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
+    interrupt(&mut control);
+    let control_said = std::fs::read_to_string(&control_log).unwrap();
+    assert!(
+        control_said.contains("first weights"),
+        "an unsecured policy beside an unsecured graph got no weights:\n{control_said}"
+    );
     assert_eq!(files(&run), files(&plain));
     assert_eq!(files(&run.join("policy")), files(&plain.join("policy")));
     std::fs::remove_dir_all(&dir).unwrap();
@@ -244,7 +257,7 @@ fn a_policy_enclave_cannot_publish_another_agents_commands_or_weights() {
         "{said}"
     );
     // Its own topics it may use: unremapped, it starts (and waits for a simulator).
-    let mut own = Reaped(
+    let mut own = common::Watched::spawn(
         maddpg(163)
             .env("ROS_SECURITY_ENABLE", "true")
             .env("ROS_SECURITY_STRATEGY", "Enforce")
@@ -255,23 +268,10 @@ fn a_policy_enclave_cannot_publish_another_agents_commands_or_weights() {
                 "/maddpg/ranger/policy",
                 "-p",
                 "inputs:=observation",
-            ])
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
+            ]),
     );
-    // Its start-up lines, until it says it drives the ranger (or stops first).
-    let err = own.0.stderr.take().unwrap();
-    use std::io::BufRead;
-    let mut said = Vec::new();
-    let started = std::io::BufReader::new(err)
-        .lines()
-        .map_while(Result::ok)
-        .inspect(|l| said.push(l.clone()))
-        .any(|l| l.contains("driving ranger"));
-    assert!(started, "the ranger's policy did not start: {said:?}");
-    interrupt(&mut own);
+    own.wait_for("driving ranger", std::time::Duration::from_secs(60));
+    interrupt(&mut own.child);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -510,5 +510,5 @@ fn a_cyclone_dds_peer_and_our_node_fail_the_security_handshake_where_the_readme_
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Where Debian's libddsc0debian keeps Cyclone DDS's security plugins (as build.rs).
-const CYCLONE_PLUGINS: &str = "/usr/lib/x86_64-linux-gnu/libddsc0debian";
+/// Where Debian's libddsc0debian keeps Cyclone DDS's security plugins (build.rs).
+const CYCLONE_PLUGINS: &str = env!("CYCLONE_PLUGINS");

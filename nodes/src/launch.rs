@@ -87,6 +87,9 @@ pub struct ChildPlan {
     pub role: GraphRole,
     /// Environment variables it gets on top of the launcher's (security's).
     pub env: Vec<(String, String)>,
+    /// The launcher's variables it does not get (an enclave override, which would give
+    /// every secured node the same identity).
+    pub env_remove: Vec<String>,
 }
 
 /// The worlds each simulator of `spec` steps: `--worlds`, else [`TRAINING_WORLDS`] when
@@ -205,6 +208,10 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
             main,
             role,
             env: security_env.clone(),
+            env_remove: match spec.keystore {
+                Some(_) => vec![security::ENCLAVE_OVERRIDE_VAR.to_string()],
+                None => Vec::new(),
+            },
         }
     };
     let (game, train) = if training {
@@ -286,7 +293,10 @@ pub fn plan(spec: &LaunchSpec) -> Result<(Vec<ChildPlan>, Option<TrainParams>), 
             };
             sim.push(format!("record:={dir}"));
         }
-        let stream = GraphRole::Simulator { stream: ns.clone() };
+        let stream = GraphRole::Simulator {
+            stream: ns.clone(),
+            agents: game.agent_names().iter().map(|a| a.to_string()).collect(),
+        };
         // In deployment the simulators end the run; in training the trainer does.
         out.push(node("simulator", &ns, sim, !training, stream));
         for agent in game.agent_names() {
@@ -397,11 +407,14 @@ fn stop_all(running: &mut [Running]) {
 pub fn supervise(exe: &Path, plan: Vec<ChildPlan>, stop: &AtomicBool) -> Result<(), LaunchError> {
     let mut running: Vec<Running> = Vec::with_capacity(plan.len());
     for p in plan {
-        match Command::new(exe)
+        let mut command = Command::new(exe);
+        command
             .args(p.args.iter().map(OsString::from))
-            .envs(p.env.iter().map(|(k, v)| (k, v)))
-            .spawn()
-        {
+            .envs(p.env.iter().map(|(k, v)| (k, v)));
+        for var in &p.env_remove {
+            command.env_remove(var);
+        }
+        match command.spawn() {
             Ok(child) => running.push(Running {
                 plan: p,
                 child,

@@ -58,14 +58,23 @@ pub enum Security {
     },
 }
 
-/// Security asked for (Enforce) and not possible.
+/// Security asked for and not possible: its files are missing (Enforce), or there and
+/// bad (either strategy, as in rcl: a bad file never makes a node run in the open).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error(
-    "security is enforced ({STRATEGY_VAR}=Enforce) and cannot be set up: {reason}; make the files with `maddpg security create-enclave KEYSTORE ENCLAVE`, or unset {ENABLE_VAR} to run unsecured"
+    "DDS Security ({ENABLE_VAR}=true) cannot be set up: {reason}; make the files with `maddpg security create-enclave KEYSTORE ENCLAVE`, or unset {ENABLE_VAR} to run unsecured"
 )]
 pub struct SecurityEnvError {
     /// What is missing or wrong.
     pub reason: String,
+}
+
+/// Why the enclave's files cannot be used.
+enum Unusable {
+    /// Not there: Permissive runs unsecured.
+    Missing(String),
+    /// There, and bad: refused whatever the strategy.
+    Bad(String),
 }
 
 impl SecurityEnv {
@@ -91,40 +100,50 @@ impl SecurityEnv {
 
     /// The setting for a node started with `--enclave enclave_arg` (absent: `/`), as
     /// rcl resolves it: the override wins; the enclave's folder must be in the keystore
-    /// and its files must pass [`check_enclave`].
+    /// and its files must pass [`check_enclave`]. Missing files run the node unsecured
+    /// under Permissive and stop it under Enforce; bad files always stop it.
     pub fn resolve(&self, enclave_arg: Option<&str>) -> Result<Security, SecurityEnvError> {
         if !self.enabled {
             return Ok(Security::Off);
         }
         match self.secured(enclave_arg) {
             Ok(s) => Ok(s),
-            Err(reason) if self.strategy == Strategy::Permissive => Ok(Security::Unsecured {
-                reason: format!("{reason} ({STRATEGY_VAR} is not Enforce, so running unsecured)"),
+            Err(Unusable::Missing(reason)) if self.strategy == Strategy::Permissive => {
+                Ok(Security::Unsecured {
+                    reason: format!(
+                        "{reason} ({STRATEGY_VAR} is not Enforce, so running unsecured)"
+                    ),
+                })
+            }
+            Err(Unusable::Missing(reason)) => Err(SecurityEnvError {
+                reason: format!("{reason} ({STRATEGY_VAR}=Enforce)"),
             }),
-            Err(reason) => Err(SecurityEnvError { reason }),
+            Err(Unusable::Bad(reason)) => Err(SecurityEnvError { reason }),
         }
     }
 
-    fn secured(&self, enclave_arg: Option<&str>) -> Result<Security, String> {
-        let enclave = self
-            .enclave_override
-            .as_deref()
-            .or(enclave_arg)
-            .unwrap_or("/");
-        let name = EnclaveName::new(enclave).map_err(|e| e.to_string())?;
-        let keystore = self
-            .keystore
-            .as_deref()
-            .ok_or_else(|| format!("{ENABLE_VAR}=true but {KEYSTORE_VAR} is not set"))?;
+    fn secured(&self, enclave_arg: Option<&str>) -> Result<Security, Unusable> {
+        let (enclave, how) = match (&self.enclave_override, enclave_arg) {
+            (Some(e), _) => (e.as_str(), ENCLAVE_OVERRIDE_VAR),
+            (None, Some(e)) => (e, "--enclave"),
+            (None, None) => ("/", "no --enclave given, so the default"),
+        };
+        let name = EnclaveName::new(enclave).map_err(|e| Unusable::Bad(e.to_string()))?;
+        let keystore = self.keystore.as_deref().ok_or_else(|| {
+            Unusable::Missing(format!("{ENABLE_VAR}=true but {KEYSTORE_VAR} is not set"))
+        })?;
         let dir = enclave_dir(keystore, &name);
-        if !dir.is_dir() {
-            return Err(format!(
-                "no enclave '{enclave}' in the keystore {} ({} is not a folder)",
+        let missing = maddpg_security::ENCLAVE_FILES
+            .iter()
+            .find(|f| !dir.join(f).is_file());
+        if let Some(file) = missing {
+            return Err(Unusable::Missing(format!(
+                "no enclave '{enclave}' ({how}) in the keystore {}: {} is missing",
                 keystore.display(),
-                dir.display()
-            ));
+                dir.join(file).display()
+            )));
         }
-        check_enclave(&dir).map_err(|e| e.to_string())?;
+        check_enclave(&dir).map_err(|e| Unusable::Bad(e.to_string()))?;
         Ok(Security::On {
             enclave: enclave.to_string(),
             dir,
@@ -161,32 +180,48 @@ fn every_node(fqn: &str) -> Permissions {
         .subscribe(rt("/*/clock"))
 }
 
+/// What any ROS 2 node needs besides its own topics (rcl's and ros2-client's bookkeeping
+/// and logging): for an enclave made for a tool with a few topics of its own.
+pub fn ros_node_basics(permissions: Permissions) -> Permissions {
+    permissions
+        .publish(rt("/rosout"))
+        .publish(rt("/parameter_events"))
+        .publish("ros_discovery_info")
+        .subscribe(rt("/parameter_events"))
+        .subscribe("ros_discovery_info")
+}
+
 /// The prefix of a stream's topics: `` or `/s2`.
 fn stream_prefix(stream_namespace: &str) -> &str {
     stream_namespace.trim_end_matches('/')
 }
 
-/// The simulator of the stream in `stream_namespace` (`/` or `/s2`): it publishes the
-/// clock, each agent's observations and odometry, frames, markers, transitions,
-/// episodes, its status and diagnostics; it reads commands and the training status.
-fn simulator_permissions(stream_namespace: &str) -> Permissions {
+/// The simulator of the stream in `stream_namespace` (`/` or `/s2`) playing `agents`:
+/// it publishes the clock, each of its agents' observations and odometry, frames,
+/// markers, transitions, episodes, its status and diagnostics; it reads its agents'
+/// commands and the training status. Topics are named one by one: a pattern's `*`
+/// matches `/` too, so `rt/*/odom` would also be another stream's.
+fn simulator_permissions(stream_namespace: &str, agents: &[String]) -> Permissions {
     let ns = stream_prefix(stream_namespace);
     let fqn = format!("{ns}/simulator");
     let mut p = every_node(&fqn)
         .publish(rt(&format!("{ns}/clock")))
-        .publish(rt(&format!("{ns}/*/observation")))
-        .publish(rt(&format!("{ns}/*/observation_batch")))
-        .publish(rt(&format!("{ns}/*/odom")))
-        .publish(rt(&format!("{ns}/world/*")))
+        .publish(rt(&format!("{ns}/world/markers")))
+        .publish(rt(&format!("{ns}/world/animals")))
         .publish(rt("/tf"))
         .publish(rt("/tf_static"))
         .publish(rt("/maddpg/transitions"))
         .publish(rt("/maddpg/episodes"))
         .publish(rt("/maddpg/simulator_status"))
-        .subscribe(rt(&format!("{ns}/*/cmd_vel")))
-        .subscribe(rt(&format!("{ns}/*/command_batch")))
         .subscribe(rt("/maddpg/training_status"));
-    p.publish.sort();
+    for agent in agents {
+        for topic in ["observation", "observation_batch", "odom"] {
+            p = p.publish(rt(&format!("{ns}/{agent}/{topic}")));
+        }
+        for topic in ["cmd_vel", "command_batch"] {
+            p = p.subscribe(rt(&format!("{ns}/{agent}/{topic}")));
+        }
+    }
     p
 }
 
@@ -226,6 +261,8 @@ pub enum GraphRole {
     Simulator {
         /// The stream's namespace.
         stream: String,
+        /// The agents of its game.
+        agents: Vec<String>,
     },
     /// The policy of `agent` in the stream `stream`.
     Policy {
@@ -241,7 +278,9 @@ impl GraphRole {
     pub fn fully_qualified_name(&self) -> String {
         match self {
             GraphRole::Trainer => "/trainer".into(),
-            GraphRole::Simulator { stream } => format!("{}/simulator", stream_prefix(stream)),
+            GraphRole::Simulator { stream, .. } => {
+                format!("{}/simulator", stream_prefix(stream))
+            }
             GraphRole::Policy { stream, agent } => {
                 format!("{}/{agent}/policy", stream_prefix(stream))
             }
@@ -257,7 +296,7 @@ impl GraphRole {
     pub fn permissions(&self) -> Permissions {
         match self {
             GraphRole::Trainer => trainer_permissions(),
-            GraphRole::Simulator { stream } => simulator_permissions(stream),
+            GraphRole::Simulator { stream, agents } => simulator_permissions(stream, agents),
             GraphRole::Policy { stream, agent } => policy_permissions(stream, agent),
         }
     }
@@ -349,7 +388,8 @@ mod tests {
         .to_string();
         assert!(
             missing.contains("no enclave '/maddpg/trainer'")
-                && missing.contains("/nonexistent/keystore/enclaves/maddpg/trainer"),
+                && missing.contains("/nonexistent/keystore/enclaves/maddpg/trainer")
+                && missing.contains("Enforce"),
             "{missing}"
         );
     }
@@ -381,7 +421,20 @@ mod tests {
             other => panic!("{other:?}"),
         }
         let e = env(&vars[..3]).resolve(Some("/a")).unwrap_err().to_string();
-        assert!(e.contains("no enclave '/a'"), "{e}");
+        assert!(e.contains("no enclave '/a' (--enclave)"), "{e}");
+        let e = env(&vars[..3]).resolve(None).unwrap_err().to_string();
+        assert!(e.contains("no --enclave given, so the default"), "{e}");
+        // Bad files stop the node even under Permissive; missing ones run it unsecured.
+        let p7s = root.join("enclaves/b/permissions.p7s");
+        let text = std::fs::read_to_string(&p7s).unwrap();
+        std::fs::write(&p7s, text.replace("DENY", "ALLOW")).unwrap();
+        let permissive = [vars[0], vars[2], vars[3]];
+        let e = env(&permissive).resolve(None).unwrap_err().to_string();
+        assert!(e.contains("permissions.p7s"), "{e}");
+        assert!(matches!(
+            env(&permissive[..2]).resolve(Some("/nobody")).unwrap(),
+            Security::Unsecured { .. }
+        ));
         std::fs::remove_dir_all(&root).unwrap();
     }
 
@@ -401,11 +454,18 @@ mod tests {
                 .publish
                 .contains(&"rt/*/policy_weights".to_string())
         );
+        let ranger = ["ranger".to_string()];
+        let sim = simulator_permissions("/", &ranger);
+        assert!(!sim.publish.iter().any(|t| t.contains("weights")));
+        assert!(sim.publish.contains(&"rt/ranger/observation".to_string()));
+        // No pattern that would reach into another stream's namespace.
         assert!(
-            !simulator_permissions("/")
-                .publish
-                .iter()
-                .any(|t| t.contains("weights"))
+            !sim.publish.iter().any(|t| t.contains("*/")),
+            "{:?}",
+            sim.publish
         );
+        let s2 = simulator_permissions("/s2", &ranger);
+        assert!(s2.publish.contains(&"rt/s2/ranger/odom".to_string()));
+        assert!(s2.subscribe.contains(&"rt/s2/ranger/cmd_vel".to_string()));
     }
 }

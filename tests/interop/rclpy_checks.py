@@ -40,6 +40,7 @@ from maddpg_msgs.msg import (
     PolicyWeights,
     SimulatorStatus,
     TrainingStatus,
+    Transition,
     TransitionBatch,
 )
 from maddpg_msgs.srv import Step
@@ -1321,7 +1322,9 @@ def batches(args, rep, node):
 def outsider(args, rep, node):
     """Publishes, unasked and all along, what would disturb the graph if it got in (NaN and
     too-fast commands, out-of-range transitions of a stream of its own, NaN weights far
-    ahead) and listens to everything the graph sends, until args["stop_file"] exists."""
+    ahead) and listens to everything the graph sends, until args["stop_file"] exists.
+    With args["secured"] the graph must stay invisible to it; without (the control run
+    beside an unsecured graph) it must see and receive the graph."""
     nan_pub = node.create_publisher(TwistStamped, "/uav/cmd_vel", qos(10))
     fast_pub = node.create_publisher(TwistStamped, "/ranger/cmd_vel", qos(10))
     forged_pub = node.create_publisher(TransitionBatch, "/maddpg/transitions", qos(100))
@@ -1357,8 +1360,13 @@ def outsider(args, rep, node):
             cmd.twist.linear.x = value
             pub.publish(cmd)
             sent[key] += 1
+        t = Transition()
+        t.stream_id, t.episode, t.step = "/forged", 0, sent["forged transitions"]
+        t.obs_dims = [1]
+        t.obs, t.next_obs = [1.0e30], [1.0e30]
+        t.actions, t.rewards, t.original_rewards = [0.0, 0.0], [0.0], [0.0]
         batch = TransitionBatch()
-        batch.transitions = []
+        batch.transitions = [t]
         forged_pub.publish(batch)
         sent["forged transitions"] += 1
         w = PolicyWeights()
@@ -1377,8 +1385,12 @@ def outsider(args, rep, node):
     # Its own endpoints aside, the graph's are invisible to it.
     seen = {t: node.count_publishers(t) for t in ["/ranger/observation", "/maddpg/training_status", "/maddpg/episodes", "/clock"]}
     seen.update({f"{t} (readers)": node.count_subscribers(t) for t in ["/uav/cmd_vel", "/maddpg/transitions", "/uav/policy_weights"]})
-    rep.add("it discovered none of the graph's publishers or subscribers", all(v == 0 for v in seen.values()), seen)
-    rep.add("it received nothing the graph published", not got, got)
+    if args["secured"]:
+        rep.add("it discovered none of the graph's publishers or subscribers", all(v == 0 for v in seen.values()), seen)
+        rep.add("it received nothing the graph published", not got, got)
+    else:
+        rep.add("unsecured, it discovered the graph's publishers and subscribers", all(v > 0 for v in seen.values()), seen)
+        rep.add("unsecured, it received observations, weights and statuses", all(got.get(t, 0) > 0 for t in ["/ranger/observation", "/ranger/policy_weights", "/maddpg/training_status"]), got)
 
 
 def main():

@@ -51,7 +51,7 @@ fn check_certificate(
         return Err(SecurityError::invalid(
             path,
             format!(
-                "not signed by the identity CA ({}): a certificate from another CA? Issue it again with `maddpg security create-enclave`",
+                "not signed by the identity CA ({}): a certificate from another CA? `maddpg security create-enclave KEYSTORE NAME` issues a new one",
                 ca_path.display()
             ),
         ));
@@ -62,7 +62,7 @@ fn check_certificate(
         return Err(SecurityError::invalid(
             path,
             format!(
-                "expired on {}: issue the enclave again with `maddpg security create-enclave`",
+                "expired on {}: `maddpg security create-enclave KEYSTORE NAME` issues a new one",
                 cert.not_after()
             ),
         ));
@@ -169,11 +169,7 @@ mod tests {
     use crate::{EnclaveName, Keystore, Permissions, Validity, check_enclave};
     use std::path::PathBuf;
 
-    fn scratch(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("maddpg-check-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        d
-    }
+    use crate::test_support::scratch;
 
     fn enclave(root: &std::path::Path, name: &str, validity: Validity) -> PathBuf {
         Keystore::create(root)

@@ -111,21 +111,25 @@ impl Keystore {
     /// Creates a keystore in `root` (two CAs, the signed governance), or opens the one
     /// already there: keys are never overwritten.
     pub fn create(root: &Path) -> Result<Self, SecurityError> {
-        let existing = ["identity_ca", "permissions_ca"]
+        let (present, missing): (Vec<PathBuf>, Vec<PathBuf>) = ["identity_ca", "permissions_ca"]
             .iter()
             .flat_map(|ca| {
                 let (c, k) = ca_files(root, ca);
                 [c, k]
             })
-            .filter(|p| p.exists())
-            .count();
-        if existing == 4 {
-            return Self::open(root);
+            .partition(|p| p.exists());
+        if missing.is_empty() {
+            let ks = Self::open(root)?;
+            if !root.join("enclaves").join(GOVERNANCE_P7S).exists() {
+                make_dir(&root.join("enclaves"), 0o755)?;
+                ks.write_governance()?;
+            }
+            return Ok(ks);
         }
-        if existing > 0 {
+        if !present.is_empty() {
             return Err(SecurityError::invalid(
-                root,
-                "a partial keystore (some CA files are missing): remove it or give another folder",
+                &missing[0],
+                "missing from a partial keystore (its other CA files are there): remove the keystore or give another folder",
             ));
         }
         make_dir(&root.join("public"), 0o755)?;
@@ -211,13 +215,17 @@ impl Keystore {
         permissions: &Permissions,
         validity: Validity,
     ) -> Result<PathBuf, SecurityError> {
+        if name.depth() == 0 {
+            return Err(SecurityError::EnclaveName {
+                name: name.to_string(),
+                reason: "'/' is the keystore's enclaves/ folder itself, which holds the governance: give each identity a name, e.g. /my_node (and start the node with --enclave /my_node)".into(),
+            });
+        }
         let dir = self.enclave_dir(name);
         make_dir(&dir, 0o755)?;
         let (cert_path, key_path) = (dir.join(CERT), dir.join(KEY));
-        let validity = if cert_path.exists() && key_path.exists() {
-            let cert = pki::read_cert(&cert_path)?;
-            pki::read_key(&key_path)?;
-            validity_of(&cert, &cert_path)?
+        let validity = if let Some(validity) = self.usable_identity(&cert_path, &key_path) {
+            validity
         } else {
             for p in [&cert_path, &key_path] {
                 let _ = std::fs::remove_file(p);
@@ -262,6 +270,26 @@ impl Keystore {
     }
 }
 
+impl Keystore {
+    /// The validity of the identity in `cert_path`/`key_path` if it can stay: issued by
+    /// this keystore's identity CA, not expired, and the key is its key. Otherwise (or
+    /// if either file is missing or unreadable) a new one is to be issued.
+    fn usable_identity(&self, cert_path: &Path, key_path: &Path) -> Option<Validity> {
+        let cert = pki::read_cert(cert_path).ok()?;
+        let key = pki::read_key(key_path).ok()?;
+        let ca_key = self.identity_ca.0.public_key().ok()?;
+        let now = openssl::asn1::Asn1Time::days_from_now(0).ok()?;
+        let ours = cert.verify(&ca_key).ok()?
+            && cert.not_after() > now
+            && cert.public_key().ok()?.public_eq(&key);
+        if ours {
+            validity_of(&cert, cert_path).ok()
+        } else {
+            None
+        }
+    }
+}
+
 /// The folder of enclave `name` in the keystore at `root`.
 pub fn enclave_dir(root: &Path, name: &EnclaveName) -> PathBuf {
     root.join("enclaves").join(name.relative_dir())
@@ -288,11 +316,7 @@ mod tests {
     use super::*;
     use std::os::unix::fs::MetadataExt;
 
-    fn scratch(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("maddpg-ks-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        d
-    }
+    use crate::test_support::scratch;
 
     #[test]
     fn enclave_names_follow_rcl() {
@@ -369,12 +393,67 @@ mod tests {
     }
 
     #[test]
+    fn an_expired_or_foreign_identity_is_issued_again() {
+        let (root, other) = (scratch("reissue"), scratch("reissue-other"));
+        let ks = Keystore::create(&root).unwrap();
+        let name = EnclaveName::new("/x").unwrap();
+        let now = crate::pki::unix_now();
+        let dir = ks
+            .create_enclave(
+                &name,
+                &Permissions::allow_all(),
+                Validity::between(now - 100, now - 10),
+            )
+            .unwrap();
+        assert!(crate::check_enclave(&dir).is_err());
+        ks.create_enclave(&name, &Permissions::allow_all(), Validity::years(1))
+            .unwrap();
+        crate::check_enclave(&dir).unwrap();
+        let theirs = Keystore::create(&other)
+            .unwrap()
+            .create_enclave(&name, &Permissions::allow_all(), Validity::years(1))
+            .unwrap();
+        std::fs::copy(theirs.join(CERT), dir.join(CERT)).unwrap();
+        assert!(crate::check_enclave(&dir).is_err());
+        ks.create_enclave(&name, &Permissions::allow_all(), Validity::years(1))
+            .unwrap();
+        crate::check_enclave(&dir).unwrap();
+        std::fs::remove_dir_all(&root).unwrap();
+        std::fs::remove_dir_all(&other).unwrap();
+    }
+
+    #[test]
+    fn the_root_enclave_is_refused_and_the_governance_is_kept() {
+        let root = scratch("root-enclave");
+        let ks = Keystore::create(&root).unwrap();
+        let e = ks
+            .create_enclave(
+                &EnclaveName::new("/").unwrap(),
+                &Permissions::allow_all(),
+                Validity::years(1),
+            )
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("give each identity a name"), "{e}");
+        assert!(root.join("enclaves/governance.p7s").is_file());
+        // A governance lost after the CAs were made is written again.
+        std::fs::remove_file(root.join("enclaves/governance.p7s")).unwrap();
+        Keystore::create(&root).unwrap();
+        assert!(root.join("enclaves/governance.p7s").is_file());
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
     fn a_partial_keystore_is_refused() {
         let root = scratch("partial");
         Keystore::create(&root).unwrap();
         std::fs::remove_file(root.join("private/permissions_ca.key.pem")).unwrap();
         let e = Keystore::create(&root).err().unwrap().to_string();
-        assert!(e.contains("partial keystore"), "{e}");
+        assert!(
+            e.contains("permissions_ca.key.pem") && e.contains("partial keystore"),
+            "{e}"
+        );
         std::fs::remove_dir_all(&root).unwrap();
     }
 }

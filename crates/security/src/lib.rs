@@ -39,6 +39,16 @@ pub use pki::Validity;
 
 use std::path::PathBuf;
 
+#[cfg(test)]
+mod test_support {
+    /// An empty folder of the system's temporary one for test `name`.
+    pub(crate) fn scratch(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("maddpg-security-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+}
+
 /// The enclave files DDS Security reads, by SROS2's names.
 pub const ENCLAVE_FILES: [&str; 6] = [
     IDENTITY_CA_CERT,
