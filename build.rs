@@ -11,6 +11,9 @@
 //!   which mounts a small tmpfs, cannot run.
 //! - `no_tcpdump`: no `tcpdump` here, or not root, so the capture of a secured graph's
 //!   traffic (`tests/security.rs`) cannot run.
+//! - `no_fastdds`: no Fast DDS headers (Debian's `libfastrtps-dev`, `libfastcdr-dev`) or
+//!   no `g++`, so the secured Fast DDS peer (`tests/security.rs`, `tests/fastdds/`)
+//!   cannot be built.
 //! - `no_cyclone`: no Cyclone DDS with its security plugins (Debian's `cyclonedds-dev`,
 //!   `cyclonedds-tools`: `idlc` and `libddsc`), so the secured peer of another vendor
 //!   (`tests/security.rs`, `tests/cyclone/`) cannot be built.
@@ -34,6 +37,7 @@ fn main() {
     println!("cargo::rustc-check-cfg=cfg(not_root)");
     println!("cargo::rustc-check-cfg=cfg(no_tcpdump)");
     println!("cargo::rustc-check-cfg=cfg(no_cyclone)");
+    println!("cargo::rustc-check-cfg=cfg(no_fastdds)");
     println!("cargo::rerun-if-env-changed=JAZZY_VENV");
     println!("cargo::rerun-if-env-changed=CI");
     println!("cargo::rerun-if-changed=build.rs");
@@ -72,5 +76,14 @@ fn main() {
         .is_ok_and(|o| o.status.success());
     if !(idlc && std::path::Path::new(&cyclone_plugins).is_dir()) {
         println!("cargo::rustc-cfg=no_cyclone");
+    }
+    let gxx = Command::new("g++")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !(gxx
+        && std::path::Path::new("/usr/include/fastdds/dds/domain/DomainParticipant.hpp").is_file())
+    {
+        println!("cargo::rustc-cfg=no_fastdds");
     }
 }

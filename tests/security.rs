@@ -429,6 +429,70 @@ fn on_the_wire_a_secured_graphs_observations_and_endpoints_are_not_plaintext() {
 
 #[test]
 #[cfg_attr(
+    no_fastdds,
+    ignore = "needs Fast DDS headers and g++ (.ci/run installs them): sudo apt-get install g++ libfastrtps-dev libfastcdr-dev"
+)]
+fn a_fast_dds_peer_with_an_enclave_of_ours_reads_a_secured_nodes_rosout() {
+    let dir = scratch("secure-fastdds");
+    // The peer, built against Debian's Fast DDS 2.9 (its DDS Security built in).
+    let peer = dir.join("rosout_peer");
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fastdds/rosout_peer.cpp");
+    std::fs::create_dir_all(&dir).unwrap();
+    let gxx = Command::new("g++")
+        .args(["-O1", "-std=c++17", "-o"])
+        .arg(&peer)
+        .arg(src)
+        .args(["-lfastrtps", "-lfastcdr"])
+        .output()
+        .unwrap();
+    assert!(gxx.status.success(), "{}", text(&gxx));
+    let keystore = dir.join("keystore");
+    for args in [
+        vec!["security", "create-graph", path(&keystore)],
+        vec![
+            "security",
+            "create-enclave",
+            path(&keystore),
+            "/maddpg/fastdds_peer",
+            "--subscribe",
+            "rt/rosout",
+        ],
+    ] {
+        let o = maddpg(166).args(&args).output().unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+    }
+    let mut fastdds = common::Watched::spawn(
+        Command::new(&peer)
+            .arg(keystore.join("enclaves/maddpg/fastdds_peer"))
+            .args(["166", "300"]),
+    );
+    fastdds.wait_for("ready", std::time::Duration::from_secs(60));
+    // A secured simulator alone: it logs that it waits for its policy nodes.
+    let mut node = common::Watched::spawn(
+        maddpg(166)
+            .env("ROS_SECURITY_ENABLE", "true")
+            .env("ROS_SECURITY_STRATEGY", "Enforce")
+            .env("ROS_SECURITY_KEYSTORE", &keystore)
+            .args([
+                "node",
+                "simulator",
+                "--ros-args",
+                "--enclave",
+                "/maddpg/simulator",
+            ]),
+    );
+    // Authenticated, keys exchanged, the line decrypted and read by the other vendor.
+    fastdds.wait_for(
+        "simulator: waiting for",
+        std::time::Duration::from_secs(120),
+    );
+    interrupt(&mut node.child);
+    interrupt(&mut fastdds.child);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+#[cfg_attr(
     no_cyclone,
     ignore = "needs Cyclone DDS with its security plugins (.ci/run installs them): sudo apt-get install cyclonedds-dev cyclonedds-tools libddsc0debian"
 )]
