@@ -447,10 +447,32 @@ impl RosNode {
         )?
         .spawn(Arc::clone(&stop))?;
         drop(guard);
+        // The spinner makes its two readers (ros_discovery_info, /clock) when first polled.
+        // Polled here, on the thread that makes every other endpoint of this node, they are
+        // made one after another: made on the spinner's thread while the node makes its own,
+        // RustDDS 0.15.1 with security can deadlock (a reader's creation holds the security
+        // plugins' lock while it waits for the participant's, a topic's the other way
+        // round: docs/upstream-security.md). The first poll returns at the spinner's first
+        // wait, so it costs nothing else.
+        let mut spin = Box::pin(spinner.spin());
+        let waker = futures::task::noop_waker();
+        let finished = match spin
+            .as_mut()
+            .poll(&mut std::task::Context::from_waker(&waker))
+        {
+            std::task::Poll::Ready(Err(e)) => {
+                return Err(NodeError::dds("starting the node's services", e));
+            }
+            std::task::Poll::Ready(Ok(())) => true,
+            std::task::Poll::Pending => false,
+        };
         let spinner = std::thread::Builder::new()
             .name("ros2-spinner".into())
             .spawn(move || {
-                if let Err(e) = futures::executor::block_on(spinner.spin()) {
+                if finished {
+                    return;
+                }
+                if let Err(e) = futures::executor::block_on(spin) {
                     log_line(&format!("[{fqn}] parameter services stopped: {e}"));
                 }
             })
