@@ -48,6 +48,15 @@ fn files(dir: &Path) -> Vec<String> {
     out
 }
 
+/// `maddpg security create-graph keystore`, which must succeed.
+fn create_graph(domain: u16, keystore: &Path) {
+    let o = maddpg(domain)
+        .args(["security", "create-graph", path(keystore)])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+}
+
 fn path(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -120,11 +129,7 @@ fn a_secured_launch_trains_its_run_folder_as_without_security_and_an_outsider_ge
 fn tampered_permissions_or_another_cas_identity_stop_a_node_at_start_naming_the_file() {
     let dir = scratch("secure-tampered");
     let keystore = dir.join("keystore");
-    let o = maddpg(162)
-        .args(["security", "create-graph", path(&keystore)])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    create_graph(162, &keystore);
     let p7s = keystore.join("enclaves/maddpg/trainer/permissions.p7s");
     let signed = std::fs::read_to_string(&p7s).unwrap();
     std::fs::write(
@@ -151,11 +156,7 @@ fn tampered_permissions_or_another_cas_identity_stop_a_node_at_start_naming_the_
     );
     // The policy's identity issued by another keystore's CA.
     let other = dir.join("other");
-    let o = maddpg(162)
-        .args(["security", "create-graph", path(&other)])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    create_graph(162, &other);
     let policy = keystore.join("enclaves/maddpg/ranger/policy");
     for f in ["cert.pem", "key.pem"] {
         std::fs::copy(
@@ -202,11 +203,7 @@ fn tampered_permissions_or_another_cas_identity_stop_a_node_at_start_naming_the_
 fn a_policy_enclave_cannot_publish_another_agents_commands_or_weights() {
     let dir = scratch("secure-permissions");
     let keystore = dir.join("keystore");
-    let o = maddpg(163)
-        .args(["security", "create-graph", path(&keystore)])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    create_graph(163, &keystore);
     // The ranger's policy with its commands remapped onto the poacher's.
     let o = secured(
         163,

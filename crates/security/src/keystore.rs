@@ -144,14 +144,7 @@ impl Keystore {
             let key = pki::new_key().map_err(SecurityError::crypto(&key_path, "making a key"))?;
             let cert = pki::certificate(cn, &key, None, Validity::years(CA_YEARS), true)
                 .map_err(SecurityError::crypto(&cert_path, "making a CA certificate"))?;
-            let key_pem = key
-                .private_key_to_pem_pkcs8()
-                .map_err(SecurityError::crypto(&key_path, "writing a key"))?;
-            pki::write_new(&key_path, &key_pem, 0o600)?;
-            let cert_pem = cert
-                .to_pem()
-                .map_err(SecurityError::crypto(&cert_path, "writing a certificate"))?;
-            pki::write_new(&cert_path, &cert_pem, 0o644)?;
+            pki::write_pair(&cert, &cert_path, &key, &key_path)?;
             cas.push((cert, key));
         }
         let permissions_ca = cas.pop().expect("two CAs were made");
@@ -243,14 +236,7 @@ impl Keystore {
                 &cert_path,
                 "issuing the identity certificate",
             ))?;
-            let key_pem = key
-                .private_key_to_pem_pkcs8()
-                .map_err(SecurityError::crypto(&key_path, "writing a key"))?;
-            pki::write_new(&key_path, &key_pem, 0o600)?;
-            let cert_pem = cert
-                .to_pem()
-                .map_err(SecurityError::crypto(&cert_path, "writing a certificate"))?;
-            pki::write_new(&cert_path, &cert_pem, 0o644)?;
+            pki::write_pair(&cert, &cert_path, &key, &key_path)?;
             validity
         };
         let xml = permissions_xml(name.as_str(), permissions, validity);

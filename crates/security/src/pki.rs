@@ -151,6 +151,23 @@ pub(crate) fn write_new(path: &Path, bytes: &[u8], mode: u32) -> Result<(), Secu
     f.write_all(bytes).map_err(SecurityError::io(path))
 }
 
+/// Writes a new certificate (0644) and its key (0600) as PEM files.
+pub(crate) fn write_pair(
+    cert: &X509,
+    cert_path: &Path,
+    key: &PKeyRef<Private>,
+    key_path: &Path,
+) -> Result<(), SecurityError> {
+    let key_pem = key
+        .private_key_to_pem_pkcs8()
+        .map_err(SecurityError::crypto(key_path, "writing a key"))?;
+    write_new(key_path, &key_pem, 0o600)?;
+    let cert_pem = cert
+        .to_pem()
+        .map_err(SecurityError::crypto(cert_path, "writing a certificate"))?;
+    write_new(cert_path, &cert_pem, 0o644)
+}
+
 /// Reads a PEM certificate.
 pub(crate) fn read_cert(path: &Path) -> Result<X509, SecurityError> {
     let pem = std::fs::read(path).map_err(SecurityError::io(path))?;
