@@ -10,10 +10,15 @@ trainer:
     num_adversaries: 1
     good_policy: maddpg
     adv_policy: maddpg
+    scripted_plays: scripted
     good_demo_rate: 0.0
     adv_demo_rate: 0.0
     warm_start: ''
     reward: original
+    shaping_poacher_progress: 0.5
+    shaping_poacher_capture: 0.0
+    shaping_chase_unseen: false
+    symmetric_replay: false
     lr: 0.01
     adam_beta1: 0.9
     adam_beta2: 0.999

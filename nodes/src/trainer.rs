@@ -15,6 +15,7 @@ use maddpg_learn::{Action, CriticAction};
 use maddpg_msgs::{NodeState, PolicyWeights, TrainingStatus, Transition, TransitionBatch};
 use maddpg_params::Params;
 use maddpg_world::GameName;
+use maddpg_world::shaping::ShapingWeights;
 use ros2_client::{Publisher, Subscription};
 use serde_json::Value;
 
@@ -107,6 +108,27 @@ pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
                 ),
             });
         }
+    }
+    let design = ShapingWeights::default();
+    let reshaped = [
+        (
+            "shaping_poacher_progress",
+            p.shaping_poacher_progress != design.poacher_progress,
+        ),
+        (
+            "shaping_poacher_capture",
+            p.shaping_poacher_capture != design.poacher_capture,
+        ),
+        (
+            "shaping_chase_unseen",
+            p.shaping_chase_unseen != design.chase_unseen,
+        ),
+    ];
+    if let Some((name, _)) = reshaped.iter().find(|(_, changed)| *changed) {
+        return Err(NodeError::Param {
+            name: (*name).into(),
+            message: "changes the shaped reward, which trains in process only (maddpg train): the simulator node shapes its rewards with the documented weights; leave it at its default here".into(),
+        });
     }
     for (name, algorithm) in [("good_policy", p.good_policy), ("adv_policy", p.adv_policy)] {
         if !algorithm.learns() {
@@ -926,5 +948,16 @@ mod tests {
         refused("good_policy", Value::from("scripted"));
         refused("adv_demo_rate", Value::from(0.5));
         refused("good_demo_rate", Value::from(0.25));
+        let reshaped = |name: &str, value: Value| {
+            let mut t = params(GameName::RangerPoacherUav);
+            t.apply_json("reward", &Value::from("shaped"), "command line")
+                .unwrap();
+            t.apply_json(name, &value, "command line").unwrap();
+            let e = train_params(&t).unwrap_err().to_string();
+            assert!(e.contains(name) && e.contains("in process only"), "{e}");
+        };
+        reshaped("shaping_poacher_capture", Value::from(5.0));
+        reshaped("shaping_poacher_progress", Value::from(2.0));
+        reshaped("shaping_chase_unseen", Value::from(true));
     }
 }

@@ -567,13 +567,90 @@ pub fn write_final(dir: &Path, params: &TrainParams, learning: &Learning) -> Res
     Ok(())
 }
 
+/// The folder, inside a run's, where the first stage its `warm_start` parameter file
+/// describes is trained.
+pub const FIRST_STAGE_DIR: &str = "warm_start";
+
+/// Whether a `warm_start` value names a trainer parameter file (a curriculum's first stage
+/// to train) rather than a finished run.
+pub fn is_stage_file(warm_start: &str) -> bool {
+    let lower = warm_start.to_ascii_lowercase();
+    lower.ends_with(".yaml") || lower.ends_with(".yml")
+}
+
+/// A curriculum in one command: when `warm_start` names a trainer parameter file, the run
+/// first trains that file's parameters, with this run's seed, into `dir/warm_start` (or
+/// continues or reuses what is there), and starts from it. Other values pass unchanged.
+fn first_stage(
+    mut settings: TrainParams,
+    dir: &Path,
+    observer: &mut dyn crate::train::TrainObserver,
+    depth: usize,
+) -> Result<TrainParams, RunError> {
+    // A file that names itself, directly or through others, would never end.
+    const MAX_STAGES: usize = 8;
+    if !is_stage_file(&settings.warm_start) {
+        return Ok(settings);
+    }
+    let file = PathBuf::from(&settings.warm_start);
+    if depth >= MAX_STAGES {
+        return Err(RunError::Params {
+            path: file,
+            source: crate::settings::ParamError::Range(format!(
+                "warm_start: more than {MAX_STAGES} stages in a row; a stage file names itself, or one before it"
+            )),
+        });
+    }
+    let stage = crate::settings::resolve(
+        Some(&file),
+        TRAINER_NODE,
+        &[("seed".to_string(), serde_json::Value::from(settings.seed))].into(),
+    )
+    .map_err(|source| RunError::Params {
+        path: file.clone(),
+        source,
+    })?;
+    let stage_dir = dir.join(FIRST_STAGE_DIR);
+    let done = match read_checkpoint(&stage_dir) {
+        Ok(ck) if ck.params == stage => Some(ck),
+        // Nothing there yet, or another stage's run: train this one afresh.
+        _ => None,
+    };
+    let finished = done
+        .as_ref()
+        .is_some_and(|ck| ck.log.episodes_done() >= stage.episodes);
+    if !finished {
+        std::fs::create_dir_all(&stage_dir).map_err(|source| RunError::Write {
+            path: stage_dir.clone(),
+            doing: "cannot create: ",
+            source,
+            hint: "",
+        })?;
+        execute_stage(&stage, &stage_dir, done, observer, depth + 1)?;
+    }
+    settings.warm_start = stage_dir.display().to_string();
+    Ok(settings)
+}
+
 /// Trains `params` into `dir` (continuing `resume` when given): writes `params.yaml` first,
 /// curves and a checkpoint at every block, and the policy file at the end.
+/// A `warm_start` parameter file is trained first (see [`FIRST_STAGE_DIR`]).
 pub fn execute(
     params: &TrainParams,
     dir: &Path,
     resume: Option<Checkpoint>,
     observer: &mut dyn crate::train::TrainObserver,
+) -> Result<RunSummary, RunError> {
+    execute_stage(params, dir, resume, observer, 0)
+}
+
+/// [`execute`] of a curriculum's stage `depth` (0: the run asked for).
+fn execute_stage(
+    params: &TrainParams,
+    dir: &Path,
+    resume: Option<Checkpoint>,
+    observer: &mut dyn crate::train::TrainObserver,
+    depth: usize,
 ) -> Result<RunSummary, RunError> {
     let start = std::time::Instant::now();
     params.validate().map_err(|source| RunError::Params {
@@ -591,7 +668,10 @@ pub fn execute(
             Trainer::resume(settings, ck.learner, ck.log, ck.shaped_log, ck.train_step)
                 .map_err(learn_err)?
         }
-        None => Trainer::new(settings).map_err(learn_err)?,
+        None => {
+            let settings = first_stage(settings, dir, observer, depth)?;
+            Trainer::new(settings).map_err(learn_err)?
+        }
     };
     write_params(dir, params)?;
     let mut blocks = trainer.log().blocks().len();

@@ -10,6 +10,7 @@ use serde_json::Value;
 
 use maddpg_params::{ParamKind, ParamType, Params};
 use maddpg_world::GameName;
+use maddpg_world::policy::BuiltinPolicy;
 
 use crate::maddpg::{ActorHead, Algorithm, Config, CriticAction};
 use maddpg_world::Env;
@@ -84,6 +85,9 @@ maddpg_params::params! {
         /// maddpg, ddpg or scripted (plays the game's script, in process only) for the adversaries
         #[param(read_only, flag)]
         adv_policy: Algorithm = Algorithm::Maddpg,
+        /// What a team set to scripted plays: scripted (the game's baseline), idle (stands still) or random; idle or random is a weaker opponent for a curriculum's first stage. Demonstrations always play the baseline
+        #[param(read_only)]
+        scripted_plays: BuiltinPolicy = BuiltinPolicy::Scripted,
         /// Share of episodes, in [0, 1], in which the good team plays the game's script while it learns from them as demonstrations (in process only; 0, the original, never)
         #[param(range(0.0, 1.0), read_only)]
         good_demo_rate: f64 = 0.0,
@@ -96,6 +100,18 @@ maddpg_params::params! {
         /// original or shaped: the reward the learner is trained on
         #[param(read_only, flag)]
         reward: RewardChoice = RewardChoice::Original,
+        /// Shaped reward only: the poacher's potential per unit of capture progress (counter / 20); larger pays more for each step held on an animal and costs more for letting go
+        #[param(range(0.0, 1000.0), read_only)]
+        shaping_poacher_progress: f64 = ShapingWeights::default().poacher_progress,
+        /// Shaped reward only: bonus the poacher earns on the step it captures an animal, on top of the game's +1.25 (0, the documented design, pays none)
+        #[param(range(0.0, 1000.0), read_only)]
+        shaping_poacher_capture: f64 = ShapingWeights::default().poacher_capture,
+        /// Shaped reward only: the ranger's and UAV's chase potentials use the true distance to a hidden poacher too (false, the documented design, a constant while it is hidden)
+        #[param(read_only)]
+        shaping_chase_unseen: bool = ShapingWeights::default().chase_unseen,
+        /// Replay each sampled transition under one of the field's 8 symmetries (its 4 rotations, mirrored or not), drawn per sample: the game is the same under each, so one experience teaches all 8 (false, the original, replays as stored)
+        #[param(read_only)]
+        symmetric_replay: bool = false,
         /// Adam learning rate
         #[param(read_only, flag)]
         lr: f32 = Config::default().lr,
@@ -165,6 +181,22 @@ impl TrainParams {
     /// The defaults for `game` (see [`TrainParams`]'s declaration).
     pub fn for_game(game: GameName) -> Self {
         <Self as Params>::defaults(game)
+    }
+
+    /// The weights of the shaped reward: the documented design with this run's options.
+    pub fn shaping_weights(&self) -> ShapingWeights {
+        ShapingWeights {
+            poacher_progress: self.shaping_poacher_progress,
+            poacher_capture: self.shaping_poacher_capture,
+            chase_unseen: self.shaping_chase_unseen,
+            ..ShapingWeights::default()
+        }
+    }
+
+    /// The game's mirror when replay is symmetric ([`TrainParams::symmetric_replay`]).
+    pub fn mirror(&self) -> Option<maddpg_world::symmetry::MirrorObservation> {
+        self.symmetric_replay
+            .then(|| self.scenario.spec().mirror_observation)
     }
 
     /// Each agent's algorithm: adversaries first.
@@ -268,9 +300,25 @@ impl TrainParams {
                 ));
             }
         }
+        if self.scripted_plays != BuiltinPolicy::Scripted
+            && self.good_policy.learns()
+            && self.adv_policy.learns()
+        {
+            return bad(format!(
+                "scripted_plays {} is what a scripted team plays, and neither team is scripted; set good_policy or adv_policy scripted, or leave scripted_plays scripted",
+                self.scripted_plays
+            ));
+        }
+        if self.reward != RewardChoice::Shaped
+            && self.shaping_weights() != ShapingWeights::default()
+        {
+            return bad(
+                "the shaping_* parameters change the shaped reward, and this run trains on the original; set reward shaped or leave them at their defaults".into(),
+            );
+        }
         if self.reward == RewardChoice::Shaped
             && Env::new(self.scenario, 0, 1)
-                .with_shaping(ShapingWeights::default(), 0.95)
+                .with_shaping(self.shaping_weights(), 0.95)
                 .is_err()
         {
             return bad(format!(
@@ -631,6 +679,34 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("command line: ") && e.contains("tau"), "{e}");
+    }
+
+    #[test]
+    fn the_shaping_options_build_the_weights_and_need_the_shaped_reward() {
+        let base = TrainParams::for_game(GameName::RangerPoacherUav);
+        assert_eq!(base.shaping_weights(), ShapingWeights::default());
+        let options = TrainParams {
+            shaping_poacher_capture: 4.0,
+            shaping_poacher_progress: 2.0,
+            shaping_chase_unseen: true,
+            ..base.clone()
+        };
+        let e = options.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("shaping_*") && e.contains("reward shaped"),
+            "{e}"
+        );
+        let shaped = TrainParams {
+            reward: RewardChoice::Shaped,
+            ..options
+        };
+        shaped.validate().unwrap();
+        let w = shaped.shaping_weights();
+        assert_eq!(
+            (w.poacher_capture, w.poacher_progress, w.chase_unseen),
+            (4.0, 2.0, true)
+        );
+        assert_eq!(w.ranger_distance, ShapingWeights::default().ranger_distance);
     }
 
     #[test]

@@ -9,7 +9,6 @@ use crate::LearnError;
 use crate::curve::{Block, RewardLog};
 use crate::maddpg::{Action, Maddpg, UpdateStats};
 use crate::settings::{RewardChoice, TrainParams};
-use maddpg_world::shaping::ShapingWeights;
 
 /// What the trainer reports while it runs.
 pub trait TrainObserver {
@@ -71,6 +70,12 @@ impl Learning {
             let bad = |e: &dyn std::fmt::Display| {
                 LearnError::Config(format!("warm_start {}: {e}", settings.warm_start))
             };
+            if crate::run::is_stage_file(&settings.warm_start) {
+                return Err(bad(
+                    &"a parameter file is a stage to train first, which maddpg train does; \
+                     to start from it here, train it first (maddpg train --config FILE --out DIR) and give DIR",
+                ));
+            }
             // The read error names the file already.
             let from = crate::run::read_checkpoint(std::path::Path::new(&settings.warm_start))
                 .map_err(|e| LearnError::Config(format!("warm_start: {e}")))?;
@@ -84,6 +89,7 @@ impl Learning {
                 .warm_start_from(&from.learner)
                 .map_err(|e| bad(&e))?;
         }
+        learner.replay_mirrored(settings.mirror())?;
         let log = RewardLog::new(dims.len(), settings.save_rate);
         let shaped = (settings.reward == RewardChoice::Shaped).then(|| log.clone());
         Ok(Self::assemble(settings, learner, log, shaped, 0))
@@ -122,6 +128,8 @@ impl Learning {
             RewardChoice::Shaped => Some(shaped_log.unwrap_or_else(|| log.clone())),
             RewardChoice::Original => None,
         };
+        let mut learner = learner;
+        learner.replay_mirrored(settings.mirror())?;
         Ok(Self::assemble(
             settings, learner, log, shaped_log, train_step,
         ))
@@ -253,11 +261,11 @@ struct ScriptedAgent {
 }
 
 impl ScriptedAgent {
-    /// Agent `i` of the run's game, playing its script.
-    fn new(settings: &TrainParams, i: usize) -> Self {
+    /// Agent `i` of the run's game, playing `script`.
+    fn new(settings: &TrainParams, i: usize, script: BuiltinPolicy) -> Self {
         Self {
             agent: AgentId(i),
-            script: BuiltinPolicy::Scripted.build(settings.scenario, AgentId(i), settings.seed),
+            script: script.build(settings.scenario, AgentId(i), settings.seed),
             next: None,
         }
     }
@@ -312,7 +320,7 @@ impl Demonstrations {
                 settings.good_demo_rate
             };
             if rate > 0.0 && !learner.is_scripted(i).unwrap_or(true) {
-                agents.push(ScriptedAgent::new(settings, i));
+                agents.push(ScriptedAgent::new(settings, i, BuiltinPolicy::Scripted));
                 teams.push((adversary, rate));
             }
         }
@@ -392,7 +400,7 @@ impl Trainer {
         let settings = learning.settings();
         let scripted: Vec<ScriptedAgent> = (0..n)
             .filter(|&i| learning.learner().is_scripted(i).unwrap_or(false))
-            .map(|i| ScriptedAgent::new(settings, i))
+            .map(|i| ScriptedAgent::new(settings, i, settings.scripted_plays))
             .collect();
         let mut demos = Demonstrations::new(settings, learning.learner());
         demos.draw(learning.episodes_done());
@@ -541,7 +549,7 @@ pub fn game_stream(settings: &TrainParams, first: u64) -> Result<Env, LearnError
         // validate() refuses a shaped reward for a game without one; should it not, the
         // run stops here rather than train on the unshaped reward it did not ask for.
         RewardChoice::Shaped => env
-            .with_shaping(ShapingWeights::default(), f64::from(settings.gamma))
+            .with_shaping(settings.shaping_weights(), f64::from(settings.gamma))
             .map_err(|e| LearnError::Config(e.to_string())),
     }
 }
@@ -647,6 +655,40 @@ mod tests {
         both.adv_policy = Algorithm::Scripted;
         both.good_policy = Algorithm::Scripted;
         assert!(Trainer::new(both).is_err());
+    }
+
+    #[test]
+    fn a_team_set_to_play_idle_stands_still_and_the_option_needs_a_scripted_team() {
+        let mut p = small(GameName::RangerPoacherUav, RewardChoice::Original);
+        p.good_policy = Algorithm::Scripted;
+        p.scripted_plays = BuiltinPolicy::Idle;
+        let mut t = Trainer::new(p).unwrap();
+        t.run(&mut ()).unwrap();
+        let replay = t.learner().replay();
+        for row in 0..replay.len() {
+            // The k-th scripted agent stores the k-th next action.
+            for (slot, agent) in [1, 2].into_iter().enumerate() {
+                assert_eq!(replay.get(row, Field::Act(agent)).unwrap(), [0.0, 0.0]);
+                assert_eq!(replay.get(row, Field::NextAct(slot)).unwrap(), [0.0, 0.0]);
+            }
+        }
+        let mut baseline = small(GameName::RangerPoacherUav, RewardChoice::Original);
+        baseline.good_policy = Algorithm::Scripted;
+        let mut t = Trainer::new(baseline).unwrap();
+        t.run(&mut ()).unwrap();
+        let replay = t.learner().replay();
+        assert!(
+            (0..replay.len()).any(|row| replay.get(row, Field::Act(1)).unwrap() != [0.0, 0.0]),
+            "the baseline ranger moves"
+        );
+
+        let mut nobody = small(GameName::RangerPoacherUav, RewardChoice::Original);
+        nobody.scripted_plays = BuiltinPolicy::Idle;
+        let e = nobody.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("scripted_plays idle") && e.contains("neither team"),
+            "{e}"
+        );
     }
 
     #[test]

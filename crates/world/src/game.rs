@@ -55,6 +55,9 @@ pub struct GameSpec {
     pub build: fn() -> Box<dyn Game>,
     /// The scripted baseline of an agent.
     pub scripted: fn(AgentId) -> Box<dyn Policy>,
+    /// Moves any agent's encoded observation by one of the field's symmetries, under
+    /// which the game is the same game (see [`crate::symmetry`]).
+    pub mirror_observation: crate::symmetry::MirrorObservation,
 }
 
 /// A game's defaults of the training parameters that differ between games.

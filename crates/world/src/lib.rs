@@ -4,7 +4,8 @@
 //! Pure: no ROS, no learning. [`physics`] moves discs; [`game`] defines what a game is and
 //! holds the registry of games, each declared once by its module; [`games`] holds the
 //! scenarios; [`episode`] runs seeded episodes and reports their outcomes; [`policy`] holds
-//! scripted and random baselines; [`render`] draws frames and GIFs without a display.
+//! scripted and random baselines; [`render`] draws frames and GIFs without a display;
+//! [`symmetry`] holds the field's symmetries, under which both games are unchanged.
 
 pub mod episode;
 pub mod game;
@@ -15,6 +16,7 @@ pub mod play;
 pub mod policy;
 pub mod render;
 pub mod shaping;
+pub mod symmetry;
 
 pub use episode::{Ending, EndingCounts, Env, EpisodeOutcome, NoShaping, StepResult};
 pub use game::{

@@ -192,7 +192,8 @@ impl Policy for IdlePolicy {
 }
 
 /// The built-in policies, by the names the command line uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum BuiltinPolicy {
     /// The agent's scripted baseline.
     Scripted,

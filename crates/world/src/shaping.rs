@@ -17,6 +17,11 @@
 //! | ranger | `-0.5 * d(ranger, poacher)` while the team sees the poacher, else `-0.5 * 1.5` | close in on a seen poacher; spotting it pays the jump from the unseen value |
 //! | UAV | `-0.25 * d(uav, poacher)` while the team sees the poacher, else `-0.25 * 1.5` | lead the search and keep close enough to keep it seen |
 //!
+//! Two options, off in the documented design: `poacher_capture` pays the poacher a bonus on
+//! the step it captures (not potential-based: it makes the capture worth the risk of being
+//! caught), and `chase_unseen` keeps the chase potentials on the true distance while the
+//! poacher is hidden (the critics see it; the team learns where poachers tend to be).
+//!
 //! Per-step bonuses (not potential-based, so kept small against the catch reward of 1):
 //! the UAV earns `+0.01` for each step the poacher is inside its own sight (keeping it in
 //! view is what lets the ranger see it); every agent pays `-0.02` for each step it is
@@ -53,6 +58,15 @@ pub struct ShapingWeights {
     pub uav_in_sight: f64,
     /// Every agent: per step outside `[-1, 1]^2` (a penalty, so positive means subtract).
     pub out_of_field: f64,
+    /// Poacher: paid once, on the step it captures an animal, on top of the game's +1.25.
+    /// Not potential-based, so it changes what is optimal: against a team that catches
+    /// often the original reward makes hiding the best answer, and this makes the capture
+    /// worth the risk. 0 in the documented design.
+    pub poacher_capture: f64,
+    /// The chase potentials use the true distance while the poacher is unseen too, not
+    /// `unseen_distance`. The critics see the whole state, so the team learns where a
+    /// hidden poacher tends to be. Still potential-based. Off in the documented design.
+    pub chase_unseen: bool,
 }
 
 impl Default for ShapingWeights {
@@ -65,6 +79,8 @@ impl Default for ShapingWeights {
             unseen_distance: 1.5,
             uav_in_sight: 0.01,
             out_of_field: 0.02,
+            poacher_capture: 0.0,
+            chase_unseen: false,
         }
     }
 }
@@ -89,7 +105,7 @@ impl ShapingWeights {
             game.capture_steps.iter().copied().max().unwrap_or(0) as f64 / f64::from(CAPTURE_STEPS);
         let seen = game.sees(RANGER, POACHER);
         let chase = |a: AgentId| {
-            if seen {
+            if seen || self.chase_unseen {
                 (pos(a) - poacher).norm()
             } else {
                 self.unseen_distance
@@ -105,6 +121,10 @@ impl ShapingWeights {
         };
         if (pos(UAV) - poacher).norm() < game.sight(UAV) {
             terms.bonus[UAV.0] += self.uav_in_sight;
+        }
+        // The catch wins a step that has both, as in the game's reward.
+        if game.captured.iter().any(|&c| c) && !game.poacher_caught {
+            terms.bonus[POACHER.0] += self.poacher_capture;
         }
         for (i, b) in terms.bonus.iter_mut().enumerate() {
             let p = world.bodies[i].pos;
@@ -180,6 +200,35 @@ mod tests {
         let mut out = [0.0; 3];
         w.shape(&[-1.0, 1.0, 1.0], &before, &after, true, 0.95, &mut out);
         assert_eq!(out, [-1.0 + 0.2, 1.0 + 0.1, 1.0 + 0.05 + 0.01]);
+    }
+
+    #[test]
+    fn the_capture_bonus_is_paid_on_the_capture_only_and_the_hidden_chase_sees_the_poacher() {
+        let w = ShapingWeights {
+            poacher_capture: 3.0,
+            chase_unseen: true,
+            ..ShapingWeights::default()
+        };
+        // The ranger is 1.0 from the poacher and the UAV 0.8: nobody sees it.
+        let mut g = RangerPoacherUav::with_agents_at(
+            Vec2::new(0.5, 0.0),
+            Vec2::new(-0.5, 0.0),
+            Vec2::new(0.5, 0.8),
+        );
+        let t = w.terms(&g);
+        assert_eq!(t.bonus[0], 0.0);
+        assert!((t.potential[1] + 0.5 * 1.0).abs() < 1e-12, "{t:?}");
+        assert!((t.potential[2] + 0.25 * 0.8).abs() < 1e-12, "{t:?}");
+        let hidden = ShapingWeights::default().terms(&g);
+        assert_eq!(hidden.potential[1], -0.5 * 1.5);
+
+        let mut steps = [0; crate::games::ranger_poacher_uav::N_ANIMALS];
+        steps[0] = CAPTURE_STEPS;
+        g.set_progress(steps, false);
+        assert_eq!(w.terms(&g).bonus[0], 3.0);
+        assert_eq!(ShapingWeights::default().terms(&g).bonus[0], 0.0);
+        g.set_progress(steps, true);
+        assert_eq!(w.terms(&g).bonus[0], 0.0, "the catch wins");
     }
 
     #[test]

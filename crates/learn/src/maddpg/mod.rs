@@ -26,6 +26,7 @@ use maddpg_nn::mlp::Mlp;
 use maddpg_nn::optim::Adam;
 use maddpg_nn::replay::{self, Field, ReplayBuffer, TransitionLayout};
 use maddpg_nn::tanh_head::CONTROL_DIM;
+use maddpg_world::symmetry::MirrorObservation;
 
 mod checkpoint;
 mod config;
@@ -87,6 +88,8 @@ pub struct Maddpg {
     replay: ReplayBuffer,
     ws: Option<Box<Workspace>>,
     pool: pool::Pair,
+    /// Set: each sampled transition is replayed under a symmetry of the game drawn for it.
+    mirror: Option<MirrorObservation>,
 }
 
 impl Maddpg {
@@ -174,6 +177,7 @@ impl Maddpg {
             replay,
             ws: None,
             pool: pool::Pair::default(),
+            mirror: None,
         })
     }
 
@@ -405,6 +409,27 @@ impl Maddpg {
             }
         });
         Ok(())
+    }
+
+    /// Replays every sampled transition under one of the game's symmetries, drawn per
+    /// sample from the agent's training stream: the observations (`mirror` moves each
+    /// agent's), the controls, the next observations and a scripted agent's next control
+    /// all move together, and the rewards stay. Since the game is the same under each
+    /// symmetry, one experience teaches all of them. `None` replays as stored (the
+    /// original). Needs the control as the critic's action.
+    pub fn replay_mirrored(&mut self, mirror: Option<MirrorObservation>) -> Result<(), LearnError> {
+        if mirror.is_some() && self.config.critic_action != CriticAction::Control {
+            return Err(LearnError::Config(
+                "mirrored replay moves the critic's action as a planar control; use critic_action control".into(),
+            ));
+        }
+        self.mirror = mirror;
+        Ok(())
+    }
+
+    /// Whether transitions are replayed under the game's symmetries.
+    pub fn replays_mirrored(&self) -> bool {
+        self.mirror.is_some()
     }
 
     /// One update round if due: needs `batch_size * max_episode_len`

@@ -951,3 +951,54 @@ fn checkpoint_keeps_scripted_agents_and_their_stored_controls_layout() {
     assert!(back.is_scripted(1).unwrap());
     assert_eq!(back.replay().layout(), m.replay().layout());
 }
+
+// Mirrored replay keeps the thread count out of the results, changes the updates, and
+// leaves the original's streams alone when off.
+#[test]
+fn mirrored_replay_is_deterministic_and_needs_the_control_action() {
+    let mirror: maddpg_world::symmetry::MirrorObservation =
+        |s, obs| obs.chunks_exact_mut(2).for_each(|v| s.apply_in_place(v));
+    let algorithms = [Algorithm::Maddpg, Algorithm::Ddpg, Algorithm::Scripted];
+    let run = |threads, mirrored: bool| {
+        let mut m = Maddpg::new(
+            &[4, 3, 5],
+            &algorithms,
+            Config {
+                batch_size: 15,
+                actor_head: ActorHead::tanh(),
+                update_threads: threads,
+                ..small_config()
+            },
+            9,
+        )
+        .unwrap();
+        m.replay_mirrored(mirrored.then_some(mirror)).unwrap();
+        assert_eq!(m.replays_mirrored(), mirrored);
+        fill_scripted(&mut m, 60, 3, |s| [0.5, -(s as f32) / 60.0]);
+        for t in 0..4 {
+            m.update(t).unwrap();
+        }
+        let mut state = serde_json::to_value(&m).unwrap();
+        state["config"]
+            .as_object_mut()
+            .unwrap()
+            .remove("update_threads");
+        state
+    };
+    assert!(run(1, true) == run(2, true));
+    assert!(run(2, true) != run(2, false));
+    assert!(run(1, false) == run(2, false));
+
+    let mut movement = Maddpg::new(
+        &[4],
+        &[Algorithm::Maddpg],
+        Config {
+            critic_action: CriticAction::Movement,
+            ..small_config()
+        },
+        0,
+    )
+    .unwrap();
+    let e = movement.replay_mirrored(Some(mirror)).unwrap_err();
+    assert!(e.to_string().contains("critic_action control"), "{e}");
+}

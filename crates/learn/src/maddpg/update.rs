@@ -8,6 +8,7 @@ use maddpg_nn::mlp::{Mlp, MlpWorkspace};
 use maddpg_nn::optim::sum_and_clip_tensors;
 use maddpg_nn::replay::{Field, ReplayBuffer};
 use maddpg_nn::tanh_head::{self};
+use maddpg_world::symmetry::{MirrorObservation, Symmetry};
 
 use super::*;
 
@@ -130,6 +131,8 @@ pub(super) struct Half {
 #[derive(Clone, Debug)]
 pub(super) struct Workspace {
     pub(super) idx: Vec<usize>,
+    /// Per batch column, the symmetry it is replayed under (mirrored replay only).
+    pub(super) symmetry: Vec<u8>,
     pub(super) halves: [Half; 2],
 }
 
@@ -174,6 +177,8 @@ pub(super) struct Round<'a> {
     pub(super) obs_dims: &'a [usize],
     pub(super) replay: &'a ReplayBuffer,
     pub(super) idx: &'a [usize],
+    /// With the game's mirror, each column's symmetry (see `Maddpg::replay_mirrored`).
+    pub(super) mirror: Option<(MirrorObservation, &'a [u8])>,
     pub(super) noise: NoisePlan,
 }
 
@@ -215,6 +220,7 @@ impl Maddpg {
         };
         Workspace {
             idx: vec![0; b],
+            symmetry: vec![0; b],
             halves: halves(b).map(half),
         }
     }
@@ -232,6 +238,7 @@ impl Maddpg {
             replay,
             ws,
             pool,
+            mirror,
         } = self;
         let ws = ws
             .as_deref_mut()
@@ -242,6 +249,12 @@ impl Maddpg {
         let rng = &mut agents[i].train_rng;
         for slot in ws.idx.iter_mut() {
             *slot = rng.random_range(0..replay.len() as u64) as usize;
+        }
+        // Drawn only when asked for, so the original's streams stay as they were.
+        if mirror.is_some() {
+            for s in ws.symmetry.iter_mut() {
+                *s = rng.random_range(0..Symmetry::COUNT as u8);
+            }
         }
         let noise = NoisePlan {
             start: rng.get_word_pos(),
@@ -258,6 +271,7 @@ impl Maddpg {
             obs_dims,
             replay,
             idx: &ws.idx,
+            mirror: mirror.map(|m| (m, &ws.symmetry[..])),
             noise,
         };
         let [h0, h1] = &mut ws.halves;
@@ -411,6 +425,27 @@ pub(super) fn critic_half(r: Round<'_>, agents: &[Agent], h: &mut Half, i: usize
         rew[j] = row[rew_at];
         done[j] = row[done_at];
     });
+    if let Some((mirror, symmetry)) = r.mirror {
+        for (c, &s) in symmetry[off..off + n].iter().enumerate() {
+            let s = Symmetry::from_index(usize::from(s));
+            let (col, col_next) = (
+                &mut x[c * cin..(c + 1) * cin],
+                &mut xn[c * cin..(c + 1) * cin],
+            );
+            for (j, &d) in obs_dims.iter().enumerate() {
+                if let Some(o) = rows.obs(j) {
+                    mirror(s, &mut col[o..o + d]);
+                    mirror(s, &mut col_next[o..o + d]);
+                }
+                if let Some(at) = rows.act(j) {
+                    s.apply_in_place(&mut col[at..at + a]);
+                }
+            }
+            for (_, at) in scripted {
+                s.apply_in_place(&mut col_next[*at..*at + a]);
+            }
+        }
+    }
 
     // Target actions: every target actor's *sample*, as the original's target_act;
     // a scripted agent's came from the replay row above.

@@ -14,6 +14,7 @@ use crate::physics::{Body, Control, PhysicsParams, Vec2, World};
 use crate::policy::{IdlePolicy, Policy, ScriptedPoacher, ScriptedRanger, ScriptedUav};
 use crate::render::{Disc, Scene};
 use crate::shaping::{ShapingTerms, ShapingWeights};
+use crate::symmetry::Symmetry;
 
 /// Number of agents.
 pub const N_AGENTS: usize = 3;
@@ -62,7 +63,39 @@ pub static SPEC: GameSpec = GameSpec {
     },
     build: || Box::new(RangerPoacherUav::new()),
     scripted,
+    mirror_observation,
 };
+
+/// The animal that symmetry `s` moves animal `k` onto: animal `k` sits at 22.5° + 45° k
+/// on the ring, so a mirror in `y` takes it to `7 - k` and a quarter turn to `k + 2`.
+pub fn mirrored_animal(s: Symmetry, k: usize) -> usize {
+    let k = if s.mirrors() { N_ANIMALS - 1 - k } else { k };
+    (k + 2 * usize::from(s.quarter_turns())) % N_ANIMALS
+}
+
+/// The game's [`crate::GameSpec::mirror_observation`]: every position and velocity moves,
+/// the one-hot ids stay, and the animals' slots follow [`mirrored_animal`]. A slice that
+/// is not an observation of this game is left as it is.
+fn mirror_observation(s: Symmetry, obs: &mut [f32]) {
+    if obs.len() != OBS_DIM {
+        return;
+    }
+    s.apply_in_place(&mut obs[0..2]);
+    s.apply_in_place(&mut obs[2..4]);
+    for k in 0..N_AGENTS - 1 {
+        let slot = 4 + 7 * k;
+        s.apply_in_place(&mut obs[slot..slot + 2]);
+        s.apply_in_place(&mut obs[slot + 2..slot + 4]);
+    }
+    let base = 4 + 7 * (N_AGENTS - 1);
+    let mut animals = [[0.0f32; 2]; N_ANIMALS];
+    for (k, rel) in obs[base..].chunks_exact(2).enumerate() {
+        animals[mirrored_animal(s, k)] = s.apply([rel[0], rel[1]]);
+    }
+    for (k, rel) in animals.iter().enumerate() {
+        obs[base + 2 * k..base + 2 * k + 2].copy_from_slice(rel);
+    }
+}
 
 /// The scripted baseline of `agent`.
 fn scripted(agent: AgentId) -> Box<dyn Policy> {
@@ -395,6 +428,70 @@ impl Game for RangerPoacherUav {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn encoded(g: &RangerPoacherUav, agent: AgentId) -> Vec<f32> {
+        let mut out = vec![0.0; OBS_DIM];
+        g.observation(agent).encode(&mut out);
+        out.iter().map(|&v| v as f32).collect()
+    }
+
+    proptest::proptest! {
+        // The symmetry is what makes replaying mirrored experience sound: the world moved
+        // by a symmetry, and driven by the moved controls, is observed as the moved
+        // observations, step after step (catches, captures and sight included).
+        #[test]
+        fn a_mirrored_world_is_observed_as_the_mirrored_observations(
+            start in proptest::collection::vec(-0.9f64..0.9, 6),
+            controls in proptest::collection::vec(-1.0f64..1.0, 6 * 12),
+            which in 0usize..Symmetry::COUNT,
+        ) {
+            let s = Symmetry::from_index(which);
+            let at = |k: usize| Vec2::new(start[2 * k], start[2 * k + 1]);
+            let moved = |v: Vec2| {
+                let [x, y] = s.apply([v.x, v.y]);
+                Vec2::new(x, y)
+            };
+            let mut g = RangerPoacherUav::with_agents_at(at(0), at(1), at(2));
+            let mut m = RangerPoacherUav::with_agents_at(moved(at(0)), moved(at(1)), moved(at(2)));
+            let mut rewards = [[0.0; N_AGENTS]; 2];
+            for step in controls.chunks_exact(6) {
+                for a in 0..N_AGENTS {
+                    let mut want = encoded(&g, AgentId(a));
+                    (SPEC.mirror_observation)(s, &mut want);
+                    let got = encoded(&m, AgentId(a));
+                    for (k, (w, o)) in want.iter().zip(&got).enumerate() {
+                        proptest::prop_assert!((w - o).abs() < 1e-5, "agent {a} value {k}: {w} vs {o}");
+                    }
+                }
+                let u: Vec<Control> = step
+                    .chunks_exact(2)
+                    .map(|c| Control(Vec2::new(c[0], c[1])))
+                    .collect();
+                let mu: Vec<Control> = u.iter().map(|c| Control(moved(c.0))).collect();
+                let r = g.step(&u, &mut rewards[0]);
+                let mr = m.step(&mu, &mut rewards[1]);
+                proptest::prop_assert_eq!(rewards[0], rewards[1]);
+                proptest::prop_assert_eq!(r.event.is_some(), mr.event.is_some());
+                if r.event.is_some() {
+                    break;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn each_symmetry_moves_the_ring_of_animals_onto_itself() {
+        for s in Symmetry::all() {
+            for (k, a) in ANIMALS.iter().enumerate() {
+                let [x, y] = s.apply(*a);
+                let b = ANIMALS[mirrored_animal(s, k)];
+                assert!(
+                    (x - b[0]).abs() < 1e-12 && (y - b[1]).abs() < 1e-12,
+                    "{s:?} {k}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn the_stated_layout_counts_the_animals_and_values_there_are() {

@@ -29,6 +29,8 @@ pub static SPEC: GameSpec = GameSpec {
     },
     build: || Box::new(Simple::new()),
     scripted: |_| Box::new(ScriptedSeeker),
+    // Both halves of the observation are vectors; the reset is uniform on [-1, 1]^2.
+    mirror_observation: |s, obs| obs.chunks_exact_mut(2).for_each(|v| s.apply_in_place(v)),
 };
 
 /// What the agent of `simple` perceives.
