@@ -578,28 +578,30 @@ pub fn is_stage_file(warm_start: &str) -> bool {
     lower.ends_with(".yaml") || lower.ends_with(".yml")
 }
 
-/// A curriculum in one command: when `warm_start` names a trainer parameter file, the run
-/// first trains that file's parameters, with this run's seed, into `dir/warm_start` (or
-/// continues or reuses what is there), and starts from it. Other values pass unchanged.
+/// A curriculum in one command: when `warm_start` names a trainer parameter file (relative
+/// to the working folder), the run first trains that file's parameters, with this run's
+/// seed, into `dir/warm_start` (or continues or reuses what is there), and starts from
+/// it. Other values pass unchanged. `visited` holds the stage files above this one.
 fn first_stage(
     mut settings: TrainParams,
     dir: &Path,
     observer: &mut dyn crate::train::TrainObserver,
-    depth: usize,
+    visited: &[PathBuf],
 ) -> Result<TrainParams, RunError> {
-    // A file that names itself, directly or through others, would never end.
-    const MAX_STAGES: usize = 8;
     if !is_stage_file(&settings.warm_start) {
         return Ok(settings);
     }
     let file = PathBuf::from(&settings.warm_start);
-    if depth >= MAX_STAGES {
-        return Err(RunError::Params {
-            path: file,
-            source: crate::settings::ParamError::Range(format!(
-                "warm_start: more than {MAX_STAGES} stages in a row; a stage file names itself, or one before it"
-            )),
-        });
+    let refused = |path: &Path, message: String| RunError::Params {
+        path: path.to_path_buf(),
+        source: crate::settings::ParamError::Range(message),
+    };
+    let canonical = file.canonicalize().unwrap_or_else(|_| file.clone());
+    if visited.contains(&canonical) {
+        return Err(refused(
+            &file,
+            "warm_start: this stage file is already a stage of this run (a stage file names itself, or one before it); name a finished run or another stage file".into(),
+        ));
     }
     let stage = crate::settings::resolve(
         Some(&file),
@@ -610,11 +612,23 @@ fn first_stage(
         path: file.clone(),
         source,
     })?;
+    stage_fits(&stage, &settings).map_err(|m| refused(&file, m))?;
     let stage_dir = dir.join(FIRST_STAGE_DIR);
-    let done = match read_checkpoint(&stage_dir) {
-        Ok(ck) if ck.params == stage => Some(ck),
-        // Nothing there yet, or another stage's run: train this one afresh.
-        _ => None,
+    let done = if stage_dir.join("checkpoint.json").exists() {
+        let ck = read_checkpoint(&stage_dir)?;
+        if ck.params != stage {
+            return Err(refused(
+                &stage_dir,
+                format!(
+                    "holds a run of other parameters than the stage {} asks for; move or delete {} to train the stage afresh",
+                    file.display(),
+                    stage_dir.display()
+                ),
+            ));
+        }
+        Some(ck)
+    } else {
+        None
     };
     let finished = done
         .as_ref()
@@ -626,10 +640,43 @@ fn first_stage(
             source,
             hint: "",
         })?;
-        execute_stage(&stage, &stage_dir, done, observer, depth + 1)?;
+        let mut visited = visited.to_vec();
+        visited.push(canonical);
+        execute_stage(&stage, &stage_dir, done, observer, &visited)?;
     }
     settings.warm_start = stage_dir.display().to_string();
     Ok(settings)
+}
+
+/// Whether a run of `stage` can start `run`'s learners, checked before the stage trains:
+/// the same game and networks, and every agent `run` trains trained in the stage too.
+fn stage_fits(stage: &TrainParams, run: &TrainParams) -> Result<(), String> {
+    if stage.scenario != run.scenario {
+        return Err(format!(
+            "warm_start: the stage plays {}, this run {}; set scenario in the stage file",
+            stage.scenario, run.scenario
+        ));
+    }
+    if (stage.actor_head, &stage.hidden, stage.critic_action)
+        != (run.actor_head, &run.hidden, run.critic_action)
+    {
+        return Err(format!(
+            "warm_start: the stage's networks (actor_head {:?}, hidden {:?}, critic_action {:?}) are not this run's ({:?}, {:?}, {:?}); make them the same",
+            stage.actor_head,
+            stage.hidden,
+            stage.critic_action,
+            run.actor_head,
+            run.hidden,
+            run.critic_action
+        ));
+    }
+    let (had, wanted) = (stage.algorithms(), run.algorithms());
+    if let Some(i) = (0..wanted.len()).find(|&i| wanted[i].learns() && !had[i].learns()) {
+        return Err(format!(
+            "warm_start: agent {i} learns in this run but plays its script in the stage, so there is nothing to start it from; let it learn in the stage"
+        ));
+    }
+    Ok(())
 }
 
 /// Trains `params` into `dir` (continuing `resume` when given): writes `params.yaml` first,
@@ -641,16 +688,16 @@ pub fn execute(
     resume: Option<Checkpoint>,
     observer: &mut dyn crate::train::TrainObserver,
 ) -> Result<RunSummary, RunError> {
-    execute_stage(params, dir, resume, observer, 0)
+    execute_stage(params, dir, resume, observer, &[])
 }
 
-/// [`execute`] of a curriculum's stage `depth` (0: the run asked for).
+/// [`execute`] of a curriculum's stage; `visited` holds the stage files above it.
 fn execute_stage(
     params: &TrainParams,
     dir: &Path,
     resume: Option<Checkpoint>,
     observer: &mut dyn crate::train::TrainObserver,
-    depth: usize,
+    visited: &[PathBuf],
 ) -> Result<RunSummary, RunError> {
     let start = std::time::Instant::now();
     params.validate().map_err(|source| RunError::Params {
@@ -669,7 +716,9 @@ fn execute_stage(
                 .map_err(learn_err)?
         }
         None => {
-            let settings = first_stage(settings, dir, observer, depth)?;
+            // Written before the stage trains, so a run stopped during it can be resumed.
+            write_params(dir, params)?;
+            let settings = first_stage(settings, dir, observer, visited)?;
             Trainer::new(settings).map_err(learn_err)?
         }
     };

@@ -94,7 +94,7 @@ maddpg_params::params! {
         /// Share of episodes, in [0, 1], in which the adversaries play the game's script while they learn from them as demonstrations (in process only; 0, the original, never)
         #[param(range(0.0, 1.0), read_only)]
         adv_demo_rate: f64 = 0.0,
-        /// Run folder or checkpoint.json whose networks start this run's learning agents (a curriculum's earlier stage, e.g. self-play before --adv-policy scripted); empty, the original, starts fresh
+        /// Run folder or checkpoint.json whose networks start this run's learning agents (a curriculum's earlier stage, e.g. self-play before --adv-policy scripted), or a trainer parameter file (.yaml, relative to the working folder; maddpg train only) whose stage the run trains first into RUN/warm_start; empty, the original, starts fresh
         #[param(read_only)]
         warm_start: String = String::new(),
         /// original or shaped: the reward the learner is trained on
@@ -299,6 +299,11 @@ impl TrainParams {
                     "{name} {rate} needs critic_action control: a script's control has no 5-way movement sample to store"
                 ));
             }
+        }
+        if self.symmetric_replay && self.critic_action != CriticAction::Control {
+            return bad(
+                "symmetric_replay moves the critic's action as a planar control; set critic_action control or symmetric_replay false".into(),
+            );
         }
         if self.scripted_plays != BuiltinPolicy::Scripted
             && self.good_policy.learns()
@@ -707,6 +712,17 @@ mod tests {
             (4.0, 2.0, true)
         );
         assert_eq!(w.ranger_distance, ShapingWeights::default().ranger_distance);
+
+        let movement = TrainParams {
+            symmetric_replay: true,
+            critic_action: CriticAction::Movement,
+            ..base
+        };
+        let e = movement.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("symmetric_replay") && e.contains("critic_action control"),
+            "{e}"
+        );
     }
 
     #[test]

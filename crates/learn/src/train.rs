@@ -263,9 +263,11 @@ struct ScriptedAgent {
 impl ScriptedAgent {
     /// Agent `i` of the run's game, playing `script`.
     fn new(settings: &TrainParams, i: usize, script: BuiltinPolicy) -> Self {
+        // Random players get a seed each, apart from the seed's own stream 0.
+        let seed = settings.seed.wrapping_add(1 + i as u64);
         Self {
             agent: AgentId(i),
-            script: script.build(settings.scenario, AgentId(i), settings.seed),
+            script: script.build(settings.scenario, AgentId(i), seed),
             next: None,
         }
     }

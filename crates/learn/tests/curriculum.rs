@@ -92,7 +92,11 @@ fn a_stage_file_that_names_itself_is_refused() {
         .map(|_| ())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("stages in a row"), "{e}");
+    assert!(e.contains("already a stage of this run"), "{e}");
+    assert!(
+        !dir.join("warm_start").join("warm_start").exists(),
+        "refused before nesting"
+    );
 }
 
 #[test]
@@ -107,4 +111,49 @@ fn a_missing_stage_file_is_named() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("nowhere.yaml"), "{e}");
+}
+
+#[test]
+fn a_stage_that_cannot_start_the_run_is_refused_before_it_trains_and_another_is_not_overwritten() {
+    let dir = scratch("unfit");
+    // The stage plays the poacher's script, but the run trains the poacher.
+    let stage_file = dir.join("scripted.yaml");
+    let scripted = TrainParams {
+        adv_policy: Algorithm::Scripted,
+        ..tiny()
+    };
+    std::fs::write(&stage_file, params_yaml(&scripted).unwrap()).unwrap();
+    let run = TrainParams {
+        warm_start: stage_file.display().to_string(),
+        ..tiny()
+    };
+    let e = execute(&run, &dir, None, &mut ())
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("agent 0") && e.contains("scripted.yaml"), "{e}");
+    assert!(!dir.join(FIRST_STAGE_DIR).exists(), "nothing trained");
+
+    // A stage folder that holds another stage's run is named, not trained over.
+    let other_file = dir.join("other.yaml");
+    std::fs::write(&other_file, params_yaml(&tiny()).unwrap()).unwrap();
+    let first = TrainParams {
+        warm_start: other_file.display().to_string(),
+        adv_policy: Algorithm::Scripted,
+        ..tiny()
+    };
+    execute(&first, &dir, None, &mut ()).unwrap();
+    let longer = TrainParams {
+        episodes: 9,
+        ..tiny()
+    };
+    std::fs::write(&other_file, params_yaml(&longer).unwrap()).unwrap();
+    let e = execute(&first, &dir, None, &mut ())
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("other parameters") && e.contains("move or delete"),
+        "{e}"
+    );
 }

@@ -75,8 +75,9 @@ pub fn mirrored_animal(s: Symmetry, k: usize) -> usize {
 
 /// The game's [`crate::GameSpec::mirror_observation`]: every position and velocity moves,
 /// the one-hot ids stay, and the animals' slots follow [`mirrored_animal`]. A slice that
-/// is not an observation of this game is left as it is.
+/// is not an observation of this game is left as it is (and stops debug builds).
 fn mirror_observation(s: Symmetry, obs: &mut [f32]) {
+    debug_assert_eq!(obs.len(), OBS_DIM, "a ranger_poacher_uav observation");
     if obs.len() != OBS_DIM {
         return;
     }
