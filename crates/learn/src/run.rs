@@ -712,8 +712,11 @@ fn execute_stage(
     let mut trainer = match resume {
         Some(ck) => {
             check_compatible(&ck, params, &dir.join("checkpoint.json"))?;
-            Trainer::resume(settings, ck.learner, ck.log, ck.shaped_log, ck.train_step)
-                .map_err(learn_err)?
+            let trainer =
+                Trainer::resume(settings, ck.learner, ck.log, ck.shaped_log, ck.train_step)
+                    .map_err(learn_err)?;
+            write_params(dir, params)?;
+            trainer
         }
         None => {
             // Written before the stage trains, so a run stopped during it can be resumed.
@@ -722,7 +725,6 @@ fn execute_stage(
             Trainer::new(settings).map_err(learn_err)?
         }
     };
-    write_params(dir, params)?;
     let mut blocks = trainer.log().blocks().len();
     while trainer.episodes_done() < params.episodes {
         trainer.step(observer).map_err(learn_err)?;

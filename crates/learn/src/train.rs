@@ -99,7 +99,7 @@ impl Learning {
     /// The replay buffer starts empty and warms up again.
     pub fn resume(
         settings: TrainParams,
-        learner: Maddpg,
+        mut learner: Maddpg,
         log: RewardLog,
         shaped_log: Option<RewardLog>,
         train_step: u64,
@@ -128,7 +128,6 @@ impl Learning {
             RewardChoice::Shaped => Some(shaped_log.unwrap_or_else(|| log.clone())),
             RewardChoice::Original => None,
         };
-        let mut learner = learner;
         learner.replay_mirrored(settings.mirror())?;
         Ok(Self::assemble(
             settings, learner, log, shaped_log, train_step,

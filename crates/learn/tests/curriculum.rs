@@ -1,7 +1,7 @@
 //! A curriculum in one run: `warm_start` naming a trainer parameter file trains that stage
 //! first, inside the run's folder, with the run's seed, and starts from it.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use maddpg_learn::maddpg::{Algorithm, NetKind};
 use maddpg_learn::run::{FIRST_STAGE_DIR, execute, params_yaml, read_checkpoint};
@@ -13,6 +13,14 @@ fn scratch(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// Why `execute` refuses `run` in `dir`.
+fn refusal(run: &TrainParams, dir: &Path) -> String {
+    execute(run, dir, None, &mut ())
+        .map(|_| ())
+        .unwrap_err()
+        .to_string()
 }
 
 fn tiny() -> TrainParams {
@@ -88,10 +96,7 @@ fn a_stage_file_that_names_itself_is_refused() {
         ..tiny()
     };
     std::fs::write(&file, params_yaml(&looping).unwrap()).unwrap();
-    let e = execute(&looping, &dir, None, &mut ())
-        .map(|_| ())
-        .unwrap_err()
-        .to_string();
+    let e = refusal(&looping, &dir);
     assert!(e.contains("already a stage of this run"), "{e}");
     assert!(
         !dir.join("warm_start").join("warm_start").exists(),
@@ -106,10 +111,7 @@ fn a_missing_stage_file_is_named() {
         warm_start: dir.join("nowhere.yaml").display().to_string(),
         ..tiny()
     };
-    let e = execute(&run, &dir, None, &mut ())
-        .map(|_| ())
-        .unwrap_err()
-        .to_string();
+    let e = refusal(&run, &dir);
     assert!(e.contains("nowhere.yaml"), "{e}");
 }
 
@@ -127,10 +129,7 @@ fn a_stage_that_cannot_start_the_run_is_refused_before_it_trains_and_another_is_
         warm_start: stage_file.display().to_string(),
         ..tiny()
     };
-    let e = execute(&run, &dir, None, &mut ())
-        .map(|_| ())
-        .unwrap_err()
-        .to_string();
+    let e = refusal(&run, &dir);
     assert!(e.contains("agent 0") && e.contains("scripted.yaml"), "{e}");
     assert!(!dir.join(FIRST_STAGE_DIR).exists(), "nothing trained");
 
@@ -148,10 +147,7 @@ fn a_stage_that_cannot_start_the_run_is_refused_before_it_trains_and_another_is_
         ..tiny()
     };
     std::fs::write(&other_file, params_yaml(&longer).unwrap()).unwrap();
-    let e = execute(&first, &dir, None, &mut ())
-        .map(|_| ())
-        .unwrap_err()
-        .to_string();
+    let e = refusal(&first, &dir);
     assert!(
         e.contains("other parameters") && e.contains("move or delete"),
         "{e}"
