@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 use maddpg_nodes::NodeKind;
 use maddpg_nodes::executable::stop_on_signal;
 use maddpg_nodes::launch::{
-    ChildPlan, LaunchSpec, check, plan, preset_file, ros_override, supervise,
+    ChildPlan, LaunchSpec, check, plan, preset_file, ros_override, run_composed, supervise,
 };
 
 /// Which node.
@@ -85,6 +85,10 @@ pub struct LaunchArgs {
     /// from this keystore; the keystore and any enclave it lacks are made first.
     #[arg(long)]
     keystore: Option<PathBuf>,
+    /// Run every node in this one process, as a ROS 2 component container: the same nodes
+    /// and topics, with samples between them handed over in process (faster lock-step).
+    #[arg(long, conflicts_with = "keystore")]
+    composed: bool,
 }
 
 pub fn launch(args: &LaunchArgs) -> Result<()> {
@@ -96,26 +100,31 @@ pub fn launch(args: &LaunchArgs) -> Result<()> {
         secure_enclaves(keystore, &children)?;
     }
     let stop = stop_on_signal().map_err(|e| anyhow::anyhow!("cannot catch Ctrl-C: {e}"))?;
+    let nodes = match args.composed {
+        true => format!("{} nodes in one process", children.len()),
+        false => format!("{} processes", children.len()),
+    };
     match &train {
         Some(p) => eprintln!(
-            "launch: training {} for {} episodes through the graph: {} processes ({} stream(s) of {} world(s)); Ctrl-C stops all",
+            "launch: training {} for {} episodes through the graph: {nodes} ({} stream(s) of {} world(s)); Ctrl-C stops all",
             p.scenario,
             p.episodes,
-            children.len(),
             spec.streams,
             maddpg_nodes::launch::worlds_per_simulator(&spec, true)?
         ),
         None => eprintln!(
-            "launch: deployment of {}: {} processes; Ctrl-C stops all",
+            "launch: deployment of {}: {nodes}; Ctrl-C stops all",
             spec.weights
                 .as_ref()
                 .map(|w| w.display().to_string())
                 .unwrap_or_default(),
-            children.len()
         ),
     }
     let start = std::time::Instant::now();
-    supervise(&std::env::current_exe()?, children, stop)?;
+    match args.composed {
+        true => run_composed(children, stop)?,
+        false => supervise(&std::env::current_exe()?, children, stop)?,
+    }
     eprintln!("launch: done in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
 }

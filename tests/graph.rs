@@ -377,6 +377,92 @@ fn a_deployment_plays_episodes_with_weights_from_a_finished_run() {
 }
 
 #[test]
+fn a_composed_lockstep_deployment_plays_the_episodes_separate_processes_play() {
+    let _g = lock();
+    let dir = scratch("graph-composed");
+    let run = trained(&dir);
+    let params = dir.join("lockstep.yaml");
+    std::fs::write(
+        &params,
+        "/**/simulator:\n  ros__parameters:\n    scenario: ranger_poacher_uav\n    mode: lockstep\n    command_timeout: 5.0\n    max_episode_len: 25\n    episodes: 12\n/**/policy:\n  ros__parameters:\n    scenario: ranger_poacher_uav\n    explore: false\n",
+    )
+    .unwrap();
+    let args = [
+        "deploy",
+        "--params-file",
+        path(&params),
+        "--weights",
+        path(&run),
+    ];
+    // Deterministic actions in lock-step: the same episodes whichever way samples travel.
+    let episodes = |log: &str| -> Vec<String> {
+        log.lines()
+            .filter(|l| l.starts_with("[/simulator] episode "))
+            .map(|l| l.to_string())
+            .collect()
+    };
+    let apart = launch(73, &args);
+    let composed = launch(73, &[&args[..], &["--composed"]].concat());
+    assert!(composed.contains("4 nodes in one process"), "{composed}");
+    assert_eq!(episodes(&apart).len(), 12, "{apart}");
+    assert_eq!(
+        episodes(&composed),
+        episodes(&apart),
+        "{composed}\n---\n{apart}"
+    );
+    assert_eq!(simulator_steps(&composed), simulator_steps(&apart));
+    assert!(composed.contains("0 commands missed"), "{composed}");
+}
+
+#[test]
+fn a_composed_training_launch_writes_its_run_and_a_failing_node_fails_it() {
+    let _g = lock();
+    let dir = scratch("graph-composed-train");
+    let run = dir.join("run");
+    let log = launch_small(
+        74,
+        &[
+            "--composed",
+            "--worlds",
+            "1",
+            "--episodes",
+            "30",
+            "--out",
+            path(&run),
+        ],
+    );
+    assert!(log.contains("5 nodes in one process"), "{log}");
+    assert!(log.contains("finished after 30 episodes"), "{log}");
+    assert_eq!(curve_blocks(&run), 3, "{log}");
+    for (node, v) in final_versions(&log) {
+        assert!(
+            v.is_some_and(|v| v >= 5),
+            "{node} saw weights {v:?}:\n{log}"
+        );
+    }
+    let o = maddpg_in(
+        74,
+        &[
+            "launch",
+            "simple",
+            "--composed",
+            "--episodes",
+            "20",
+            "--out",
+            "/proc/maddpg-graph/run",
+        ],
+    );
+    let failed = text(&o);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "a failure while running:\n{failed}"
+    );
+    assert!(failed.contains("/trainer failed: "), "{failed}");
+    assert!(failed.contains("/proc/maddpg-graph/run"), "{failed}");
+}
+
+#[test]
 fn a_policy_node_killed_mid_run_rejoins_and_gets_the_latest_weights() {
     let _g = lock();
     let domain = 64;

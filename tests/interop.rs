@@ -217,9 +217,15 @@ const STARTUP: Duration = Duration::from_secs(120);
 /// A 40-episode training launch of the graph in `params` on `domain`, writing `dir/run`,
 /// once it is up: the simulator has matched every policy node and the trainer.
 fn start_short_training(domain: u16, params: &Path, dir: &Path) -> Watched {
+    start_short_training_with(domain, params, dir, &[])
+}
+
+/// [`start_short_training`] with more `launch` options.
+fn start_short_training_with(domain: u16, params: &Path, dir: &Path, more: &[&str]) -> Watched {
     let mut launch = Watched::spawn(
         maddpg_cmd(domain)
             .args(["launch", "--params-file", path(params), "--episodes", "40"])
+            .args(more)
             .args(["--out", path(&dir.join("run"))])
             .args(["--set", "max_episode_len:=10", "--set", "batch_size:=16"])
             .args(["--set", "update_every:=10", "--set", "save_rate:=10"]),
@@ -290,15 +296,12 @@ fn spawn(cmd: &mut Command) -> Watched {
     Watched::spawn(cmd)
 }
 
-#[test]
-#[cfg_attr(
-    no_jazzy,
-    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
-)]
-fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
+/// rclpy's `watch` check on a 40-episode training launch with `more` options, on
+/// `domain`: the launch's log.
+fn watch_training(domain: u16, name: &str, more: &[&str]) -> String {
     let venv = venv();
     let _g = lock();
-    let dir = scratch("interop-watch");
+    let dir = scratch(name);
     // rclpy is up first, as a user's monitor is, and the graph starts paused: rclpy
     // sets `paused` false once it sees every node, so it sees the run from its first step
     // however slowly the machine starts the nodes.
@@ -312,15 +315,38 @@ fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
     ];
     let rclpy = Rclpy::start(
         &venv,
-        71,
+        domain,
         "watch",
         json!({"nodes": nodes, "episodes": 40, "timeout": 120}),
         &dir,
     );
-    let launch = start_short_training(71, &params, &dir);
+    let launch = start_short_training_with(domain, &params, &dir, more);
     let (status, log) = launch.wait();
     assert!(status.success(), "{log}");
     rclpy.assert_all(Duration::from_secs(30), &log);
+    log
+}
+
+#[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
+fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
+    watch_training(71, "interop-watch", &[]);
+}
+
+#[test]
+#[cfg_attr(
+    no_jazzy,
+    ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
+)]
+fn rclpy_watches_a_composed_training_run_as_it_watches_separate_processes() {
+    // The nodes of a composed launch hand their samples over in process, and write to DDS
+    // only while a reader elsewhere is matched: rclpy is that reader, and must see every
+    // topic as it sees the separate processes'.
+    let log = watch_training(86, "interop-watch-composed", &["--composed"]);
+    assert!(log.contains("5 nodes in one process"), "{log}");
 }
 
 #[test]

@@ -10,11 +10,12 @@ use maddpg_msgs::RosMessage;
 use ros2_client::builtin_interfaces::Time;
 use ros2_client::log::LogLevel;
 use ros2_client::{
-    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
-    Subscription,
+    Context, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
+    QosProfile, ReadResult,
     qos::{Durability, History, WhenFull},
 };
 
+use crate::intra::{Inbox, Outbox};
 use crate::param_services::{ParamEvents, ParamServices};
 use crate::ros_args::LogOutput;
 use crate::{NodeStartup, ParamTable, ParameterValue, StartupError};
@@ -589,9 +590,18 @@ impl RosNode {
         qos: QosProfile,
     ) -> Result<Subscription<M>, NodeError> {
         let topic = self.topic::<M>(name, &qos)?;
-        self.node()
+        let depth = match qos.history {
+            History::KeepLast { depth } => depth.max(1),
+            History::KeepAll => 1000,
+        };
+        let dds = self
+            .node()
             .create_subscription(&topic, Some(qos))
-            .map_err(|e| NodeError::dds(&format!("subscribing to {}", self.resolve(name)), e))
+            .map_err(|e| NodeError::dds(&format!("subscribing to {}", self.resolve(name)), e))?;
+        Ok(Subscription {
+            dds,
+            inbox: Inbox::subscribe(&self.resolve(name), depth),
+        })
     }
 
     /// A [`Writer`] of `M` on `name`: a publisher that is made again when a subscriber
@@ -601,8 +611,10 @@ impl RosNode {
         name: &str,
         qos: QosProfile,
     ) -> Result<Writer<M>, NodeError> {
+        let publisher = self.publisher(name, qos.clone())?;
         Ok(Writer {
-            publisher: self.publisher(name, qos.clone())?,
+            local: Outbox::open(&self.resolve(name), publisher.gid()),
+            publisher,
             name: name.to_string(),
             qos,
             remade: 0,
@@ -616,6 +628,14 @@ impl RosNode {
     /// second full window drops `message`. Other DDS errors are errors.
     pub fn write<M: RosMessage>(&self, w: &mut Writer<M>, message: M) -> Result<(), NodeError> {
         let topic = |w: &Writer<M>| self.resolve(&w.name);
+        if let Some(local) = w.local.as_mut() {
+            let handed = local.deliver(&message);
+            // Each same-process subscription's DDS reader is matched too: more matches than
+            // that is a reader elsewhere (`ros2 topic echo`, another process's node).
+            if handed > 0 && w.publisher.get_subscription_count(&self.node()) <= handed {
+                return Ok(());
+            }
+        }
         match w.publisher.publish(message) {
             Ok(()) => Ok(()),
             Err(ros2_client::WriteError::WouldBlock { data }) => {
@@ -625,6 +645,9 @@ impl RosNode {
                 );
                 self.warn_refusal(&mut w.remade, &what);
                 w.publisher = self.publisher(&w.name, w.qos.clone())?;
+                if let Some(local) = w.local.as_mut() {
+                    local.set_gid(w.publisher.gid());
+                }
                 match w.publisher.publish(data) {
                     Ok(()) | Err(ros2_client::WriteError::WouldBlock { .. }) => Ok(()),
                     Err(e) => Err(NodeError::dds(
@@ -690,6 +713,8 @@ impl RosNode {
 /// trainer must all get.
 pub struct Writer<M: RosMessage> {
     publisher: Publisher<M>,
+    /// The same-process subscriptions it hands samples to (a composed launch).
+    local: Option<Outbox<M>>,
     name: String,
     qos: QosProfile,
     /// How many times it was made again.
@@ -700,6 +725,37 @@ impl<M: RosMessage> Writer<M> {
     /// Subscribers matched now, as [`Publisher::get_subscription_count`].
     pub fn get_subscription_count(&self, node: &RosNode) -> usize {
         self.publisher.get_subscription_count(&node.node())
+    }
+}
+
+/// A subscription: ros2-client's DDS reader and, in a composed process
+/// ([`crate::intra`]), the inbox that same-process writers hand their samples to.
+pub struct Subscription<M: RosMessage> {
+    dds: ros2_client::Subscription<M>,
+    inbox: Option<Arc<Inbox<M>>>,
+}
+
+impl<M: RosMessage> Subscription<M> {
+    /// The next sample waiting, from this process or over DDS, with where it came from.
+    pub fn take(&self) -> ReadResult<Option<(M, MessageInfo)>> {
+        let Some(inbox) = &self.inbox else {
+            return self.dds.take();
+        };
+        if let Some(sample) = inbox.pop() {
+            return Ok(Some(sample));
+        }
+        loop {
+            match self.dds.take()? {
+                // Handed over in process already; its DDS copy went to a reader elsewhere.
+                Some((_, info)) if crate::intra::is_local_writer(&info.publisher_gid()) => {}
+                other => return Ok(other),
+            }
+        }
+    }
+
+    /// Publishers matched now, as [`ros2_client::Subscription::get_publisher_count`].
+    pub fn get_publisher_count(&self, node: &Node) -> usize {
+        self.dds.get_publisher_count(node)
     }
 }
 
@@ -724,14 +780,20 @@ pub fn log_line(line: &str) {
 pub struct Waiter {
     poll: mio::Poll,
     events: mio::Events,
+    /// Woken by same-process writers ([`crate::intra`]); mio allows one per poll.
+    waker: Arc<mio::Waker>,
 }
 
 impl Waiter {
     /// A waiter with nothing registered.
     pub fn new() -> Result<Self, NodeError> {
+        let poll = mio::Poll::new().map_err(|e| NodeError::Run(format!("mio poll: {e}")))?;
+        let waker = mio::Waker::new(poll.registry(), mio::Token(usize::MAX))
+            .map_err(|e| NodeError::Run(format!("mio waker: {e}")))?;
         Ok(Self {
-            poll: mio::Poll::new().map_err(|e| NodeError::Run(format!("mio poll: {e}")))?,
+            poll,
             events: mio::Events::with_capacity(64),
+            waker: Arc::new(waker),
         })
     }
 
@@ -741,9 +803,12 @@ impl Waiter {
         sub: &mut Subscription<M>,
         token: usize,
     ) -> Result<(), NodeError> {
+        if let Some(inbox) = &sub.inbox {
+            inbox.wake_with(Arc::clone(&self.waker));
+        }
         self.poll
             .registry()
-            .register(sub, mio::Token(token), mio::Interest::READABLE)
+            .register(&mut sub.dds, mio::Token(token), mio::Interest::READABLE)
             .map_err(|e| NodeError::Run(format!("registering a subscription: {e}")))
     }
 

@@ -455,6 +455,88 @@ pub fn supervise(exe: &Path, plan: Vec<ChildPlan>, stop: &AtomicBool) -> Result<
     result
 }
 
+/// Runs every node of `plan` on a thread of this process, as a ROS 2 component container
+/// does (`maddpg launch --composed`): each node keeps its own participant, name, topics and
+/// parameters, and samples between them are handed over in process ([`crate::intra`])
+/// instead of crossing loopback UDP. Waits as [`supervise`] does: until the main nodes are
+/// done (or one fails, or `stop` is set), then stops the others.
+pub fn run_composed(plan: Vec<ChildPlan>, stop: &AtomicBool) -> Result<(), LaunchError> {
+    let mut nodes = Vec::with_capacity(plan.len());
+    for p in plan {
+        if !p.env.is_empty() {
+            return Err(LaunchError::Setup(format!(
+                "{}: a composed launch runs every node in one process, which has one DDS Security identity, and a secured launch gives each node its own enclave: leave out --composed or --keystore",
+                p.label
+            )));
+        }
+        let kind = p
+            .args
+            .get(1)
+            .and_then(|k| NodeKind::from_name(k))
+            .ok_or_else(|| LaunchError::Setup(format!("{}: not a node: {:?}", p.label, p.args)))?;
+        let args: Vec<OsString> = p.args[2..].iter().map(OsString::from).collect();
+        nodes.push((p, kind, args, AtomicBool::new(false)));
+    }
+    crate::intra::enable();
+    std::thread::scope(|scope| {
+        let mut running = Vec::with_capacity(nodes.len());
+        for (p, kind, args, own_stop) in &nodes {
+            let thread = std::thread::Builder::new()
+                .name(p.label.clone())
+                .spawn_scoped(scope, move || kind.run(args.clone(), own_stop));
+            match thread {
+                Ok(t) => running.push(Some(t)),
+                Err(e) => {
+                    nodes
+                        .iter()
+                        .for_each(|n| n.3.store(true, Ordering::Relaxed));
+                    return Err(LaunchError::Child(format!("cannot start {}: {e}", p.label)));
+                }
+            }
+        }
+        let result = loop {
+            if stop.load(Ordering::Relaxed) {
+                break Err(LaunchError::Child("stopped by Ctrl-C".into()));
+            }
+            let mut failed = None;
+            for (slot, (p, ..)) in running.iter_mut().zip(&nodes) {
+                if !slot.as_ref().is_some_and(|t| t.is_finished()) {
+                    continue;
+                }
+                let outcome = slot.take().map(|t| t.join());
+                let why = match outcome {
+                    Some(Ok(Err(e))) => {
+                        let chain = crate::executable::error_chain(&e);
+                        eprintln!("{}: error: {chain}", p.label);
+                        Some(format!("{} failed: {chain}", p.label))
+                    }
+                    Some(Err(_)) => Some(format!("{} panicked", p.label)),
+                    _ => None,
+                };
+                failed = failed.or(why);
+            }
+            if let Some(f) = failed {
+                break Err(LaunchError::Child(f));
+            }
+            let mains_done = running
+                .iter()
+                .zip(&nodes)
+                .all(|(slot, (p, ..))| !p.main || slot.is_none());
+            if mains_done {
+                break Ok(());
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        nodes
+            .iter()
+            .for_each(|n| n.3.store(true, Ordering::Relaxed));
+        for t in running.into_iter().flatten() {
+            let _ = t.join();
+        }
+        result
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -615,6 +697,22 @@ mod tests {
             let e = ros_override(bad).unwrap_err().to_string();
             assert!(e.contains("expected NAME:=VALUE"), "{bad}: {e}");
         }
+    }
+
+    #[test]
+    fn a_composed_launch_refuses_a_secured_plan_before_any_node_starts() {
+        let (mut nodes, _) = plan(&spec_of("ranger_poacher_uav")).unwrap();
+        nodes[1]
+            .env
+            .push(("ROS_SECURITY_ENABLE".into(), "true".into()));
+        let stop = AtomicBool::new(false);
+        let e = run_composed(nodes, &stop).unwrap_err().to_string();
+        assert!(
+            e.contains("one DDS Security identity") && e.contains("--composed or --keystore"),
+            "{e}"
+        );
+        // Refused before intra-process delivery is turned on for this process.
+        assert!(!crate::intra::enabled());
     }
 
     #[test]

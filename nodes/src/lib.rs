@@ -15,6 +15,7 @@ pub mod env;
 pub mod executable;
 pub mod frames;
 pub mod intake;
+pub mod intra;
 pub mod launch;
 pub mod names;
 pub mod param_services;

@@ -15,9 +15,8 @@ use maddpg_params::Params;
 use maddpg_world::{Control, GameName, Vec2};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use ros2_client::Subscription;
 
-use crate::dds::{NodeError, RosNode, Waiter, Writer, qos};
+use crate::dds::{NodeError, RosNode, Subscription, Waiter, Writer, qos};
 use crate::diagnostics::{Diagnostics, Health, Since};
 use crate::standard_inputs::StandardInputs;
 use crate::{NodeStartup, ParamTable};

@@ -22,9 +22,9 @@ use maddpg_msgs::{
 };
 use maddpg_params::Params;
 use maddpg_world::{AgentId, Control, Env, GameName, Vec2};
-use ros2_client::{Publisher, Subscription};
+use ros2_client::Publisher;
 
-use crate::dds::{NodeError, RosNode, Waiter, Writer, publish, qos};
+use crate::dds::{NodeError, RosNode, Subscription, Waiter, Writer, publish, qos};
 use crate::diagnostics::{Diagnostics, Health, Since};
 use crate::frames::{Frames, Heading};
 use crate::record::{RecordError, RecordQos, RecordedTopic, Recorder};

@@ -9,9 +9,8 @@ use maddpg_msgs::geometry_msgs::PoseArray;
 use maddpg_msgs::nav_msgs::Odometry;
 use maddpg_msgs::std_msgs::Header;
 use maddpg_world::{AgentId, GameName, Observation, Vec2};
-use ros2_client::Subscription;
 
-use crate::dds::{NodeError, RosNode, Waiter, qos};
+use crate::dds::{NodeError, RosNode, Subscription, Waiter, qos};
 
 /// An odometry message's position and its velocity in the world frame: the twist is in
 /// the child frame (`base_link`), turned by the pose's heading.

@@ -16,10 +16,10 @@ use maddpg_msgs::{NodeState, PolicyWeights, TrainingStatus, Transition, Transiti
 use maddpg_params::Params;
 use maddpg_world::GameName;
 use maddpg_world::shaping::ShapingWeights;
-use ros2_client::{Publisher, Subscription};
+use ros2_client::Publisher;
 use serde_json::Value;
 
-use crate::dds::{NodeError, RosNode, Waiter, publish, qos};
+use crate::dds::{NodeError, RosNode, Subscription, Waiter, publish, qos};
 use crate::diagnostics::{Diagnostics, Health, Since};
 use crate::intake::{Admitted, StreamGate};
 use crate::{NodeStartup, ParamTable};

@@ -1,0 +1,236 @@
+//! Intra-process delivery between the nodes of one process (`maddpg launch --composed`),
+//! as rclcpp's intra-process communication does in a component container: a
+//! [`Writer`](crate::dds::Writer)'s sample is handed straight to the same-process
+//! subscriptions of its topic and type, and goes out over DDS only while a reader outside
+//! the process is matched. Every subscription keeps its DDS reader, so the graph shows it
+//! and publishers in other processes reach it; that reader drops the DDS copy of a sample
+//! that a writer of this process has already handed over.
+//!
+//! Off unless [`enable`] was called: a node alone in its process, or several started by a
+//! test, talk over DDS only, as before.
+
+use std::any::{Any, TypeId};
+use std::collections::{HashMap, HashSet, VecDeque};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, LazyLock, Mutex, MutexGuard, Weak};
+
+use ros2_client::{Gid, MessageInfo};
+
+static ENABLED: AtomicBool = AtomicBool::new(false);
+
+/// A topic's full name and the message type its samples are.
+type TopicKey = (String, TypeId);
+
+/// The process's subscriptions by topic and message type, and its writers' identities.
+struct Bus {
+    /// Each an `Inbox<M>` of the key's type, erased.
+    inboxes: Mutex<HashMap<TopicKey, Vec<Weak<dyn Any + Send + Sync>>>>,
+    /// Bumped when a subscription is added, so that a writer looks its readers up again.
+    generation: AtomicU64,
+    writers: Mutex<HashSet<Gid>>,
+}
+
+static BUS: LazyLock<Bus> = LazyLock::new(|| Bus {
+    inboxes: Mutex::new(HashMap::new()),
+    generation: AtomicU64::new(0),
+    writers: Mutex::new(HashSet::new()),
+});
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // Every critical section here is a push, a pop or an insert: never half done.
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Turns intra-process delivery on for this process, for every writer and subscription
+/// made from now on. Called once, before the composed nodes open.
+pub fn enable() {
+    ENABLED.store(true, Ordering::Release);
+}
+
+/// Whether [`enable`] was called.
+pub fn enabled() -> bool {
+    ENABLED.load(Ordering::Acquire)
+}
+
+/// Whether `gid` is a writer of this process that hands its samples over in process.
+pub fn is_local_writer(gid: &Gid) -> bool {
+    lock(&BUS.writers).contains(gid)
+}
+
+/// The samples same-process writers handed to one subscription, oldest first, kept to the
+/// subscription's history depth (a full inbox drops its oldest, as KeepLast does).
+pub struct Inbox<M> {
+    queue: Mutex<VecDeque<(M, MessageInfo)>>,
+    depth: usize,
+    /// Wakes the [`Waiter`](crate::dds::Waiter) the subscription is registered with.
+    waker: Mutex<Option<Arc<mio::Waker>>>,
+}
+
+impl<M: Send + 'static> Inbox<M> {
+    /// The inbox of a new subscription to `topic` keeping `depth` samples, registered with
+    /// the process's writers; `None` when intra-process delivery is off.
+    pub fn subscribe(topic: &str, depth: usize) -> Option<Arc<Self>> {
+        enabled().then(|| Self::register(topic, depth))
+    }
+
+    fn register(topic: &str, depth: usize) -> Arc<Self> {
+        let inbox = Arc::new(Self {
+            queue: Mutex::new(VecDeque::with_capacity(depth.max(1))),
+            depth: depth.max(1),
+            waker: Mutex::new(None),
+        });
+        let erased: Arc<dyn Any + Send + Sync> = inbox.clone();
+        lock(&BUS.inboxes)
+            .entry((topic.to_string(), TypeId::of::<M>()))
+            .or_default()
+            .push(Arc::downgrade(&erased));
+        BUS.generation.fetch_add(1, Ordering::AcqRel);
+        inbox
+    }
+
+    /// Wakes `waker` whenever a sample arrives from now on.
+    pub fn wake_with(&self, waker: Arc<mio::Waker>) {
+        *lock(&self.waker) = Some(waker);
+    }
+
+    /// The oldest sample waiting, if any.
+    pub fn pop(&self) -> Option<(M, MessageInfo)> {
+        lock(&self.queue).pop_front()
+    }
+
+    fn push(&self, sample: (M, MessageInfo)) {
+        {
+            let mut q = lock(&self.queue);
+            if q.len() == self.depth {
+                q.pop_front();
+            }
+            q.push_back(sample);
+        }
+        if let Some(w) = lock(&self.waker).as_ref() {
+            // A wake-up that cannot be sent leaves the sample for the waiter's next look
+            // (it waits at most 100 ms).
+            let _ = w.wake();
+        }
+    }
+}
+
+/// A writer's side: the inboxes of its topic and type, looked up again when subscriptions
+/// are added.
+pub struct Outbox<M> {
+    topic: String,
+    gid: Gid,
+    generation: u64,
+    inboxes: Vec<Weak<Inbox<M>>>,
+    sequence: i64,
+}
+
+impl<M: Clone + Send + Sync + 'static> Outbox<M> {
+    /// The outbox of a writer on `topic` whose DDS identity is `gid`; `None` when
+    /// intra-process delivery is off.
+    pub fn open(topic: &str, gid: Gid) -> Option<Self> {
+        enabled().then(|| Self::register(topic, gid))
+    }
+
+    fn register(topic: &str, gid: Gid) -> Self {
+        lock(&BUS.writers).insert(gid);
+        Self {
+            topic: topic.to_string(),
+            gid,
+            // Not a generation the bus has had: the first delivery looks the readers up.
+            generation: u64::MAX,
+            inboxes: Vec::new(),
+            sequence: 0,
+        }
+    }
+
+    /// The writer's DDS identity changed (its publisher was made again).
+    pub fn set_gid(&mut self, gid: Gid) {
+        let mut writers = lock(&BUS.writers);
+        writers.remove(&self.gid);
+        writers.insert(gid);
+        self.gid = gid;
+    }
+
+    /// Hands `message` to every same-process subscription of the topic and returns how
+    /// many took it.
+    pub fn deliver(&mut self, message: &M) -> usize {
+        let now = BUS.generation.load(Ordering::Acquire);
+        if now != self.generation {
+            self.generation = now;
+            let key = (self.topic.clone(), TypeId::of::<M>());
+            self.inboxes = lock(&BUS.inboxes)
+                .get(&key)
+                .into_iter()
+                .flatten()
+                .filter_map(|w| w.upgrade()?.downcast::<Inbox<M>>().ok())
+                .map(|i| Arc::downgrade(&i))
+                .collect();
+        }
+        self.sequence += 1;
+        let mut handed = 0;
+        for inbox in self.inboxes.iter().filter_map(Weak::upgrade) {
+            let info = MessageInfo::new(None, None, self.sequence, self.gid, None);
+            inbox.push((message.clone(), info));
+            handed += 1;
+        }
+        handed
+    }
+}
+
+impl<M> Drop for Outbox<M> {
+    fn drop(&mut self) {
+        lock(&BUS.writers).remove(&self.gid);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gid(n: u8) -> Gid {
+        Gid::from([n; 16])
+    }
+
+    #[test]
+    fn a_sample_reaches_each_subscription_of_its_topic_and_type_only() {
+        // The bus itself, without `enable`: the other tests of this process keep to DDS.
+        let a = Inbox::<u32>::register("/intra_test/a", 2);
+        let a2 = Inbox::<u32>::register("/intra_test/a", 2);
+        let other_type = Inbox::<u64>::register("/intra_test/a", 2);
+        let other_topic = Inbox::<u32>::register("/intra_test/b", 2);
+        let mut out = Outbox::<u32>::register("/intra_test/a", gid(1));
+        assert!(is_local_writer(&gid(1)));
+        assert_eq!(out.deliver(&7), 2);
+        assert_eq!(
+            a.pop().map(|(m, i)| (m, i.publisher_gid())),
+            Some((7, gid(1)))
+        );
+        assert_eq!(a2.pop().map(|(m, _)| m), Some(7));
+        assert!(a.pop().is_none());
+        assert!(other_type.pop().is_none());
+        assert!(other_topic.pop().is_none());
+        // A subscription made after the writer is found at the next delivery.
+        let late = Inbox::<u32>::register("/intra_test/a", 2);
+        assert_eq!(out.deliver(&8), 3);
+        assert_eq!(late.pop().map(|(m, _)| m), Some(8));
+        // A dropped subscription is not counted.
+        drop(late);
+        assert_eq!(out.deliver(&9), 2);
+        out.set_gid(gid(2));
+        assert!(!is_local_writer(&gid(1)) && is_local_writer(&gid(2)));
+        drop(out);
+        assert!(!is_local_writer(&gid(2)));
+    }
+
+    #[test]
+    fn a_full_inbox_keeps_the_newest_samples() {
+        let a = Inbox::<u32>::register("/intra_test/depth", 2);
+        let mut out = Outbox::<u32>::register("/intra_test/depth", gid(3));
+        for m in 1..=3 {
+            out.deliver(&m);
+        }
+        assert_eq!(a.pop().map(|(m, _)| m), Some(2));
+        assert_eq!(a.pop().map(|(m, _)| m), Some(3));
+        assert!(a.pop().is_none());
+    }
+}
