@@ -412,6 +412,16 @@ fn a_composed_lockstep_deployment_plays_the_episodes_separate_processes_play() {
     );
     assert_eq!(simulator_steps(&composed), simulator_steps(&apart));
     assert!(composed.contains("0 commands missed"), "{composed}");
+    // A lost observation or command is sent again by the simulator after 50 ms, and a
+    // duplicate is answered again: either shows as a repeated command.
+    let repeats: Vec<&str> = composed
+        .lines()
+        .filter(|l| l.contains("/policy] stopped:"))
+        .collect();
+    assert_eq!(repeats.len(), 3, "{composed}");
+    for line in repeats {
+        assert!(line.contains("(0 repeated)"), "{line}");
+    }
 }
 
 #[test]

@@ -298,7 +298,7 @@ fn spawn(cmd: &mut Command) -> Watched {
 
 /// rclpy's `watch` check on a 40-episode training launch with `more` options, on
 /// `domain`: the launch's log.
-fn watch_training(domain: u16, name: &str, more: &[&str]) -> String {
+fn watch_training(domain: u16, name: &str, more: &[&str], every_step: bool) -> String {
     let venv = venv();
     let _g = lock();
     let dir = scratch(name);
@@ -317,7 +317,7 @@ fn watch_training(domain: u16, name: &str, more: &[&str]) -> String {
         &venv,
         domain,
         "watch",
-        json!({"nodes": nodes, "episodes": 40, "timeout": 120}),
+        json!({"nodes": nodes, "episodes": 40, "timeout": 120, "every_step": every_step}),
         &dir,
     );
     let launch = start_short_training_with(domain, &params, &dir, more);
@@ -333,7 +333,7 @@ fn watch_training(domain: u16, name: &str, more: &[&str]) -> String {
     ignore = "needs JAZZY_VENV (a ROS 2 Jazzy venv): scripts/interop runs it"
 )]
 fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
-    watch_training(71, "interop-watch", &[]);
+    watch_training(71, "interop-watch", &[], true);
 }
 
 #[test]
@@ -343,9 +343,9 @@ fn rclpy_watches_a_training_run_and_every_topic_agrees_with_the_others() {
 )]
 fn rclpy_watches_a_composed_training_run_as_it_watches_separate_processes() {
     // The nodes of a composed launch hand their samples over in process, and write to DDS
-    // only while a reader elsewhere is matched: rclpy is that reader, and must see every
-    // topic as it sees the separate processes'.
-    let log = watch_training(86, "interop-watch-composed", &["--composed"]);
+    // too once a reader elsewhere is discovered: rclpy is that reader, up before the graph,
+    // and must see every topic, every step, as it sees the separate processes'.
+    let log = watch_training(86, "interop-watch-composed", &["--composed"], true);
     assert!(log.contains("5 nodes in one process"), "{log}");
 }
 

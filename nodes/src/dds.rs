@@ -390,6 +390,7 @@ impl RosNode {
         let participant = builder
             .build()
             .map_err(|e| NodeError::dds("opening the DDS participant", e))?;
+        crate::intra::add_participant(rustdds::RTPSEntity::guid(&participant));
         settle_discovery(&participant);
         let context = Context::from_domain_participant(participant)
             .map_err(|e| NodeError::dds("creating the ROS 2 context", e))?;
@@ -590,18 +591,19 @@ impl RosNode {
         qos: QosProfile,
     ) -> Result<Subscription<M>, NodeError> {
         let topic = self.topic::<M>(name, &qos)?;
-        let depth = match qos.history {
-            History::KeepLast { depth } => depth.max(1),
-            History::KeepAll => 1000,
+        // Before the DDS reader: a writer of this process that hands over a sample in
+        // between would otherwise reach neither (its DDS copy is dropped).
+        let inbox = match (qos.durability, qos.history) {
+            (Durability::Volatile, History::KeepLast { depth }) => {
+                Inbox::subscribe(&self.resolve(name), depth.max(1))
+            }
+            _ => None,
         };
         let dds = self
             .node()
             .create_subscription(&topic, Some(qos))
             .map_err(|e| NodeError::dds(&format!("subscribing to {}", self.resolve(name)), e))?;
-        Ok(Subscription {
-            dds,
-            inbox: Inbox::subscribe(&self.resolve(name), depth),
-        })
+        Ok(Subscription { dds, inbox })
     }
 
     /// A [`Writer`] of `M` on `name`: a publisher that is made again when a subscriber
@@ -612,8 +614,14 @@ impl RosNode {
         qos: QosProfile,
     ) -> Result<Writer<M>, NodeError> {
         let publisher = self.publisher(name, qos.clone())?;
+        let local = match (qos.durability, qos.history) {
+            (Durability::Volatile, History::KeepLast { .. }) => {
+                Outbox::open(&self.resolve(name), publisher.gid())
+            }
+            _ => None,
+        };
         Ok(Writer {
-            local: Outbox::open(&self.resolve(name), publisher.gid()),
+            local,
             publisher,
             name: name.to_string(),
             qos,
@@ -630,9 +638,8 @@ impl RosNode {
         let topic = |w: &Writer<M>| self.resolve(&w.name);
         if let Some(local) = w.local.as_mut() {
             let handed = local.deliver(&message);
-            // Each same-process subscription's DDS reader is matched too: more matches than
-            // that is a reader elsewhere (`ros2 topic echo`, another process's node).
-            if handed > 0 && w.publisher.get_subscription_count(&self.node()) <= handed {
+            let matched = w.publisher.get_subscription_count(&self.node());
+            if !local.also_over_dds(handed, matched, || self.participant().discovered_readers()) {
                 return Ok(());
             }
         }

@@ -1,10 +1,15 @@
 //! Intra-process delivery between the nodes of one process (`maddpg launch --composed`),
-//! as rclcpp's intra-process communication does in a component container: a
-//! [`Writer`](crate::dds::Writer)'s sample is handed straight to the same-process
-//! subscriptions of its topic and type, and goes out over DDS only while a reader outside
-//! the process is matched. Every subscription keeps its DDS reader, so the graph shows it
-//! and publishers in other processes reach it; that reader drops the DDS copy of a sample
-//! that a writer of this process has already handed over.
+//! like rclcpp's intra-process communication between the nodes of a component container:
+//! a [`Writer`](crate::dds::Writer)'s sample (observations, commands, odometry, markers,
+//! animals, `/tf`; never a plain publisher's: transitions, weights, statuses, `/clock`) is
+//! handed straight to the same-process subscriptions of its topic and type, and goes out
+//! over DDS too whenever a reader of the topic outside this process's participants has been
+//! discovered. Every subscription keeps its DDS reader, so the graph shows it and
+//! publishers in other processes reach it; that reader drops every DDS sample from a
+//! writer of this process, which hands its samples over in process.
+//!
+//! Only for volatile, keep-last topics: a late joiner of a transient-local topic needs the
+//! writer's history, which only DDS keeps.
 //!
 //! Off unless [`enable`] was called: a node alone in its process, or several started by a
 //! test, talk over DDS only, as before.
@@ -13,8 +18,11 @@ use std::any::{Any, TypeId};
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, LazyLock, Mutex, MutexGuard, Weak};
+use std::time::{Duration, Instant};
 
 use ros2_client::{Gid, MessageInfo};
+use rustdds::GUID;
+use rustdds::discovery::DiscoveredReaderData;
 
 static ENABLED: AtomicBool = AtomicBool::new(false);
 
@@ -27,14 +35,22 @@ struct Bus {
     inboxes: Mutex<HashMap<TopicKey, Vec<Weak<dyn Any + Send + Sync>>>>,
     /// Bumped when a subscription is added, so that a writer looks its readers up again.
     generation: AtomicU64,
+    /// Every identity a writer of this process has had. Never removed: a retired
+    /// publisher's DDS samples may still be on their way, and GUIDs are not reused.
     writers: Mutex<HashSet<Gid>>,
+    /// This process's participants: a reader of any other is elsewhere.
+    participants: Mutex<HashSet<[u8; 12]>>,
 }
 
 static BUS: LazyLock<Bus> = LazyLock::new(|| Bus {
     inboxes: Mutex::new(HashMap::new()),
     generation: AtomicU64::new(0),
     writers: Mutex::new(HashSet::new()),
+    participants: Mutex::new(HashSet::new()),
 });
+
+/// How often a writer whose matches did not change looks again for readers elsewhere.
+const LOOK_AGAIN: Duration = Duration::from_millis(500);
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     // Every critical section here is a push, a pop or an insert: never half done.
@@ -52,9 +68,35 @@ pub fn enabled() -> bool {
     ENABLED.load(Ordering::Acquire)
 }
 
-/// Whether `gid` is a writer of this process that hands its samples over in process.
+/// Whether `gid` is (or was) a writer of this process that hands its samples over in
+/// process.
 pub fn is_local_writer(gid: &Gid) -> bool {
     lock(&BUS.writers).contains(gid)
+}
+
+/// The participant part of an entity's GUID (its first 12 bytes).
+fn participant_of(guid: GUID) -> [u8; 12] {
+    let bytes = guid.to_bytes();
+    let mut prefix = [0; 12];
+    prefix.copy_from_slice(&bytes[..12]);
+    prefix
+}
+
+/// Counts the participant `guid` as one of this process's (each composed node's).
+pub fn add_participant(guid: GUID) {
+    if enabled() {
+        lock(&BUS.participants).insert(participant_of(guid));
+    }
+}
+
+/// Whether `readers` (discovered by a participant) hold a reader of the DDS topic `topic`
+/// in a participant of another process.
+fn reader_elsewhere(readers: &[DiscoveredReaderData], topic: &str) -> bool {
+    let ours = lock(&BUS.participants);
+    readers.iter().any(|r| {
+        r.subscription_topic_data.topic_name() == topic
+            && !ours.contains(&participant_of(r.reader_proxy.remote_reader_guid))
+    })
 }
 
 /// The samples same-process writers handed to one subscription, oldest first, kept to the
@@ -75,15 +117,17 @@ impl<M: Send + 'static> Inbox<M> {
 
     fn register(topic: &str, depth: usize) -> Arc<Self> {
         let inbox = Arc::new(Self {
-            queue: Mutex::new(VecDeque::with_capacity(depth.max(1))),
+            queue: Mutex::new(VecDeque::new()),
             depth: depth.max(1),
             waker: Mutex::new(None),
         });
         let erased: Arc<dyn Any + Send + Sync> = inbox.clone();
-        lock(&BUS.inboxes)
+        let mut inboxes = lock(&BUS.inboxes);
+        let list = inboxes
             .entry((topic.to_string(), TypeId::of::<M>()))
-            .or_default()
-            .push(Arc::downgrade(&erased));
+            .or_default();
+        list.retain(|w| w.strong_count() > 0);
+        list.push(Arc::downgrade(&erased));
         BUS.generation.fetch_add(1, Ordering::AcqRel);
         inbox
     }
@@ -108,7 +152,7 @@ impl<M: Send + 'static> Inbox<M> {
         }
         if let Some(w) = lock(&self.waker).as_ref() {
             // A wake-up that cannot be sent leaves the sample for the waiter's next look
-            // (it waits at most 100 ms).
+            // (every node waits with a time-out).
             let _ = w.wake();
         }
     }
@@ -118,10 +162,14 @@ impl<M: Send + 'static> Inbox<M> {
 /// are added.
 pub struct Outbox<M> {
     topic: String,
+    /// The topic's DDS name (`rt/...`), as discovery reports readers of it.
+    dds_topic: String,
     gid: Gid,
     generation: u64,
     inboxes: Vec<Weak<Inbox<M>>>,
     sequence: i64,
+    /// The last look for readers elsewhere: the matches then, when, and what it found.
+    looked: Option<(usize, Instant, bool)>,
 }
 
 impl<M: Clone + Send + Sync + 'static> Outbox<M> {
@@ -135,20 +183,47 @@ impl<M: Clone + Send + Sync + 'static> Outbox<M> {
         lock(&BUS.writers).insert(gid);
         Self {
             topic: topic.to_string(),
+            dds_topic: format!("rt{topic}"),
             gid,
             // Not a generation the bus has had: the first delivery looks the readers up.
             generation: u64::MAX,
             inboxes: Vec::new(),
             sequence: 0,
+            looked: None,
         }
     }
 
     /// The writer's DDS identity changed (its publisher was made again).
     pub fn set_gid(&mut self, gid: Gid) {
-        let mut writers = lock(&BUS.writers);
-        writers.remove(&self.gid);
-        writers.insert(gid);
+        lock(&BUS.writers).insert(gid);
         self.gid = gid;
+        self.looked = None;
+    }
+
+    /// Whether the sample just handed over must go out over DDS too: when a reader of the
+    /// topic in another process has been discovered (`discovered` lists them; called only
+    /// when `matched`, the writer's DDS matches, changed or [`LOOK_AGAIN`] passed), and
+    /// when no subscription of this process took it. Discovery comes before matching, so a
+    /// reader elsewhere is never matched unseen.
+    pub fn also_over_dds(
+        &mut self,
+        handed: usize,
+        matched: usize,
+        discovered: impl FnOnce() -> Vec<DiscoveredReaderData>,
+    ) -> bool {
+        if handed == 0 {
+            return true;
+        }
+        let now = Instant::now();
+        let elsewhere = match self.looked {
+            Some((m, at, elsewhere)) if m == matched && now - at < LOOK_AGAIN => elsewhere,
+            _ => {
+                let elsewhere = reader_elsewhere(&discovered(), &self.dds_topic);
+                self.looked = Some((matched, now, elsewhere));
+                elsewhere
+            }
+        };
+        elsewhere || matched > handed
     }
 
     /// Hands `message` to every same-process subscription of the topic and returns how
@@ -174,12 +249,6 @@ impl<M: Clone + Send + Sync + 'static> Outbox<M> {
             handed += 1;
         }
         handed
-    }
-}
-
-impl<M> Drop for Outbox<M> {
-    fn drop(&mut self) {
-        lock(&BUS.writers).remove(&self.gid);
     }
 }
 
@@ -216,10 +285,30 @@ mod tests {
         // A dropped subscription is not counted.
         drop(late);
         assert_eq!(out.deliver(&9), 2);
+        // A retired identity stays ours: its DDS samples may still arrive.
         out.set_gid(gid(2));
-        assert!(!is_local_writer(&gid(1)) && is_local_writer(&gid(2)));
-        drop(out);
-        assert!(!is_local_writer(&gid(2)));
+        assert!(is_local_writer(&gid(1)) && is_local_writer(&gid(2)));
+        assert!(!is_local_writer(&gid(9)));
+    }
+
+    #[test]
+    fn a_sample_nobody_here_took_or_a_reader_elsewhere_goes_over_dds() {
+        let mut out = Outbox::<u32>::register("/intra_test/dds", gid(4));
+        let looks = std::cell::Cell::new(0);
+        let look = || {
+            looks.set(looks.get() + 1);
+            Vec::new()
+        };
+        assert!(
+            out.also_over_dds(0, 3, look),
+            "no local subscription took it"
+        );
+        assert_eq!(looks.get(), 0);
+        assert!(!out.also_over_dds(2, 2, look), "only ours are matched");
+        assert!(!out.also_over_dds(2, 2, look));
+        assert_eq!(looks.get(), 1, "matches unchanged: no new look");
+        assert!(out.also_over_dds(2, 3, look), "more matches than ours");
+        assert_eq!(looks.get(), 2, "matches changed: looked again");
     }
 
     #[test]

@@ -530,6 +530,25 @@ pub fn run_composed(plan: Vec<ChildPlan>, stop: &AtomicBool) -> Result<(), Launc
         nodes
             .iter()
             .for_each(|n| n.3.store(true, Ordering::Relaxed));
+        // As `supervise` kills a child that outlives its SIGINT by 5 s: a node stuck in DDS
+        // must not hold the launch (a thread cannot be killed; the process ends instead).
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while running.iter().flatten().any(|t| !t.is_finished()) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let stuck: Vec<&str> = running
+            .iter()
+            .zip(&nodes)
+            .filter(|(t, _)| t.as_ref().is_some_and(|t| !t.is_finished()))
+            .map(|(_, (p, ..))| p.label.as_str())
+            .collect();
+        if !stuck.is_empty() {
+            eprintln!(
+                "launch: {} did not stop within 5 s of being told to; ending the process",
+                stuck.join(", ")
+            );
+            std::process::exit(if result.is_ok() { 0 } else { 1 });
+        }
         for t in running.into_iter().flatten() {
             let _ = t.join();
         }

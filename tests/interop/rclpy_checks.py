@@ -352,6 +352,13 @@ def watch(args, rep, node):
             if err > 1e-9:
                 bad.append((t, err))
         rep.add(f"{a}: odometry follows the physics (p' = p + v' dt)", moved >= 40 and not bad, f"{moved} steps, off {bad[:3]}")
+        if args.get("every_step"):
+            # Nothing lost on the way to us: a sample of every step from the first one seen
+            # to the last (a composed launch's writers also hand theirs over in process).
+            for what, stamps in [("observation", obs), ("odometry", odom), ("cmd_vel", {ns(m.header.stamp) for m in cmds})]:
+                have = sorted(stamps)
+                steps = (have[-1] - have[0]) // STEP_NS + 1 if have else 0
+                rep.add(f"{a}: a {what} of every step", len(have) >= 50 and len(have) == steps, f"{len(have)} of {steps} steps")
 
     odom_at = {(a, ns(m.header.stamp)): m.pose.pose.position for a in AGENTS for m in per[a]["odom"]}
     checked, off = 0, []
