@@ -10,7 +10,9 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use common::{Reaped, interrupt, kill_after, kill_moments, number_after, scratch, text, train};
+use common::{
+    Reaped, interrupt, kill_after, kill_moments, number_after, number_before, scratch, text, train,
+};
 
 /// One graph at a time: each is several processes on a 2-core machine.
 static GRAPH: Mutex<()> = Mutex::new(());
@@ -412,16 +414,22 @@ fn a_composed_lockstep_deployment_plays_the_episodes_separate_processes_play() {
     );
     assert_eq!(simulator_steps(&composed), simulator_steps(&apart));
     assert!(composed.contains("0 commands missed"), "{composed}");
-    // A lost observation or command is sent again by the simulator after 50 ms, and a
-    // duplicate is answered again: either shows as a repeated command.
-    let repeats: Vec<&str> = composed
+    // A policy answers an observation of a stamp it has answered with its command again
+    // ("repeated"). Without duplicates that happens only when the simulator sent the
+    // observation again (an agent silent for 50 ms: a lost command, or a slow thread); an
+    // observation handed over in process and also taken from DDS would be one every step.
+    let sim = composed
+        .lines()
+        .find(|l| l.contains("[/simulator] stopped after"))
+        .unwrap_or_else(|| panic!("{composed}"));
+    let resent = number_before(sim, " observations sent again").unwrap();
+    let repeated: Vec<u64> = composed
         .lines()
         .filter(|l| l.contains("/policy] stopped:"))
+        .map(|l| number_after(l, " commands (").unwrap())
         .collect();
-    assert_eq!(repeats.len(), 3, "{composed}");
-    for line in repeats {
-        assert!(line.contains("(0 repeated)"), "{line}");
-    }
+    assert_eq!(repeated.len(), 3, "{composed}");
+    assert!(repeated.iter().sum::<u64>() <= resent, "{composed}");
 }
 
 #[test]

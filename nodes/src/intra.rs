@@ -49,8 +49,10 @@ static BUS: LazyLock<Bus> = LazyLock::new(|| Bus {
     participants: Mutex::new(HashSet::new()),
 });
 
-/// How often a writer whose matches did not change looks again for readers elsewhere.
-const LOOK_AGAIN: Duration = Duration::from_millis(500);
+/// How often a writer whose matches did not change looks again for readers elsewhere:
+/// ros2-client counts a match some time after RustDDS made it, so a reader that joins
+/// mid-run may miss up to this much of the topic. A look costs tens of microseconds.
+const LOOK_AGAIN: Duration = Duration::from_millis(50);
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     // Every critical section here is a push, a pop or an insert: never half done.
@@ -309,6 +311,45 @@ mod tests {
         assert_eq!(looks.get(), 1, "matches unchanged: no new look");
         assert!(out.also_over_dds(2, 3, look), "more matches than ours");
         assert_eq!(looks.get(), 2, "matches changed: looked again");
+    }
+
+    /// A reader of `topic` in the participant whose GUID starts with `participant`.
+    fn reader(participant: u8, topic: &str) -> DiscoveredReaderData {
+        let mut bytes = [participant; 16];
+        bytes[12..].copy_from_slice(&[0, 0, 1, 0x07]);
+        let guid = GUID::from_bytes(bytes);
+        DiscoveredReaderData {
+            reader_proxy: rustdds::discovery::ReaderProxy::new(guid, false, vec![], vec![]),
+            subscription_topic_data: rustdds::discovery::SubscriptionBuiltinTopicData::new(
+                guid,
+                None,
+                topic.to_string(),
+                "maddpg_msgs::msg::dds_::AgentObservation_".to_string(),
+                &rustdds::QosPolicyBuilder::new().build(),
+                None,
+            ),
+            content_filter: None,
+            user_data: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_reader_elsewhere_is_one_of_the_topic_in_a_participant_not_ours() {
+        lock(&BUS.participants).insert([40; 12]);
+        let topic = "rt/intra_test/poacher/observation";
+        assert!(!reader_elsewhere(&[reader(40, topic)], topic), "ours");
+        assert!(!reader_elsewhere(
+            &[reader(41, "rt/intra_test/other")],
+            topic
+        ));
+        assert!(reader_elsewhere(
+            &[reader(40, topic), reader(41, topic)],
+            topic
+        ));
+        let mut out = Outbox::<u32>::register("/intra_test/poacher/observation", gid(5));
+        assert!(!out.also_over_dds(1, 1, || vec![reader(40, topic)]));
+        // A change of the matches looks again at once.
+        assert!(out.also_over_dds(1, 2, || vec![reader(40, topic), reader(41, topic)]));
     }
 
     #[test]

@@ -547,6 +547,9 @@ pub fn run_composed(plan: Vec<ChildPlan>, stop: &AtomicBool) -> Result<(), Launc
                 "launch: {} did not stop within 5 s of being told to; ending the process",
                 stuck.join(", ")
             );
+            if let Err(e) = &result {
+                eprintln!("launch: error: {e}");
+            }
             std::process::exit(if result.is_ok() { 0 } else { 1 });
         }
         for t in running.into_iter().flatten() {

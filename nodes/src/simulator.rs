@@ -823,6 +823,9 @@ pub struct SimulatorStats {
     pub refused_commands: u64,
     /// Commands faster than the agent's command speed, applied as a full control.
     pub clamped_commands: u64,
+    /// Lock-step observations sent again to an agent that had not answered within 50 ms
+    /// (one per agent and time).
+    pub resent_observations: u64,
     /// Wall-clock seconds from the first step.
     pub seconds: f64,
 }
@@ -1408,7 +1411,7 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         std::thread::sleep(Duration::from_millis(20));
     }
     node.log(&format!(
-        "stopped after {} steps, {} episodes in {:.1} s ({:.0} steps/s); {} commands missed, {} stale, {} refused (NaN/inf), {} clamped",
+        "stopped after {} steps, {} episodes in {:.1} s ({:.0} steps/s); {} commands missed, {} stale, {} refused (NaN/inf), {} clamped, {} observations sent again",
         stats.steps,
         stats.episodes,
         stats.seconds,
@@ -1416,7 +1419,8 @@ pub fn run(node: RosNode, stop: &AtomicBool) -> Result<SimulatorStats, NodeError
         stats.missed_commands,
         stats.stale_commands,
         stats.refused_commands,
-        stats.clamped_commands
+        stats.clamped_commands,
+        stats.resent_observations
     ));
     Ok(stats)
 }
@@ -2048,6 +2052,8 @@ fn lockstep_commands(
         // Our policies read observations best effort (no acknowledgement per step), and at
         // start a policy may still be waiting for its weights: ask the silent ones again.
         if last_publish.elapsed() > RESEND_AFTER {
+            stats.resent_observations +=
+                agents.iter().filter(|a| !a.commands.answered()).count() as u64;
             publish_observations(node, worlds, agents, meta, &rules.frames.world, tape)?;
             last_publish = Instant::now();
         }
