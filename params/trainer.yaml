@@ -17,6 +17,7 @@ trainer:
     reward: original
     shaping_poacher_progress: 0.5
     shaping_poacher_capture: 0.0
+    shaping_poacher_step_cost: 0.0
     shaping_chase_unseen: false
     symmetric_replay: false
     lr: 0.01

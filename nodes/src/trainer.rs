@@ -120,6 +120,10 @@ pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
             p.shaping_poacher_capture != design.poacher_capture,
         ),
         (
+            "shaping_poacher_step_cost",
+            p.shaping_poacher_step_cost != design.poacher_step_cost,
+        ),
+        (
             "shaping_chase_unseen",
             p.shaping_chase_unseen != design.chase_unseen,
         ),
@@ -959,5 +963,6 @@ mod tests {
         reshaped("shaping_poacher_capture", Value::from(5.0));
         reshaped("shaping_poacher_progress", Value::from(2.0));
         reshaped("shaping_chase_unseen", Value::from(true));
+        reshaped("shaping_poacher_step_cost", Value::from(0.01));
     }
 }

@@ -106,6 +106,9 @@ maddpg_params::params! {
         /// Shaped reward only: bonus the poacher earns on the step it captures an animal, on top of the game's +1.25 (0, the documented design, pays none)
         #[param(range(0.0, 1000.0), read_only)]
         shaping_poacher_capture: f64 = ShapingWeights::default().poacher_capture,
+        /// Shaped reward only: what the poacher pays every step, so that a sooner capture is worth more (0, the documented design, pays nothing)
+        #[param(range(0.0, 1000.0), read_only)]
+        shaping_poacher_step_cost: f64 = ShapingWeights::default().poacher_step_cost,
         /// Shaped reward only: the ranger's and UAV's chase potentials use the true distance to a hidden poacher too (false, the documented design, a constant while it is hidden)
         #[param(read_only)]
         shaping_chase_unseen: bool = ShapingWeights::default().chase_unseen,
@@ -188,6 +191,7 @@ impl TrainParams {
         ShapingWeights {
             poacher_progress: self.shaping_poacher_progress,
             poacher_capture: self.shaping_poacher_capture,
+            poacher_step_cost: self.shaping_poacher_step_cost,
             chase_unseen: self.shaping_chase_unseen,
             ..ShapingWeights::default()
         }
@@ -692,6 +696,7 @@ mod tests {
         assert_eq!(base.shaping_weights(), ShapingWeights::default());
         let options = TrainParams {
             shaping_poacher_capture: 4.0,
+            shaping_poacher_step_cost: 0.01,
             shaping_poacher_progress: 2.0,
             shaping_chase_unseen: true,
             ..base.clone()
@@ -708,8 +713,13 @@ mod tests {
         shaped.validate().unwrap();
         let w = shaped.shaping_weights();
         assert_eq!(
-            (w.poacher_capture, w.poacher_progress, w.chase_unseen),
-            (4.0, 2.0, true)
+            (
+                w.poacher_capture,
+                w.poacher_step_cost,
+                w.poacher_progress,
+                w.chase_unseen
+            ),
+            (4.0, 0.01, 2.0, true)
         );
         assert_eq!(w.ranger_distance, ShapingWeights::default().ranger_distance);
 

@@ -17,9 +17,11 @@
 //! | ranger | `-0.5 * d(ranger, poacher)` while the team sees the poacher, else `-0.5 * 1.5` | close in on a seen poacher; spotting it pays the jump from the unseen value |
 //! | UAV | `-0.25 * d(uav, poacher)` while the team sees the poacher, else `-0.25 * 1.5` | lead the search and keep close enough to keep it seen |
 //!
-//! Two options, off in the documented design: `poacher_capture` pays the poacher a bonus on
+//! Three options, off in the documented design: `poacher_capture` pays the poacher a bonus on
 //! the step it captures (not potential-based: it makes the capture worth the risk of being
-//! caught), and `chase_unseen` keeps the chase potentials on the true distance while the
+//! caught), `poacher_step_cost` charges it for every step (not potential-based either: a
+//! capture sooner pays more, where the discount alone barely tells a quick capture from a
+//! slow one), and `chase_unseen` keeps the chase potentials on the true distance while the
 //! poacher is hidden (the critics see it; the team learns where poachers tend to be).
 //!
 //! Per-step bonuses (not potential-based, so kept small against the catch reward of 1):
@@ -63,6 +65,9 @@ pub struct ShapingWeights {
     /// often the original reward makes hiding the best answer, and this makes the capture
     /// worth the risk. 0 in the documented design.
     pub poacher_capture: f64,
+    /// Poacher: paid every step (a cost, so positive means subtract). Not potential-based:
+    /// it makes a sooner capture worth more. 0 in the documented design.
+    pub poacher_step_cost: f64,
     /// The chase potentials use the true distance while the poacher is unseen too, not
     /// `unseen_distance`. The critics see the whole state, so the team learns where a
     /// hidden poacher tends to be. Still potential-based. Off in the documented design.
@@ -80,6 +85,7 @@ impl Default for ShapingWeights {
             uav_in_sight: 0.01,
             out_of_field: 0.02,
             poacher_capture: 0.0,
+            poacher_step_cost: 0.0,
             chase_unseen: false,
         }
     }
@@ -126,6 +132,7 @@ impl ShapingWeights {
         if game.captured.iter().any(|&c| c) && !game.poacher_caught {
             terms.bonus[POACHER.0] += self.poacher_capture;
         }
+        terms.bonus[POACHER.0] -= self.poacher_step_cost;
         for (i, b) in terms.bonus.iter_mut().enumerate() {
             let p = world.bodies[i].pos;
             if p.x.abs() > 1.0 || p.y.abs() > 1.0 {
@@ -229,6 +236,15 @@ mod tests {
         assert_eq!(ShapingWeights::default().terms(&g).bonus[0], 0.0);
         g.set_progress(steps, true);
         assert_eq!(w.terms(&g).bonus[0], 0.0, "the catch wins");
+        let hurried = ShapingWeights {
+            poacher_step_cost: 0.02,
+            ..ShapingWeights::default()
+        };
+        assert_eq!(
+            hurried.terms(&g).bonus,
+            [-0.02, 0.0, 0.0],
+            "every step, the poacher only"
+        );
     }
 
     #[test]
