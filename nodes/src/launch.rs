@@ -353,16 +353,25 @@ pub fn ros_override(text: &str) -> Result<String, LaunchError> {
 /// refusal, named with its process.
 pub fn check(plan: &[ChildPlan], env: RosEnv) -> Result<(), LaunchError> {
     for c in plan {
-        let kind = c
-            .args
-            .get(1)
-            .and_then(|k| NodeKind::from_name(k))
-            .ok_or_else(|| LaunchError::Setup(format!("{}: not a node: {:?}", c.label, c.args)))?;
-        let args = c.args[2..].iter().map(OsString::from).collect();
+        let (kind, args) = c.node()?;
         kind.check(args, env)
             .map_err(|e| LaunchError::Setup(format!("{}: {e}", c.label)))?;
     }
     Ok(())
+}
+
+impl ChildPlan {
+    /// The node this process runs and its arguments after `node <kind>`.
+    fn node(&self) -> Result<(NodeKind, Vec<OsString>), LaunchError> {
+        let kind = self
+            .args
+            .get(1)
+            .and_then(|k| NodeKind::from_name(k))
+            .ok_or_else(|| {
+                LaunchError::Setup(format!("{}: not a node: {:?}", self.label, self.args))
+            })?;
+        Ok((kind, self.args[2..].iter().map(OsString::from).collect()))
+    }
 }
 
 struct Running {
@@ -455,8 +464,8 @@ pub fn supervise(exe: &Path, plan: Vec<ChildPlan>, stop: &AtomicBool) -> Result<
     result
 }
 
-/// Runs every node of `plan` on a thread of this process, as a ROS 2 component container
-/// does (`maddpg launch --composed`): each node keeps its own participant, name, topics and
+/// Runs every node of `plan` on a thread of this process, like the nodes of a ROS 2
+/// component container (`maddpg launch --composed`): each node keeps its own participant, name, topics and
 /// parameters, and samples between them are handed over in process ([`crate::intra`])
 /// instead of crossing loopback UDP. Waits as [`supervise`] does: until the main nodes are
 /// done (or one fails, or `stop` is set), then stops the others.
@@ -469,12 +478,7 @@ pub fn run_composed(plan: Vec<ChildPlan>, stop: &AtomicBool) -> Result<(), Launc
                 p.label
             )));
         }
-        let kind = p
-            .args
-            .get(1)
-            .and_then(|k| NodeKind::from_name(k))
-            .ok_or_else(|| LaunchError::Setup(format!("{}: not a node: {:?}", p.label, p.args)))?;
-        let args: Vec<OsString> = p.args[2..].iter().map(OsString::from).collect();
+        let (kind, args) = p.node()?;
         nodes.push((p, kind, args, AtomicBool::new(false)));
     }
     crate::intra::enable();
