@@ -20,6 +20,9 @@ trainer:
     shaping_poacher_step_cost: 0.0
     shaping_chase_unseen: false
     symmetric_replay: false
+    select_every: 0
+    select_episodes: 1000
+    select_seed: 54321
     lr: 0.01
     adam_beta1: 0.9
     adam_beta2: 0.999

@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use maddpg_learn::curve::Block;
+use maddpg_learn::select::Validation;
 use maddpg_learn::settings::TrainParams;
 use maddpg_learn::train::TrainObserver;
 use maddpg_learn::{Maddpg, run, settings};
@@ -196,11 +197,7 @@ impl TrainObserver for Progress {
             String::new()
         };
         self.outcomes = EndingCounts::default();
-        let label = if self.label.is_empty() {
-            String::new()
-        } else {
-            format!("{}: ", self.label)
-        };
+        let label = self.prefix();
         let line = format!(
             "{label}steps: {}, episodes: {}, mean episode reward: {:.3}, agent episode reward: [{}]{outcomes}, time: {:.1} s ({:.1} s total)",
             block.train_step,
@@ -210,6 +207,35 @@ impl TrainObserver for Progress {
             block.seconds,
             self.start.elapsed().as_secs_f64()
         );
+        self.print(line);
+    }
+
+    fn validated(&mut self, v: &Validation) {
+        let kept = if v.kept {
+            "kept".to_string()
+        } else {
+            "not kept".to_string()
+        };
+        self.print(format!(
+            "{}validation at episode {}: {} mean return {:.4}, {kept}",
+            self.prefix(),
+            v.episode,
+            v.team.as_str(),
+            v.score
+        ));
+    }
+}
+
+impl Progress {
+    fn prefix(&self) -> String {
+        if self.label.is_empty() {
+            String::new()
+        } else {
+            format!("{}: ", self.label)
+        }
+    }
+
+    fn print(&self, line: String) {
         if self.bar.is_hidden() {
             println!("{line}");
         } else {

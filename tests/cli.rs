@@ -712,3 +712,127 @@ fn a_full_disk_is_an_error_that_keeps_the_last_checkpoint() {
         vec![20, 40]
     );
 }
+
+/// `selection.csv` as (episode, score, kept) rows.
+fn selection_rows(run: &Path) -> Vec<(u64, f64, bool)> {
+    let csv = std::fs::read_to_string(run.join("selection.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("episode,team,score,kept"));
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            assert_eq!(f[1], "adversaries", "only the learning team: {l}");
+            (
+                f[0].parse().unwrap(),
+                f[2].parse().unwrap(),
+                f[3].parse().unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// The poacher's mean return of `maddpg eval --poacher <policy> --rangers scripted` on `seed`.
+fn poacher_return(policy: &Path, episodes: &str, seed: &str) -> f64 {
+    let o = maddpg(&[
+        "eval",
+        "--poacher",
+        path(policy),
+        "--rangers",
+        "scripted",
+        "--episodes",
+        episodes,
+        "--seed",
+        seed,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    report["returns"][0]["mean"].as_f64().unwrap()
+}
+
+#[test]
+fn a_selecting_run_keeps_its_best_validated_actors_and_eval_on_the_validation_seed_agrees() {
+    let d = scratch("select");
+    let run = d.join("run");
+    let o = train(
+        &run,
+        &[
+            "--scenario",
+            "ranger_poacher_uav",
+            "--quiet",
+            "--good-policy",
+            "scripted",
+            "--episodes",
+            "300",
+            "--save-rate",
+            "50",
+            "--batch-size",
+            "32",
+            "--num-units",
+            "16",
+            "-p",
+            "select_every=100",
+            "-p",
+            "select_episodes=40",
+            "-p",
+            "select_seed=7",
+        ],
+    );
+    assert!(
+        text(&o).contains("validation at episode 100: adversaries mean return"),
+        "{}",
+        text(&o)
+    );
+    let rows = selection_rows(&run);
+    assert_eq!(
+        rows.iter().map(|r| r.0).collect::<Vec<_>>(),
+        vec![100, 200, 300]
+    );
+    // A row is kept exactly when it beats every earlier one.
+    for (k, row) in rows.iter().enumerate() {
+        let beats = rows[..k].iter().all(|r| row.1 > r.1);
+        assert_eq!(row.2, beats, "{rows:?}");
+    }
+    let best = rows.iter().rfind(|r| r.2).unwrap();
+    let last = rows.last().unwrap();
+    // These options' poacher changes between validations (seed 0 scores -0.40, -0.575,
+    // -0.775), so the kept and the last policies differ.
+    assert!(rows.iter().any(|r| r.1 != best.1), "{rows:?}");
+    // The run's policy is the kept poacher and last_policy the last one: eval on the
+    // validation episodes measures what the validation did.
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+    assert!(close(poacher_return(&run, "40", "7"), best.1), "{rows:?}");
+    let last_return = poacher_return(&run.join("last_policy.safetensors"), "40", "7");
+    assert!(close(last_return, last.1), "{last_return} {rows:?}");
+
+    // Resumed, the run keeps its validations and goes on from them.
+    resume(&run, &["--episodes", "400"]);
+    let resumed = selection_rows(&run);
+    assert_eq!(resumed[..3], rows[..], "{resumed:?}");
+    assert_eq!(
+        resumed.iter().map(|r| r.0).collect::<Vec<_>>(),
+        vec![100, 200, 300, 400]
+    );
+    let best = resumed.iter().rfind(|r| r.2).unwrap();
+    assert!(
+        close(poacher_return(&run, "40", "7"), best.1),
+        "{resumed:?}"
+    );
+
+    // A validation between curve blocks is refused by name.
+    assert_each_fails(
+        2,
+        &[(
+            vec![
+                "train",
+                "--scenario",
+                "ranger_poacher_uav",
+                "--save-rate",
+                "10",
+                "-p",
+                "select_every=15",
+            ],
+            "select_every 15 must be a multiple of save_rate 10",
+        )],
+    );
+}

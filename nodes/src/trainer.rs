@@ -134,6 +134,15 @@ pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
             message: "changes the shaped reward, which trains in process only (maddpg train): the simulator node shapes its rewards with the documented weights; leave it at its default here".into(),
         });
     }
+    if p.select_every != 0 {
+        return Err(NodeError::Param {
+            name: "select_every".into(),
+            message: format!(
+                "{}: validations train in process only (maddpg train): they play the game beside the learner; use 0 here",
+                p.select_every
+            ),
+        });
+    }
     for (name, algorithm) in [("good_policy", p.good_policy), ("adv_policy", p.adv_policy)] {
         if !algorithm.learns() {
             return Err(NodeError::Param {
@@ -952,6 +961,8 @@ mod tests {
         refused("good_policy", Value::from("scripted"));
         refused("adv_demo_rate", Value::from(0.5));
         refused("good_demo_rate", Value::from(0.25));
+        let save_rate = TrainParams::for_game(GameName::RangerPoacherUav).save_rate as u64;
+        refused("select_every", Value::from(4 * save_rate));
         let reshaped = |name: &str, value: Value| {
             let mut t = params(GameName::RangerPoacherUav);
             t.apply_json("reward", &Value::from("shaped"), "command line")

@@ -4,16 +4,13 @@
 use std::path::PathBuf;
 use std::str::FromStr;
 
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use maddpg_world::play::{play_episode, record_gif};
 use maddpg_world::policy::{BuiltinPolicy, Policy as WorldPolicy};
 use maddpg_world::render::{Camera, DEFAULT_FRAME_DELAY_CS, RenderError};
-use maddpg_world::{AgentId, Control, Ending, Env, EpisodeOutcome, GameName, Observation, Vec2};
+use maddpg_world::{AgentId, Ending, Env, EpisodeOutcome, GameName};
 
-use maddpg_learn::maddpg::Policy;
 use maddpg_learn::policy_file::{PolicyFileError, read_policy_file};
 
 /// Where an agent's policy comes from.
@@ -51,48 +48,7 @@ impl std::fmt::Display for PolicySource {
     }
 }
 
-/// A learned actor acting as a world policy: the observation is encoded by the world's
-/// one encoder, then the actor picks the control (sampled when exploring, else its mode).
-pub struct LearnedPolicy {
-    policy: Policy,
-    explore: bool,
-    rng: ChaCha8Rng,
-    obs64: Vec<f64>,
-    obs32: Vec<f32>,
-}
-
-impl LearnedPolicy {
-    /// Wraps `policy`; `seed` feeds its exploration noise.
-    pub fn new(policy: Policy, explore: bool, seed: u64) -> Self {
-        let d = policy.obs_dim();
-        Self {
-            policy,
-            explore,
-            rng: ChaCha8Rng::seed_from_u64(seed),
-            obs64: vec![0.0; d],
-            obs32: vec![0.0; d],
-        }
-    }
-}
-
-impl WorldPolicy for LearnedPolicy {
-    fn act(&mut self, obs: &Observation) -> Control {
-        if obs.len() != self.obs64.len() {
-            return Control::ZERO;
-        }
-        obs.encode(&mut self.obs64);
-        for (d, s) in self.obs32.iter_mut().zip(&self.obs64) {
-            *d = *s as f32;
-        }
-        match self.policy.act(&self.obs32, self.explore, &mut self.rng) {
-            Ok(a) => {
-                let u = a.control();
-                Control(Vec2::new(f64::from(u[0]), f64::from(u[1])))
-            }
-            Err(_) => Control::ZERO,
-        }
-    }
-}
+pub use maddpg_learn::select::LearnedPolicy;
 
 /// Something that went wrong setting up or running an evaluation.
 #[derive(Debug, thiserror::Error)]

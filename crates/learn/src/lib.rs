@@ -10,6 +10,7 @@ pub mod onnx;
 pub mod plot;
 pub mod policy_file;
 pub mod run;
+pub mod select;
 pub mod settings;
 pub mod train;
 pub mod untrusted;

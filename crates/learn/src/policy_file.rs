@@ -23,7 +23,7 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use maddpg_world::GameName;
 
 use crate::files::write_atomic;
-use crate::maddpg::{ActorHead, CriticAction, Maddpg, Policy};
+use crate::maddpg::{ActorHead, CriticAction, Policy};
 use maddpg_nn::mlp::Mlp;
 
 /// The agents' names in the file, in id order: the original code's
@@ -100,11 +100,11 @@ pub fn head_name(head: ActorHead) -> &'static str {
     }
 }
 
-/// Writes every agent's actor of `learner` to `path`.
+/// Writes one actor per agent of `scenario`, in id order, to `path`.
 pub fn write_policy_file(
     path: &Path,
     scenario: GameName,
-    learner: &Maddpg,
+    actors: &[Policy],
 ) -> Result<(), PolicyFileError> {
     let err = |m: String| PolicyFileError {
         path: path.display().to_string(),
@@ -112,11 +112,18 @@ pub fn write_policy_file(
         source: None,
     };
     let names = file_agent_names(scenario);
+    if actors.len() != names.len() {
+        return Err(err(format!(
+            "{} actors for the {} agents of '{scenario}'",
+            actors.len(),
+            names.len()
+        )));
+    }
     let mut bytes_of: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
     let mut head = ActorHead::Gumbel;
     let mut hidden = Vec::new();
     for (i, name) in names.iter().enumerate() {
-        let policy = learner.policy(i).map_err(|e| err(e.to_string()))?;
+        let policy = &actors[i];
         head = policy.head();
         let net = policy.network();
         hidden = net.sizes()[1..net.sizes().len() - 1].to_vec();

@@ -242,6 +242,9 @@ pub struct Checkpoint {
     pub shaped_log: Option<RewardLog>,
     /// The learner.
     pub learner: Maddpg,
+    /// The validations and kept actors of a run with `select_every` (absent before it existed).
+    #[serde(default)]
+    pub selection: Option<crate::select::Selection>,
 }
 
 /// The parameters as a ROS 2 parameter file for the trainer node.
@@ -381,6 +384,7 @@ pub fn write_checkpoint(
         log: trainer.log(),
         shaped_log: trainer.shaped_log(),
         learner: trainer.learner(),
+        selection: trainer.selection(),
     };
     let bytes = serde_json::to_vec(&ck).map_err(|e| content_err(&path, e))?;
     write_atomic(&path, &bytes).map_err(|e| write_err(&path, e))
@@ -395,6 +399,7 @@ struct CheckpointRef<'a> {
     log: &'a RewardLog,
     shaped_log: Option<&'a RewardLog>,
     learner: &'a Maddpg,
+    selection: Option<&'a crate::select::Selection>,
 }
 
 /// Reads a checkpoint (a file, or a run folder holding `checkpoint.json`) and checks it
@@ -551,20 +556,47 @@ pub fn write_progress(
 }
 
 /// Writes a finished run: curves, checkpoint, the policy file and each actor as ONNX.
+/// With `select_every`, the policy file and the models hold the actors the validations
+/// kept, `last_policy.safetensors` the last ones, and `selection.csv` every validation.
 pub fn write_final(dir: &Path, params: &TrainParams, learning: &Learning) -> Result<(), RunError> {
     write_progress(dir, params, learning)?;
-    let policy = dir.join("policy.safetensors");
-    let learner = learning.learner();
-    crate::policy_file::write_policy_file(&policy, params.scenario, learner)?;
-    let actors = (0..params.scenario.obs_dims().len())
-        .map(|i| learner.policy(i).cloned())
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|source| RunError::Learner {
+    let last =
+        crate::select::actors_of(learning.learner()).map_err(|source| RunError::Learner {
             path: dir.to_path_buf(),
             source,
         })?;
-    crate::onnx::write_models(dir, params.scenario, &actors)?;
+    let actors = match learning.selection() {
+        Some(selection) => {
+            write_selection(dir, selection)?;
+            let path = dir.join(LAST_POLICY_FILE);
+            crate::policy_file::write_policy_file(&path, params.scenario, &last)?;
+            &selection.actors
+        }
+        None => &last,
+    };
+    let policy = dir.join("policy.safetensors");
+    crate::policy_file::write_policy_file(&policy, params.scenario, actors)?;
+    crate::onnx::write_models(dir, params.scenario, actors)?;
     Ok(())
+}
+
+/// The policy file of a run's last actors, beside the kept ones, when it selects (`select_every`).
+pub const LAST_POLICY_FILE: &str = "last_policy.safetensors";
+
+/// Writes `selection.csv`: a row per validation (episode, team, score, kept).
+fn write_selection(dir: &Path, selection: &crate::select::Selection) -> Result<(), RunError> {
+    let path = dir.join("selection.csv");
+    let mut text = String::from("episode,team,score,kept\n");
+    for v in &selection.history {
+        text.push_str(&format!(
+            "{},{},{},{}\n",
+            v.episode,
+            v.team.as_str(),
+            v.score,
+            v.kept
+        ));
+    }
+    write_atomic(&path, text.as_bytes()).map_err(|e| write_err(&path, e))
 }
 
 /// The folder, inside a run's, where the first stage its `warm_start` parameter file
@@ -712,9 +744,12 @@ fn execute_stage(
     let mut trainer = match resume {
         Some(ck) => {
             check_compatible(&ck, params, &dir.join("checkpoint.json"))?;
-            let trainer =
+            let mut trainer =
                 Trainer::resume(settings, ck.learner, ck.log, ck.shaped_log, ck.train_step)
                     .map_err(learn_err)?;
+            if let Some(selection) = ck.selection {
+                trainer.restore_selection(selection).map_err(learn_err)?;
+            }
             write_params(dir, params)?;
             trainer
         }
@@ -730,6 +765,9 @@ fn execute_stage(
         trainer.step(observer).map_err(learn_err)?;
         if trainer.log().blocks().len() != blocks {
             blocks = trainer.log().blocks().len();
+            for v in trainer.validate_if_due().map_err(learn_err)? {
+                observer.validated(&v);
+            }
             write_progress(dir, params, trainer.learning())?;
         }
     }

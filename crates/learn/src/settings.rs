@@ -115,6 +115,15 @@ maddpg_params::params! {
         /// Replay each sampled transition under one of the field's 8 symmetries (its 4 rotations, mirrored or not), drawn per sample: the game is the same under each, so one experience teaches all 8 (false, the original, replays as stored)
         #[param(read_only)]
         symmetric_replay: bool = false,
+        /// Episodes between validations (a multiple of save_rate): each learning team plays select_episodes episodes of seed select_seed against the other team's script, and the run's policy file keeps each team's actors from its best validation (last_policy.safetensors the last ones). In process only; 0, the original, keeps the last actors
+        #[param(range(0, i64::MAX), read_only)]
+        select_every: u64 = 0,
+        /// Episodes of each validation (select_every)
+        #[param(range(1, 1_000_000), read_only)]
+        select_episodes: usize = 1000,
+        /// Seed of the validation episodes (select_every); keep it apart from the evaluation's (maddpg eval plays 12345)
+        #[param(range(0, i64::MAX), read_only)]
+        select_seed: u64 = 54321,
         /// Adam learning rate
         #[param(read_only, flag)]
         lr: f32 = Config::default().lr,
@@ -303,6 +312,18 @@ impl TrainParams {
                     "{name} {rate} needs critic_action control: a script's control has no 5-way movement sample to store"
                 ));
             }
+        }
+        if self.select_every > 0 && !self.select_every.is_multiple_of(self.save_rate as u64) {
+            return bad(format!(
+                "select_every {} must be a multiple of save_rate {}: validations run as a curve block closes; set select_every to a multiple of it, or 0",
+                self.select_every, self.save_rate
+            ));
+        }
+        if self.select_every > 0 && !self.good_policy.learns() && !self.adv_policy.learns() {
+            return bad(format!(
+                "select_every {} validates the learning teams, and both play their scripts; let a team learn or set select_every 0",
+                self.select_every
+            ));
         }
         if self.symmetric_replay && self.critic_action != CriticAction::Control {
             return bad(

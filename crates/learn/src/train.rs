@@ -8,6 +8,7 @@ use maddpg_world::{AgentId, Control, Env, EpisodeOutcome, Vec2};
 use crate::LearnError;
 use crate::curve::{Block, RewardLog};
 use crate::maddpg::{Action, Maddpg, UpdateStats};
+use crate::select::{Selection, Validation};
 use crate::settings::{RewardChoice, TrainParams};
 
 /// What the trainer reports while it runs.
@@ -18,6 +19,8 @@ pub trait TrainObserver {
     fn block(&mut self, _block: &Block, _learner: &Maddpg) {}
     /// An update round ran.
     fn update(&mut self, _stats: &UpdateStats) {}
+    /// A learning team was validated (`select_every`).
+    fn validated(&mut self, _validation: &Validation) {}
 }
 
 impl TrainObserver for () {}
@@ -53,6 +56,7 @@ pub struct Learning {
     shaped_log: Option<RewardLog>,
     train_step: u64,
     block_start: Instant,
+    selection: Option<Selection>,
 }
 
 impl Learning {
@@ -92,7 +96,7 @@ impl Learning {
         learner.replay_mirrored(settings.mirror())?;
         let log = RewardLog::new(dims.len(), settings.save_rate);
         let shaped = (settings.reward == RewardChoice::Shaped).then(|| log.clone());
-        Ok(Self::assemble(settings, learner, log, shaped, 0))
+        Self::assemble(settings, learner, log, shaped, 0)
     }
 
     /// Continues a run from its learner, curves and step count (a checkpoint's contents).
@@ -129,9 +133,7 @@ impl Learning {
             RewardChoice::Original => None,
         };
         learner.replay_mirrored(settings.mirror())?;
-        Ok(Self::assemble(
-            settings, learner, log, shaped_log, train_step,
-        ))
+        Self::assemble(settings, learner, log, shaped_log, train_step)
     }
 
     fn assemble(
@@ -140,15 +142,58 @@ impl Learning {
         log: RewardLog,
         shaped_log: Option<RewardLog>,
         train_step: u64,
-    ) -> Self {
-        Self {
+    ) -> Result<Self, LearnError> {
+        let selection = if settings.select_every > 0 {
+            Some(Selection::new(&learner)?)
+        } else {
+            None
+        };
+        Ok(Self {
             settings,
             learner,
             log,
             shaped_log,
             train_step,
             block_start: Instant::now(),
+            selection,
+        })
+    }
+
+    /// Continues the validations of a resumed run (its checkpoint's selection); a run
+    /// without `select_every` ignores them.
+    pub fn restore_selection(&mut self, selection: Selection) -> Result<(), LearnError> {
+        if self.selection.is_some() {
+            selection.check(&self.learner)?;
+            self.selection = Some(selection);
         }
+        Ok(())
+    }
+
+    /// The validations so far and the actors they keep, when the run has `select_every`.
+    pub fn selection(&self) -> Option<&Selection> {
+        self.selection.as_ref()
+    }
+
+    /// Validates the learning teams when the last curve block closed at a multiple of
+    /// `select_every` episodes and they were not validated there yet (see
+    /// [`crate::select`]); returns what it measured.
+    pub fn validate_if_due(&mut self) -> Result<Vec<Validation>, LearnError> {
+        // The block's episode count, as the curves number it (the original closes a block
+        // as the episode after its last one opens).
+        let Some(episode) = self.log.blocks().last().map(|b| b.episode) else {
+            return Ok(Vec::new());
+        };
+        let Some(selection) = &mut self.selection else {
+            return Ok(Vec::new());
+        };
+        let done = selection
+            .history
+            .last()
+            .is_some_and(|v| v.episode == episode);
+        if !episode.is_multiple_of(self.settings.select_every) || done {
+            return Ok(Vec::new());
+        }
+        selection.validate(&self.settings, &self.learner, episode)
     }
 
     /// The parameters of this run.
@@ -427,6 +472,16 @@ impl Trainer {
     /// The learning side: learner, curves, step count.
     pub fn learning(&self) -> &Learning {
         &self.learning
+    }
+
+    /// [`Learning::restore_selection`].
+    pub fn restore_selection(&mut self, selection: Selection) -> Result<(), LearnError> {
+        self.learning.restore_selection(selection)
+    }
+
+    /// [`Learning::validate_if_due`].
+    pub fn validate_if_due(&mut self) -> Result<Vec<Validation>, LearnError> {
+        self.learning.validate_if_due()
     }
 
     /// The parameters of this run.

@@ -44,6 +44,9 @@ pub fn checkpoint(bytes: &[u8]) {
     else {
         return;
     };
+    if let Some(selection) = ck.selection {
+        let _ = learning.restore_selection(selection);
+    }
     for (i, d) in dims.iter().enumerate() {
         let _ = learning.act(i, &vec![0.0; *d], false);
     }

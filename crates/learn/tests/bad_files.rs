@@ -52,7 +52,12 @@ fn real_files(dir: &Path) -> (Vec<u8>, Vec<u8>) {
     let mut t = Trainer::new(params).unwrap();
     t.run(&mut ()).unwrap();
     let policy = dir.join("p.safetensors");
-    write_policy_file(&policy, GameName::RangerPoacherUav, t.learner()).unwrap();
+    write_policy_file(
+        &policy,
+        GameName::RangerPoacherUav,
+        &maddpg_learn::select::actors_of(t.learner()).unwrap(),
+    )
+    .unwrap();
     (
         std::fs::read(policy).unwrap(),
         std::fs::read(dir.join("checkpoint.json")).unwrap(),
