@@ -24,6 +24,7 @@ trainer:
     select_episodes: 1000
     select_seed: 54321
     lr: 0.01
+    lr_end: 0.0
     adam_beta1: 0.9
     adam_beta2: 0.999
     adam_eps: 1.0e-8

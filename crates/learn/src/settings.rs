@@ -127,6 +127,9 @@ maddpg_params::params! {
         /// Adam learning rate
         #[param(read_only, flag)]
         lr: f32 = Config::default().lr,
+        /// Learning rate at the last episode: positive, the rate falls linearly from lr at the first episode to it at the last (episodes), set at each update round; 0, the original, keeps lr throughout
+        #[param(range(0.0, 1000.0), read_only)]
+        lr_end: f32 = 0.0,
         /// Adam beta1
         #[param(read_only)]
         adam_beta1: f32 = Config::default().adam_beta1,

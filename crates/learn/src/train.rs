@@ -169,6 +169,14 @@ impl Learning {
         Ok(())
     }
 
+    /// The learning rate `lr_end` schedules for now: from `lr` at the first episode to
+    /// `lr_end` at the last, linear in the episodes done.
+    pub fn scheduled_lr(&self) -> f32 {
+        let s = &self.settings;
+        let done = (self.episodes_done() as f64 / s.episodes as f64).min(1.0);
+        (f64::from(s.lr) + (f64::from(s.lr_end) - f64::from(s.lr)) * done) as f32
+    }
+
     /// The validations so far and the actors they keep, when the run has `select_every`.
     pub fn selection(&self) -> Option<&Selection> {
         self.selection.as_ref()
@@ -254,6 +262,10 @@ impl Learning {
             next_scripted,
         )?;
         self.train_step += 1;
+        if self.settings.lr_end > 0.0 && self.train_step.is_multiple_of(self.settings.update_every)
+        {
+            self.learner.set_lr(self.scheduled_lr())?;
+        }
         let stats = self.learner.update(self.train_step);
         if let Some(stats) = &stats {
             observer.update(stats);
@@ -628,6 +640,38 @@ mod tests {
             update_every: 5,
             ..TrainParams::for_game(game)
         }
+    }
+
+    #[test]
+    fn lr_end_lowers_every_learning_rate_linearly_and_changes_the_run() {
+        let base = small(GameName::RangerPoacherUav, RewardChoice::Original);
+        let p = TrainParams {
+            lr: 0.01,
+            lr_end: 0.002,
+            ..base.clone()
+        };
+        let mut t = Trainer::new(p).unwrap();
+        assert_eq!(t.learning().scheduled_lr(), 0.01);
+        while t.episodes_done() < 12 {
+            t.step(&mut ()).unwrap();
+        }
+        // Half way through the episodes, half way down.
+        assert!((t.learning().scheduled_lr() - 0.006).abs() < 1e-7);
+        t.run(&mut ()).unwrap();
+        let lr = t.learner().config().lr;
+        assert!((0.002..0.0025).contains(&lr), "{lr}");
+        let mut constant = Trainer::new(base).unwrap();
+        constant.run(&mut ()).unwrap();
+        assert_eq!(constant.learner().config().lr, 0.01);
+        let actor = |t: &Trainer| -> Vec<f32> {
+            let net = t.learner().policy(0).unwrap().network();
+            net.tensors().iter().flat_map(|x| x.data.to_vec()).collect()
+        };
+        assert_ne!(
+            actor(&t),
+            actor(&constant),
+            "the schedule changes the updates"
+        );
     }
 
     fn curve(t: &Trainer) -> Vec<Vec<f64>> {

@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 use crate::LearnError;
 use maddpg_nn::linalg::MatRef;
 use maddpg_nn::mlp::Mlp;
-use maddpg_nn::optim::Adam;
+use maddpg_nn::optim::{Adam, AdamConfig};
 use maddpg_nn::replay::{self, Field, ReplayBuffer, TransitionLayout};
 use maddpg_nn::tanh_head::CONTROL_DIM;
 use maddpg_world::symmetry::MirrorObservation;
@@ -184,6 +184,21 @@ impl Maddpg {
     /// The configuration.
     pub fn config(&self) -> &Config {
         &self.config
+    }
+
+    /// Sets every network's Adam learning rate (a schedule's value), keeping the moments.
+    pub fn set_lr(&mut self, lr: f32) -> Result<(), LearnError> {
+        let adam = AdamConfig {
+            lr,
+            ..self.config.adam()
+        };
+        adam.validate()?;
+        self.config.lr = lr;
+        for a in &mut self.agents {
+            a.actor_opt.set_config(adam);
+            a.critic_opt.set_config(adam);
+        }
+        Ok(())
     }
 
     /// Number of agents.
