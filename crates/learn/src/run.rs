@@ -544,7 +544,8 @@ pub struct RunSummary {
     pub last_block: Option<crate::curve::Block>,
 }
 
-/// Writes what a run has so far: its checkpoint, then its curves (at every curve block).
+/// Writes what a run has so far: its checkpoint, its validations (`selection.csv`, with
+/// `select_every`), then its curves (at every curve block).
 /// In that order, a block in `curve.csv` is always in the checkpoint beside it.
 pub fn write_progress(
     dir: &Path,
@@ -552,12 +553,15 @@ pub fn write_progress(
     learning: &Learning,
 ) -> Result<(), RunError> {
     write_checkpoint(dir, params, learning)?;
+    if let Some(selection) = learning.selection() {
+        write_selection(dir, selection)?;
+    }
     write_curves(dir, params, learning)
 }
 
 /// Writes a finished run: curves, checkpoint, the policy file and each actor as ONNX.
 /// With `select_every`, the policy file and the models hold the actors the validations
-/// kept, `last_policy.safetensors` the last ones, and `selection.csv` every validation.
+/// kept, and `last_policy.safetensors` the last ones.
 pub fn write_final(dir: &Path, params: &TrainParams, learning: &Learning) -> Result<(), RunError> {
     write_progress(dir, params, learning)?;
     let last =
@@ -567,7 +571,6 @@ pub fn write_final(dir: &Path, params: &TrainParams, learning: &Learning) -> Res
         })?;
     let actors = match learning.selection() {
         Some(selection) => {
-            write_selection(dir, selection)?;
             let path = dir.join(LAST_POLICY_FILE);
             crate::policy_file::write_policy_file(&path, params.scenario, &last)?;
             &selection.actors
