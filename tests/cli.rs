@@ -819,7 +819,19 @@ fn a_selecting_run_keeps_its_best_validated_actors_and_eval_on_the_validation_se
         "{resumed:?}"
     );
 
-    // A validation between curve blocks is refused by name.
+    // Measured another way, the earlier validations do not compare: they start again.
+    resume(&run, &["--episodes", "500", "-p", "select_seed=8"]);
+    let remeasured = selection_rows(&run);
+    assert_eq!(remeasured.len(), 1, "{remeasured:?}");
+    assert_eq!((remeasured[0].0, remeasured[0].2), (500, true));
+    assert!(close(poacher_return(&run, "40", "8"), remeasured[0].1));
+
+    // Resumed without validations, the run keeps its last actors and no stale files.
+    resume(&run, &["--episodes", "550", "-p", "select_every=0"]);
+    assert!(!run.join("selection.csv").exists());
+    assert!(!run.join("last_policy.safetensors").exists());
+
+    // Validations with no learning team are refused by name.
     assert_each_fails(
         2,
         &[(
@@ -827,12 +839,14 @@ fn a_selecting_run_keeps_its_best_validated_actors_and_eval_on_the_validation_se
                 "train",
                 "--scenario",
                 "ranger_poacher_uav",
-                "--save-rate",
-                "10",
+                "--good-policy",
+                "scripted",
+                "--adv-policy",
+                "scripted",
                 "-p",
                 "select_every=15",
             ],
-            "select_every 15 must be a multiple of save_rate 10",
+            "select_every 15 validates the learning teams, and both play their scripts",
         )],
     );
 }

@@ -300,7 +300,7 @@ pub fn evaluate(spec: &EvalSpec) -> Result<EvalReport, EvalError> {
                 spec.scenario,
                 AgentId(i),
                 spec.explore,
-                spec.seed.wrapping_add(1 + i as u64),
+                maddpg_world::play::policy_seed(spec.seed, AgentId(i)),
             )
         })
         .collect::<Result<Vec<_>, _>>()?;

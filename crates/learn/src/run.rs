@@ -575,7 +575,17 @@ pub fn write_final(dir: &Path, params: &TrainParams, learning: &Learning) -> Res
             crate::policy_file::write_policy_file(&path, params.scenario, &last)?;
             &selection.actors
         }
-        None => &last,
+        None => {
+            // A run resumed without select_every: the files of its earlier validations
+            // would say the policy file holds actors it no longer holds.
+            for stale in [LAST_POLICY_FILE, SELECTION_FILE] {
+                let path = dir.join(stale);
+                if path.exists() {
+                    std::fs::remove_file(&path).map_err(|e| write_err(&path, e))?;
+                }
+            }
+            &last
+        }
     };
     let policy = dir.join("policy.safetensors");
     crate::policy_file::write_policy_file(&policy, params.scenario, actors)?;
@@ -586,9 +596,12 @@ pub fn write_final(dir: &Path, params: &TrainParams, learning: &Learning) -> Res
 /// The policy file of a run's last actors, beside the kept ones, when it selects (`select_every`).
 pub const LAST_POLICY_FILE: &str = "last_policy.safetensors";
 
+/// The validations of a run that selects (`select_every`), a row each.
+pub const SELECTION_FILE: &str = "selection.csv";
+
 /// Writes `selection.csv`: a row per validation (episode, team, score, kept).
 fn write_selection(dir: &Path, selection: &crate::select::Selection) -> Result<(), RunError> {
-    let path = dir.join("selection.csv");
+    let path = dir.join(SELECTION_FILE);
     let mut text = String::from("episode,team,score,kept\n");
     for v in &selection.history {
         text.push_str(&format!(
@@ -768,9 +781,6 @@ fn execute_stage(
         trainer.step(observer).map_err(learn_err)?;
         if trainer.log().blocks().len() != blocks {
             blocks = trainer.log().blocks().len();
-            for v in trainer.validate_if_due().map_err(learn_err)? {
-                observer.validated(&v);
-            }
             write_progress(dir, params, trainer.learning())?;
         }
     }

@@ -21,6 +21,7 @@ use maddpg_world::{AgentId, Control, Env, Observation, Vec2};
 
 use crate::LearnError;
 use crate::maddpg::{Maddpg, Policy};
+use crate::policy_file::head_name;
 use crate::settings::TrainParams;
 
 /// A learned actor playing as a world policy: the observation is encoded by the world's
@@ -91,7 +92,7 @@ impl Team {
     pub fn as_str(self) -> &'static str {
         match self {
             Team::Adversaries => "adversaries",
-            Team::Good => "good team",
+            Team::Good => "good",
         }
     }
 }
@@ -99,7 +100,7 @@ impl Team {
 /// One validation of one team.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Validation {
-    /// Episodes trained when it was measured.
+    /// Episodes finished when it was measured.
     pub episode: u64,
     /// The team.
     pub team: Team,
@@ -109,9 +110,33 @@ pub struct Validation {
     pub kept: bool,
 }
 
+/// How validations are measured: scores measured otherwise do not compare.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Measure {
+    /// `select_seed`.
+    pub seed: u64,
+    /// `select_episodes`.
+    pub episodes: usize,
+    /// The episodes' time limit.
+    pub max_episode_len: u32,
+}
+
+impl Measure {
+    /// The measure a run's parameters ask for.
+    pub fn of(settings: &TrainParams) -> Self {
+        Self {
+            seed: settings.select_seed,
+            episodes: settings.select_episodes,
+            max_episode_len: settings.max_episode_len,
+        }
+    }
+}
+
 /// What a run with `select_every` keeps: every validation so far and the actors kept.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Selection {
+    /// How the validations were measured.
+    pub measure: Measure,
     /// Every validation, in the order measured.
     pub history: Vec<Validation>,
     /// One actor per agent: for a learning team, its actors at its best validation.
@@ -120,20 +145,24 @@ pub struct Selection {
 
 impl Selection {
     /// Nothing validated yet: the learner's actors as they start.
-    pub fn new(learner: &Maddpg) -> Result<Self, LearnError> {
+    pub fn new(settings: &TrainParams, learner: &Maddpg) -> Result<Self, LearnError> {
         Ok(Self {
+            measure: Measure::of(settings),
             history: Vec::new(),
             actors: actors_of(learner)?,
         })
     }
 
-    /// Checks a selection read from a checkpoint against the run's learner.
+    /// Checks a selection read from a checkpoint against the run's learner: one actor
+    /// per agent, each of the shape and head of the learner's own.
     pub fn check(&self, learner: &Maddpg) -> Result<(), LearnError> {
-        let dims = learner.obs_dims();
-        let have: Vec<usize> = self.actors.iter().map(Policy::obs_dim).collect();
-        if have != dims {
+        let own = actors_of(learner)?;
+        let shape = |p: &Policy| (p.network().sizes().to_vec(), head_name(p.head()));
+        let have: Vec<_> = self.actors.iter().map(shape).collect();
+        let want: Vec<_> = own.iter().map(shape).collect();
+        if have != want {
             return Err(LearnError::Checkpoint(format!(
-                "the selection's kept actors take observations of sizes {have:?}, the learner's {dims:?}; the checkpoint is damaged, resume from another"
+                "the selection's kept actors have layers and heads {have:?}, the learner's {want:?}; the checkpoint is damaged, resume from another"
             )));
         }
         Ok(())
@@ -208,7 +237,7 @@ pub fn validation_score(
     let agents = team.agents(settings);
     let mut policies = (0..game.obs_dims().len())
         .map(|i| {
-            let policy_seed = seed.wrapping_add(1 + i as u64);
+            let policy_seed = maddpg_world::play::policy_seed(seed, AgentId(i));
             Ok(if agents.contains(&i) {
                 Box::new(LearnedPolicy::new(
                     learner.policy(i)?.clone(),
@@ -268,7 +297,7 @@ mod tests {
         // Two different random poachers score differently on the same episodes.
         assert_ne!(sa, sb);
         let (worse, better) = if sa < sb { (&a, &b) } else { (&b, &a) };
-        let mut s = Selection::new(worse).unwrap();
+        let mut s = Selection::new(&p, worse).unwrap();
         let first = s.validate(&p, worse, 10).unwrap();
         assert_eq!(first.len(), 1, "the scripted team is not validated");
         assert!(first[0].kept && first[0].team == Team::Adversaries);
@@ -311,12 +340,26 @@ mod tests {
     }
 
     #[test]
-    fn kept_actors_of_another_shape_are_refused() {
+    fn kept_actors_of_another_shape_or_head_are_refused() {
         let p = poacher_run();
         let l = learner(&p, 1);
-        let mut s = Selection::new(&l).unwrap();
+        let mut s = Selection::new(&p, &l).unwrap();
         s.check(&l).unwrap();
-        s.actors.pop();
-        assert!(s.check(&l).unwrap_err().to_string().contains("damaged"));
+        let damaged = |s: &Selection| s.check(&l).unwrap_err().to_string().contains("damaged");
+        let mut fewer = s.clone();
+        fewer.actors.pop();
+        assert!(damaged(&fewer));
+        let wider = TrainParams {
+            hidden: vec![16, 8],
+            ..p.clone()
+        };
+        s.actors[1] = learner(&wider, 1).policy(1).unwrap().clone();
+        assert!(damaged(&s));
+        let tanh = TrainParams {
+            actor_head: crate::settings::HeadChoice::Tanh,
+            ..p.clone()
+        };
+        s.actors[1] = learner(&tanh, 1).policy(1).unwrap().clone();
+        assert!(damaged(&s));
     }
 }

@@ -115,7 +115,7 @@ maddpg_params::params! {
         /// Replay each sampled transition under one of the field's 8 symmetries (its 4 rotations, mirrored or not), drawn per sample: the game is the same under each, so one experience teaches all 8 (false, the original, replays as stored)
         #[param(read_only)]
         symmetric_replay: bool = false,
-        /// Episodes between validations (a multiple of save_rate): each learning team plays select_episodes episodes of seed select_seed against the other team's script, and the run's policy file keeps each team's actors from its best validation (last_policy.safetensors the last ones). In process only; 0, the original, keeps the last actors
+        /// Episodes between validations: each learning team plays select_episodes episodes of seed select_seed against the other team's script, and the run's policy file keeps each team's actors from its best validation by mean original return (last_policy.safetensors the last ones; a warm start from the run takes its last networks). In process only; 0, the original, keeps the last actors
         #[param(range(0, i64::MAX), read_only)]
         select_every: u64 = 0,
         /// Episodes of each validation (select_every)
@@ -127,7 +127,7 @@ maddpg_params::params! {
         /// Adam learning rate
         #[param(read_only, flag)]
         lr: f32 = Config::default().lr,
-        /// Learning rate at the last episode: positive, the rate falls linearly from lr at the first episode to it at the last (episodes), set at each update round; 0, the original, keeps lr throughout
+        /// Learning rate at the last episode: positive, the rate moves linearly from lr at the first episode to it at the run's last (episodes, as the run's parameters give it now); 0, the original, keeps lr throughout
         #[param(range(0.0, 1000.0), read_only)]
         lr_end: f32 = 0.0,
         /// Adam beta1
@@ -315,12 +315,6 @@ impl TrainParams {
                     "{name} {rate} needs critic_action control: a script's control has no 5-way movement sample to store"
                 ));
             }
-        }
-        if self.select_every > 0 && !self.select_every.is_multiple_of(self.save_rate as u64) {
-            return bad(format!(
-                "select_every {} must be a multiple of save_rate {}: validations run as a curve block closes; set select_every to a multiple of it, or 0",
-                self.select_every, self.save_rate
-            ));
         }
         if self.select_every > 0 && !self.good_policy.learns() && !self.adv_policy.learns() {
             return bad(format!(

@@ -133,7 +133,11 @@ impl Learning {
             RewardChoice::Original => None,
         };
         learner.replay_mirrored(settings.mirror())?;
-        Self::assemble(settings, learner, log, shaped_log, train_step)
+        let mut learning = Self::assemble(settings, learner, log, shaped_log, train_step)?;
+        // The checkpoint holds the rate of its last update; the parameters say what it is now.
+        let lr = learning.scheduled_lr();
+        learning.learner.set_lr(lr)?;
+        Ok(learning)
     }
 
     fn assemble(
@@ -144,7 +148,7 @@ impl Learning {
         train_step: u64,
     ) -> Result<Self, LearnError> {
         let selection = if settings.select_every > 0 {
-            Some(Selection::new(&learner)?)
+            Some(Selection::new(&settings, &learner)?)
         } else {
             None
         };
@@ -159,11 +163,15 @@ impl Learning {
         })
     }
 
-    /// Continues the validations of a resumed run (its checkpoint's selection); a run
-    /// without `select_every` ignores them.
+    /// Continues the validations of a resumed run (its checkpoint's selection). A run
+    /// without `select_every` ignores them, and one that measures them another way
+    /// (`select_seed`, `select_episodes`, `max_episode_len`) starts them again, since
+    /// its scores would not compare with the earlier ones.
     pub fn restore_selection(&mut self, selection: Selection) -> Result<(), LearnError> {
-        if self.selection.is_some() {
-            selection.check(&self.learner)?;
+        selection.check(&self.learner)?;
+        if let Some(own) = &self.selection
+            && own.measure == selection.measure
+        {
             self.selection = Some(selection);
         }
         Ok(())
@@ -173,6 +181,9 @@ impl Learning {
     /// `lr_end` at the last, linear in the episodes done.
     pub fn scheduled_lr(&self) -> f32 {
         let s = &self.settings;
+        if s.lr_end <= 0.0 {
+            return s.lr;
+        }
         let done = (self.episodes_done() as f64 / s.episodes as f64).min(1.0);
         (f64::from(s.lr) + (f64::from(s.lr_end) - f64::from(s.lr)) * done) as f32
     }
@@ -182,15 +193,11 @@ impl Learning {
         self.selection.as_ref()
     }
 
-    /// Validates the learning teams when the last curve block closed at a multiple of
-    /// `select_every` episodes and they were not validated there yet (see
-    /// [`crate::select`]); returns what it measured.
+    /// Validates the learning teams when the episodes finished are a multiple of
+    /// `select_every` and they were not validated there yet (see [`crate::select`]);
+    /// returns what it measured.
     pub fn validate_if_due(&mut self) -> Result<Vec<Validation>, LearnError> {
-        // The block's episode count, as the curves number it (the original closes a block
-        // as the episode after its last one opens).
-        let Some(episode) = self.log.blocks().last().map(|b| b.episode) else {
-            return Ok(Vec::new());
-        };
+        let episode = self.episodes_done();
         let Some(selection) = &mut self.selection else {
             return Ok(Vec::new());
         };
@@ -198,7 +205,7 @@ impl Learning {
             .history
             .last()
             .is_some_and(|v| v.episode == episode);
-        if !episode.is_multiple_of(self.settings.select_every) || done {
+        if episode == 0 || !episode.is_multiple_of(self.settings.select_every) || done {
             return Ok(Vec::new());
         }
         selection.validate(&self.settings, &self.learner, episode)
@@ -262,8 +269,7 @@ impl Learning {
             next_scripted,
         )?;
         self.train_step += 1;
-        if self.settings.lr_end > 0.0 && self.train_step.is_multiple_of(self.settings.update_every)
-        {
+        if self.settings.lr_end > 0.0 {
             self.learner.set_lr(self.scheduled_lr())?;
         }
         let stats = self.learner.update(self.train_step);
@@ -491,11 +497,6 @@ impl Trainer {
         self.learning.restore_selection(selection)
     }
 
-    /// [`Learning::validate_if_due`].
-    pub fn validate_if_due(&mut self) -> Result<Vec<Validation>, LearnError> {
-        self.learning.validate_if_due()
-    }
-
     /// The parameters of this run.
     pub fn settings(&self) -> &TrainParams {
         self.learning.settings()
@@ -583,6 +584,9 @@ impl Trainer {
         self.learning.add_rewards(&self.original, &self.shaped);
         if let Some(o) = &outcome {
             self.learning.end_episode(Some(o), observer);
+            for v in self.learning.validate_if_due()? {
+                observer.validated(&v);
+            }
             self.scripted.iter_mut().for_each(ScriptedAgent::reset);
             self.demos.draw(self.learning.episodes_done());
             self.env.reset();
@@ -672,6 +676,27 @@ mod tests {
             actor(&constant),
             "the schedule changes the updates"
         );
+        // Resumed, the rate is the parameters' again, not the checkpoint's last one.
+        let resumed = |lr_end: f32| {
+            let settings = TrainParams {
+                lr_end,
+                ..t.settings().clone()
+            };
+            let l = t.learning();
+            Learning::resume(
+                settings,
+                l.learner().clone(),
+                l.log().clone(),
+                None,
+                l.train_step(),
+            )
+            .unwrap()
+            .learner()
+            .config()
+            .lr
+        };
+        assert_eq!(resumed(0.0), 0.01);
+        assert_eq!(resumed(0.002), t.learning().scheduled_lr());
     }
 
     fn curve(t: &Trainer) -> Vec<Vec<f64>> {

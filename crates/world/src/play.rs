@@ -9,6 +9,12 @@ use crate::physics::Control;
 use crate::policy::Policy;
 use crate::render::{Camera, GifRecorder, Outcome, RenderError, Scene, SceneStatus};
 
+/// The seed of agent `agent`'s policy in an evaluation of episodes of seed `seed`:
+/// evaluations and validations seed them alike, so they play the same episodes alike.
+pub fn policy_seed(seed: u64, agent: AgentId) -> u64 {
+    seed.wrapping_add(1 + agent.0 as u64)
+}
+
 /// Plays the current episode of `env` to its end and starts the next one.
 ///
 /// `on_state` sees the game after the reset and after every step (the final state
