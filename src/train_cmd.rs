@@ -211,11 +211,7 @@ impl TrainObserver for Progress {
     }
 
     fn validated(&mut self, v: &Validation) {
-        let kept = if v.kept {
-            "kept".to_string()
-        } else {
-            "not kept".to_string()
-        };
+        let kept = if v.kept { "kept" } else { "not kept" };
         self.print(format!(
             "{}validation at episode {}: {} mean return {:.4}, {kept}",
             self.prefix(),

@@ -188,11 +188,11 @@ impl Selection {
         let mut out = Vec::new();
         for team in [Team::Adversaries, Team::Good] {
             let agents = team.agents(settings);
-            let learns = agents
-                .clone()
-                .map(|i| learner.algorithm(i).map(|a| a.learns()))
-                .collect::<Result<Vec<_>, _>>()?;
-            if agents.is_empty() || !learns.iter().all(|&l| l) {
+            let mut learns = !agents.is_empty();
+            for i in agents.clone() {
+                learns &= learner.algorithm(i)?.learns();
+            }
+            if !learns {
                 continue;
             }
             let score = validation_score(settings, learner, team)?;
