@@ -963,6 +963,7 @@ mod tests {
         refused("good_demo_rate", Value::from(0.25));
         let save_rate = TrainParams::for_game(GameName::RangerPoacherUav).save_rate as u64;
         refused("select_every", Value::from(4 * save_rate));
+        refused("opponent_pool", Value::from(vec!["runs/poacher"]));
         let reshaped = |name: &str, value: Value| {
             let mut t = params(GameName::RangerPoacherUav);
             t.apply_json("reward", &Value::from("shaped"), "command line")

@@ -255,18 +255,29 @@ pub fn params_yaml(params: &TrainParams) -> Result<String, RunError> {
     node.insert(TRAINER_NODE, inner);
     let text =
         serde_norway::to_string(&node).map_err(|e| content_err(Path::new("params.yaml"), e))?;
-    Ok(yaml11_floats(&text))
+    Ok(ros2_yaml(&text))
 }
 
-/// Writes exponent floats as `1.0e-8`: YAML 1.1 readers (PyYAML, so rclpy and ROS 2 launch)
-/// take `1e-8` for a string.
-fn yaml11_floats(text: &str) -> String {
+/// Makes the YAML readable by ROS 2's own readers:
+/// - exponent floats as `1.0e-8`: YAML 1.1 readers (PyYAML, so rclpy and ROS 2 launch)
+///   take `1e-8` for a string;
+/// - an empty array as a comment: rcl gives `[]` no type, and rclpy then refuses to declare
+///   the parameter, so the entry is left out and takes its default (the empty array).
+fn ros2_yaml(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     for line in text.lines() {
         match line.rsplit_once(": ") {
             Some((key, value)) if is_bare_exponent(value) => {
                 let (mantissa, exp) = value.split_once(['e', 'E']).unwrap_or((value, "0"));
                 out.push_str(&format!("{key}: {mantissa}.0e{exp}"));
+            }
+            Some((key, "[]")) => {
+                let indent = key.len() - key.trim_start().len();
+                out.push_str(&format!(
+                    "{}# {}: [] (empty; ROS 2 parameter files cannot type an empty array)",
+                    &key[..indent],
+                    key.trim_start()
+                ));
             }
             _ => out.push_str(line),
         }
@@ -792,4 +803,38 @@ fn execute_stage(
         seconds: start.elapsed().as_secs_f64(),
         last_block: trainer.log().blocks().last().cloned(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::maddpg::Algorithm;
+    use crate::settings::{parse_ros_params, resolve_values};
+
+    #[test]
+    fn params_yaml_reads_back_and_leaves_out_the_empty_arrays_ros_2_cannot_type() {
+        let back = |p: &TrainParams| {
+            let text = params_yaml(p).unwrap();
+            let values = parse_ros_params(text.as_bytes(), "params.yaml", TRAINER_NODE).unwrap();
+            (
+                text,
+                resolve_values(&values, "params.yaml", &BTreeMap::new()).unwrap(),
+            )
+        };
+        let defaults = TrainParams::for_game(GameName::RangerPoacherUav);
+        let (text, read) = back(&defaults);
+        assert_eq!(read, defaults);
+        assert!(
+            text.contains("    # opponent_pool: [] (empty;") && !text.contains(": []\n"),
+            "{text}"
+        );
+        assert!(text.contains("adam_eps: 1.0e-8"), "{text}");
+        let pooled = TrainParams {
+            adv_policy: Algorithm::Scripted,
+            opponent_pool: vec!["runs/a".into(), "runs/b/policy.safetensors".into()],
+            ..defaults
+        };
+        let (text, read) = back(&pooled);
+        assert_eq!(read, pooled, "{text}");
+    }
 }

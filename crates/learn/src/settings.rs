@@ -88,6 +88,9 @@ maddpg_params::params! {
         /// What a team set to scripted plays: scripted (the game's baseline), idle (stands still) or random; idle or random is a weaker opponent for a curriculum's first stage. Demonstrations always play the baseline
         #[param(read_only)]
         scripted_plays: BuiltinPolicy = BuiltinPolicy::Scripted,
+        /// Policy files (run folders or their .safetensors, relative to the working folder) whose actors take turns with scripted_plays as the scripted team: each episode it plays one of the script and these, drawn uniformly, so a learning team meets earlier learned opponents too. In process only; empty, the original, plays the script in every episode
+        #[param(read_only)]
+        opponent_pool: Vec<String> = Vec::new(),
         /// Share of episodes, in [0, 1], in which the good team plays the game's script while it learns from them as demonstrations (in process only; 0, the original, never)
         #[param(range(0.0, 1.0), read_only)]
         good_demo_rate: f64 = 0.0,
@@ -321,6 +324,11 @@ impl TrainParams {
                 "select_every {} validates the learning teams, and both play their scripts; let a team learn or set select_every 0",
                 self.select_every
             ));
+        }
+        if !self.opponent_pool.is_empty() && self.good_policy.learns() && self.adv_policy.learns() {
+            return bad(
+                "opponent_pool plays the scripted team (in process only), and neither team is scripted; set good_policy or adv_policy scripted, or leave opponent_pool empty".into(),
+            );
         }
         if self.symmetric_replay && self.critic_action != CriticAction::Control {
             return bad(

@@ -1,5 +1,6 @@
 //! The in-process trainer: the game and the learner in one loop, as the original `train.py`.
 
+use std::path::Path;
 use std::time::Instant;
 
 use maddpg_world::policy::{BuiltinPolicy, Policy};
@@ -8,7 +9,8 @@ use maddpg_world::{AgentId, Control, Env, EpisodeOutcome, Vec2};
 use crate::LearnError;
 use crate::curve::{Block, RewardLog};
 use crate::maddpg::{Action, Maddpg, UpdateStats};
-use crate::select::{Selection, Validation};
+use crate::policy_file::{PolicySet, read_policy_file};
+use crate::select::{LearnedPolicy, Selection, Validation};
 use crate::settings::{RewardChoice, TrainParams};
 
 /// What the trainer reports while it runs.
@@ -318,20 +320,35 @@ impl Learning {
 /// come, so it acts once per state and its memory stays the one it plays with.
 struct ScriptedAgent {
     agent: AgentId,
-    script: Box<dyn Policy>,
+    /// The script, then agent `agent`'s actor of each `opponent_pool` file.
+    players: Vec<Box<dyn Policy>>,
+    /// Which of `players` plays this episode.
+    playing: usize,
     next: Option<Control>,
 }
 
 impl ScriptedAgent {
-    /// Agent `i` of the run's game, playing `script`.
-    fn new(settings: &TrainParams, i: usize, script: BuiltinPolicy) -> Self {
+    /// Agent `i` of the run's game, playing `script`, or in some episodes one of `pool`.
+    fn new(settings: &TrainParams, i: usize, script: BuiltinPolicy, pool: &[PolicySet]) -> Self {
         // Random players get a seed each, apart from the seed's own stream 0.
         let seed = settings.seed.wrapping_add(1 + i as u64);
+        let mut players = vec![script.build(settings.scenario, AgentId(i), seed)];
+        for set in pool {
+            // read_opponent_pool checked that every file has an actor for every agent.
+            if let Some(actor) = set.policies.get(i) {
+                players.push(Box::new(LearnedPolicy::new(actor.clone(), false, seed)));
+            }
+        }
         Self {
             agent: AgentId(i),
-            script: script.build(settings.scenario, AgentId(i), seed),
+            players,
+            playing: 0,
             next: None,
         }
+    }
+
+    fn script(&mut self) -> &mut dyn Policy {
+        self.players[self.playing].as_mut()
     }
 
     /// The control for the state the env is in now (the one chosen at the last step's
@@ -339,21 +356,73 @@ impl ScriptedAgent {
     fn control(&mut self, env: &Env) -> Control {
         match self.next.take() {
             Some(u) => u,
-            None => self.script.act(&env.game().observation(self.agent)),
+            None => {
+                let obs = env.game().observation(self.agent);
+                self.script().act(&obs)
+            }
         }
     }
 
     /// Chooses the control for the state the env is in now, to play next.
     fn choose_next(&mut self, env: &Env) -> [f32; 2] {
-        let u = self.script.act(&env.game().observation(self.agent));
+        let obs = env.game().observation(self.agent);
+        let u = self.script().act(&obs);
         self.next = Some(u);
         [u.0.x as f32, u.0.y as f32]
     }
 
-    fn reset(&mut self) {
-        self.script.reset();
+    /// A new episode, played by `players[member]` (the script when out of range).
+    fn reset(&mut self, member: usize) {
+        self.playing = if member < self.players.len() {
+            member
+        } else {
+            0
+        };
+        self.script().reset();
         self.next = None;
     }
+}
+
+/// Which of the scripted team's players (0 the script, `k` the `k`th `opponent_pool`
+/// file) plays episode `episode`: a uniform draw from the run's seed and the episode
+/// alone, so a resumed run meets the opponents the uninterrupted one meets.
+fn pool_member(seed: u64, episode: u64, pool: usize) -> usize {
+    use rand::{Rng, SeedableRng};
+    if pool == 0 {
+        return 0;
+    }
+    // Apart from every other use of the seed (the demonstrations' stream is 0xde30).
+    const STREAM: u64 = 0x9001;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(STREAM);
+    rng.set_word_pos(u128::from(episode) * 4);
+    rng.random_range(0..=pool)
+}
+
+/// The `opponent_pool` files, each checked to hold an actor of this game for every agent.
+fn read_opponent_pool(settings: &TrainParams) -> Result<Vec<PolicySet>, LearnError> {
+    let dims = settings.scenario.obs_dims();
+    settings
+        .opponent_pool
+        .iter()
+        .map(|path| {
+            let set = read_policy_file(Path::new(path))
+                .map_err(|e| LearnError::Config(format!("opponent_pool: {e}")))?;
+            let fits = set.scenario == settings.scenario
+                && set.policies.len() == dims.len()
+                && set.policies.iter().zip(dims).all(|(p, &d)| p.obs_dim() == d);
+            if !fits {
+                return Err(LearnError::Config(format!(
+                    "opponent_pool: {path} holds {} policies of '{}', and this run plays '{}' with {} agents; give policy files trained on this game",
+                    set.policies.len(),
+                    set.scenario,
+                    settings.scenario,
+                    dims.len()
+                )));
+            }
+            Ok(set)
+        })
+        .collect()
 }
 
 /// The agents of teams that demonstrate their script in some episodes
@@ -384,7 +453,12 @@ impl Demonstrations {
                 settings.good_demo_rate
             };
             if rate > 0.0 && !learner.is_scripted(i).unwrap_or(true) {
-                agents.push(ScriptedAgent::new(settings, i, BuiltinPolicy::Scripted));
+                agents.push(ScriptedAgent::new(
+                    settings,
+                    i,
+                    BuiltinPolicy::Scripted,
+                    &[],
+                ));
                 teams.push((adversary, rate));
             }
         }
@@ -410,7 +484,7 @@ impl Demonstrations {
         for (now, &(adversary, rate)) in self.now.iter_mut().zip(&self.teams) {
             *now = if adversary { adv } else { good } < rate;
         }
-        self.agents.iter_mut().for_each(ScriptedAgent::reset);
+        self.agents.iter_mut().for_each(|a| a.reset(0));
     }
 
     /// The script's control for agent `i` in this state, when its team demonstrates now.
@@ -462,10 +536,13 @@ impl Trainer {
         let dims = learning.settings().scenario.obs_dims();
         let n = dims.len();
         let settings = learning.settings();
-        let scripted: Vec<ScriptedAgent> = (0..n)
+        let pool = read_opponent_pool(settings)?;
+        let mut scripted: Vec<ScriptedAgent> = (0..n)
             .filter(|&i| learning.learner().is_scripted(i).unwrap_or(false))
-            .map(|i| ScriptedAgent::new(settings, i, settings.scripted_plays))
+            .map(|i| ScriptedAgent::new(settings, i, settings.scripted_plays, &pool))
             .collect();
+        let member = pool_member(settings.seed, learning.episodes_done(), pool.len());
+        scripted.iter_mut().for_each(|s| s.reset(member));
         let mut demos = Demonstrations::new(settings, learning.learner());
         demos.draw(learning.episodes_done());
         let mut t = Self {
@@ -587,8 +664,14 @@ impl Trainer {
             for v in self.learning.validate_if_due()? {
                 observer.validated(&v);
             }
-            self.scripted.iter_mut().for_each(ScriptedAgent::reset);
-            self.demos.draw(self.learning.episodes_done());
+            let episode = self.learning.episodes_done();
+            let member = pool_member(
+                self.settings().seed,
+                episode,
+                self.settings().opponent_pool.len(),
+            );
+            self.scripted.iter_mut().for_each(|s| s.reset(member));
+            self.demos.draw(episode);
             self.env.reset();
             self.observe_into_obs();
         } else {
@@ -910,6 +993,108 @@ mod tests {
         };
         let e = Trainer::new(wider).err().unwrap().to_string();
         assert!(e.contains("warm_start") && e.contains("agent 1"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_pool_member_of_an_episode_is_a_uniform_draw_from_the_seed_and_episode_alone() {
+        assert!(
+            (0..100).all(|e| pool_member(3, e, 0) == 0),
+            "no pool, the script"
+        );
+        let mut count = [0usize; 3];
+        for e in 0..3000 {
+            let m = pool_member(3, e, 2);
+            assert_eq!(m, pool_member(3, e, 2));
+            count[m] += 1;
+        }
+        assert!(count.iter().all(|&c| (850..1150).contains(&c)), "{count:?}");
+        let other: Vec<usize> = (0..64).map(|e| pool_member(4, e, 2)).collect();
+        assert_ne!(
+            other,
+            (0..64).map(|e| pool_member(3, e, 2)).collect::<Vec<_>>()
+        );
+    }
+
+    #[test]
+    fn an_opponent_pool_plays_its_files_actors_in_their_share_of_episodes() {
+        let dir = std::env::temp_dir().join(format!("opponent-pool-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let game = GameName::RangerPoacherUav;
+        let earlier = Trainer::new(TrainParams {
+            seed: 11,
+            ..small(game, RewardChoice::Original)
+        })
+        .unwrap();
+        let mut actors: Vec<_> = (0..3)
+            .map(|i| earlier.learner().policy(i).unwrap().clone())
+            .collect();
+        let file = dir.join("poachers.safetensors");
+        crate::policy_file::write_policy_file(&file, game, &actors).unwrap();
+        let mut p = small(game, RewardChoice::Original);
+        p.adv_policy = Algorithm::Scripted;
+        p.episodes = 60;
+        p.opponent_pool = vec![file.display().to_string()];
+        let mut t = Trainer::new(p.clone()).unwrap();
+        t.run(&mut ()).unwrap();
+        let replay = t.learner().replay();
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+        let (mut script, mut pooled) = (0, 0);
+        for row in 0..replay.len() {
+            let obs = replay.get(row, Field::Obs(0)).unwrap();
+            let u = actors[0].act(obs, false, &mut rng).unwrap().control();
+            if replay.get(row, Field::Act(0)).unwrap() == u {
+                pooled += 1;
+            } else {
+                assert!(poacher_row_is_scripted(replay, row), "row {row}");
+                script += 1;
+            }
+        }
+        // About half of the episodes each (pool_member's draw is checked on its own).
+        let share = pooled as f64 / (pooled + script) as f64;
+        assert!(
+            (0.25..0.75).contains(&share),
+            "{pooled} pooled, {script} scripted"
+        );
+
+        let simple = Trainer::new(small(GameName::Simple, RewardChoice::Original)).unwrap();
+        let simple_file = dir.join("simple.safetensors");
+        crate::policy_file::write_policy_file(
+            &simple_file,
+            GameName::Simple,
+            &[simple.learner().policy(0).unwrap().clone()],
+        )
+        .unwrap();
+        let e = Trainer::new(TrainParams {
+            opponent_pool: vec![simple_file.display().to_string()],
+            ..p.clone()
+        })
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(
+            e.contains("opponent_pool") && e.contains("trained on this game"),
+            "{e}"
+        );
+        let e = Trainer::new(TrainParams {
+            opponent_pool: vec![dir.join("missing").display().to_string()],
+            ..p.clone()
+        })
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(e.contains("opponent_pool") && e.contains("missing"), "{e}");
+        let e = TrainParams {
+            adv_policy: Algorithm::Maddpg,
+            ..p
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("opponent_pool") && e.contains("neither team"),
+            "{e}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
