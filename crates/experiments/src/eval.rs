@@ -2,7 +2,6 @@
 //! returns with 95% intervals.
 
 use std::path::PathBuf;
-use std::str::FromStr;
 
 use serde::Serialize;
 
@@ -13,41 +12,7 @@ use maddpg_world::{AgentId, Ending, Env, EpisodeOutcome, GameName};
 
 use maddpg_learn::policy_file::{PolicyFileError, read_policy_file};
 
-/// Where an agent's policy comes from.
-#[derive(Clone, Debug, PartialEq)]
-pub enum PolicySource {
-    /// A built-in baseline.
-    Builtin(BuiltinPolicy),
-    /// The learned policy of a run folder or policy file.
-    Run(PathBuf),
-}
-
-impl FromStr for PolicySource {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        if let Ok(b) = s.parse::<BuiltinPolicy>() {
-            return Ok(PolicySource::Builtin(b));
-        }
-        let p = PathBuf::from(s);
-        if p.exists() {
-            Ok(PolicySource::Run(p))
-        } else {
-            Err(format!(
-                "unknown policy '{s}': not a built-in (scripted, random, idle) and no run folder or policy file there"
-            ))
-        }
-    }
-}
-
-impl std::fmt::Display for PolicySource {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            PolicySource::Builtin(b) => write!(f, "{b}"),
-            PolicySource::Run(p) => write!(f, "{}", p.display()),
-        }
-    }
-}
-
+pub use maddpg_learn::policy_file::PolicySource;
 pub use maddpg_learn::select::LearnedPolicy;
 
 /// Something that went wrong setting up or running an evaluation.

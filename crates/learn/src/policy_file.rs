@@ -16,15 +16,52 @@
 //! | `hidden` | JSON list of hidden sizes |
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 
 use maddpg_world::GameName;
+use maddpg_world::policy::BuiltinPolicy;
 
 use crate::files::write_atomic;
 use crate::maddpg::{ActorHead, CriticAction, Policy};
 use maddpg_nn::mlp::Mlp;
+
+/// Where an agent's policy comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PolicySource {
+    /// A built-in baseline.
+    Builtin(BuiltinPolicy),
+    /// The learned policy of a run folder or policy file.
+    Run(PathBuf),
+}
+
+impl FromStr for PolicySource {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if let Ok(b) = s.parse::<BuiltinPolicy>() {
+            return Ok(PolicySource::Builtin(b));
+        }
+        let p = PathBuf::from(s);
+        if p.exists() {
+            Ok(PolicySource::Run(p))
+        } else {
+            Err(format!(
+                "unknown policy '{s}': not a built-in (scripted, random, idle) and no run folder or policy file there"
+            ))
+        }
+    }
+}
+
+impl std::fmt::Display for PolicySource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PolicySource::Builtin(b) => write!(f, "{b}"),
+            PolicySource::Run(p) => write!(f, "{}", p.display()),
+        }
+    }
+}
 
 /// The agents' names in the file, in id order: the original code's
 /// ([`maddpg_world::GameSpec::original_names`]), which files written before `agent_0`

@@ -88,7 +88,7 @@ maddpg_params::params! {
         /// What a team set to scripted plays: scripted (the game's baseline), idle (stands still) or random; idle or random is a weaker opponent for a curriculum's first stage. Demonstrations always play the baseline
         #[param(read_only)]
         scripted_plays: BuiltinPolicy = BuiltinPolicy::Scripted,
-        /// Policy files (run folders or their .safetensors, relative to the working folder) whose actors take turns with scripted_plays as the scripted team: each episode it plays one of the script and these, drawn uniformly, so a learning team meets earlier learned opponents too. In process only; empty, the original, plays the script in every episode
+        /// Players that take turns with scripted_plays as the scripted team, each a policy file (a run folder or its .safetensors, relative to the working folder) or a built-in (scripted, idle, random): each episode the team plays one of scripted_plays and these, drawn uniformly, so a learning team meets earlier learned opponents, or a weak and a strong one, too. In process only; empty, the original, plays scripted_plays in every episode
         #[param(read_only)]
         opponent_pool: Vec<String> = Vec::new(),
         /// Share of episodes, in [0, 1], in which the good team plays the game's script while it learns from them as demonstrations (in process only; 0, the original, never)

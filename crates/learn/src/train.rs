@@ -1,6 +1,5 @@
 //! The in-process trainer: the game and the learner in one loop, as the original `train.py`.
 
-use std::path::Path;
 use std::time::Instant;
 
 use maddpg_world::policy::{BuiltinPolicy, Policy};
@@ -9,7 +8,7 @@ use maddpg_world::{AgentId, Control, Env, EpisodeOutcome, Vec2};
 use crate::LearnError;
 use crate::curve::{Block, RewardLog};
 use crate::maddpg::{Action, Maddpg, UpdateStats};
-use crate::policy_file::{PolicySet, read_policy_file};
+use crate::policy_file::{PolicySet, PolicySource, read_policy_file};
 use crate::select::{LearnedPolicy, Selection, Validation};
 use crate::settings::{RewardChoice, TrainParams};
 
@@ -320,7 +319,7 @@ impl Learning {
 /// come, so it acts once per state and its memory stays the one it plays with.
 struct ScriptedAgent {
     agent: AgentId,
-    /// The script, then agent `agent`'s actor of each `opponent_pool` file.
+    /// The script, then agent `agent`'s player of each `opponent_pool` entry.
     players: Vec<Box<dyn Policy>>,
     /// Which of `players` plays this episode.
     playing: usize,
@@ -329,15 +328,20 @@ struct ScriptedAgent {
 
 impl ScriptedAgent {
     /// Agent `i` of the run's game, playing `script`, or in some episodes one of `pool`.
-    fn new(settings: &TrainParams, i: usize, script: BuiltinPolicy, pool: &[PolicySet]) -> Self {
+    fn new(settings: &TrainParams, i: usize, script: BuiltinPolicy, pool: &[Opponent]) -> Self {
         // Random players get a seed each, apart from the seed's own stream 0.
         let seed = settings.seed.wrapping_add(1 + i as u64);
-        let mut players = vec![script.build(settings.scenario, AgentId(i), seed)];
-        for set in pool {
-            // read_opponent_pool checked that every file has an actor for every agent.
-            if let Some(actor) = set.policies.get(i) {
-                players.push(Box::new(LearnedPolicy::new(actor.clone(), false, seed)));
-            }
+        let game = settings.scenario;
+        let mut players = vec![script.build(game, AgentId(i), seed)];
+        for opponent in pool {
+            players.push(match opponent {
+                Opponent::Builtin(b) => b.build(game, AgentId(i), seed),
+                // read_opponent_pool checked that every file has an actor for every agent.
+                Opponent::Learned(set) => match set.policies.get(i) {
+                    Some(actor) => Box::new(LearnedPolicy::new(actor.clone(), false, seed)),
+                    None => script.build(game, AgentId(i), seed),
+                },
+            });
         }
         Self {
             agent: AgentId(i),
@@ -399,28 +403,42 @@ fn pool_member(seed: u64, episode: u64, pool: usize) -> usize {
     rng.random_range(0..=pool)
 }
 
-/// The `opponent_pool` files, each checked to hold an actor of this game for every agent.
-fn read_opponent_pool(settings: &TrainParams) -> Result<Vec<PolicySet>, LearnError> {
+/// One entry of `opponent_pool`, read.
+enum Opponent {
+    /// A built-in player (`scripted`, `idle`, `random`).
+    Builtin(BuiltinPolicy),
+    /// The actors of a policy file.
+    Learned(PolicySet),
+}
+
+/// The `opponent_pool` entries; each file checked to hold an actor of this game for every
+/// agent.
+fn read_opponent_pool(settings: &TrainParams) -> Result<Vec<Opponent>, LearnError> {
     let dims = settings.scenario.obs_dims();
     settings
         .opponent_pool
         .iter()
-        .map(|path| {
-            let set = read_policy_file(Path::new(path))
+        .map(|entry| {
+            let path = match entry.parse::<PolicySource>() {
+                Ok(PolicySource::Builtin(b)) => return Ok(Opponent::Builtin(b)),
+                Ok(PolicySource::Run(path)) => path,
+                Err(e) => return Err(LearnError::Config(format!("opponent_pool: {e}"))),
+            };
+            let set = read_policy_file(&path)
                 .map_err(|e| LearnError::Config(format!("opponent_pool: {e}")))?;
             let fits = set.scenario == settings.scenario
                 && set.policies.len() == dims.len()
                 && set.policies.iter().zip(dims).all(|(p, &d)| p.obs_dim() == d);
             if !fits {
                 return Err(LearnError::Config(format!(
-                    "opponent_pool: {path} holds {} policies of '{}', and this run plays '{}' with {} agents; give policy files trained on this game",
+                    "opponent_pool: {entry} holds {} policies of '{}', and this run plays '{}' with {} agents; give policy files trained on this game",
                     set.policies.len(),
                     set.scenario,
                     settings.scenario,
                     dims.len()
                 )));
             }
-            Ok(set)
+            Ok(Opponent::Learned(set))
         })
         .collect()
 }
@@ -1055,6 +1073,23 @@ mod tests {
         assert!(
             (0.25..0.75).contains(&share),
             "{pooled} pooled, {script} scripted"
+        );
+        // A built-in joins the pool by name: an idle poacher in its share of the episodes.
+        let mut t = Trainer::new(TrainParams {
+            opponent_pool: vec!["idle".into()],
+            ..p.clone()
+        })
+        .unwrap();
+        t.run(&mut ()).unwrap();
+        let replay = t.learner().replay();
+        let stands = |row| replay.get(row, Field::Act(0)).unwrap() == [0.0, 0.0];
+        assert!((0..replay.len()).all(|row| stands(row) || poacher_row_is_scripted(replay, row)));
+        let idle = (0..replay.len()).filter(|&row| stands(row)).count();
+        let share = idle as f64 / replay.len() as f64;
+        assert!(
+            (0.25..0.75).contains(&share),
+            "{idle} of {} idle",
+            replay.len()
         );
 
         let simple = Trainer::new(small(GameName::Simple, RewardChoice::Original)).unwrap();
