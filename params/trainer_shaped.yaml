@@ -11,7 +11,7 @@ trainer:
     good_policy: maddpg
     adv_policy: maddpg
     scripted_plays: scripted
-    # opponent_pool: [] (empty; ROS 2 parameter files cannot type an empty array)
+    # opponent_pool: [] (the default; ROS 2 parameter files cannot type an empty array)
     good_demo_rate: 0.0
     adv_demo_rate: 0.0
     warm_start: ''

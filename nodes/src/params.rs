@@ -907,7 +907,13 @@ impl ParamTable {
             if !notes.is_empty() {
                 y.push_str(&format!("    # {}\n", notes.join("; ")));
             }
-            y.push_str(&format!("    {name}: {}\n", value.to_json()));
+            let empty = |v: &ParameterValue| v.to_json().as_array().is_some_and(Vec::is_empty);
+            if empty(value) && empty(&decl.default) {
+                y.push_str(&maddpg_params::empty_array_default_line("    ", name));
+                y.push('\n');
+            } else {
+                y.push_str(&format!("    {name}: {}\n", value.to_json()));
+            }
         }
         y
     }

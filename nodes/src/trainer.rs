@@ -71,6 +71,18 @@ pub fn train_params(t: &ParamTable) -> Result<TrainParams, NodeError> {
     let Value::Object(map) = t.to_json_of(&TrainParams::names()) else {
         return Err(NodeError::Run("parameters are not a table".into()));
     };
+    // Before the combination is checked: the check's advice (a scripted team) is refused
+    // here too.
+    if map
+        .get("opponent_pool")
+        .and_then(Value::as_array)
+        .is_some_and(|pool| !pool.is_empty())
+    {
+        return Err(NodeError::Param {
+            name: "opponent_pool".into(),
+            message: "a pool of opponents trains in process only (maddpg train): in the graph every agent is a policy node playing its own network; leave it empty here".into(),
+        });
+    }
     // One layer per place the values came from (defaults, each file, the command line),
     // so that an invalid combination names the one that made it so.
     const DEFAULTS: &str = "trainer parameters";
@@ -911,6 +923,12 @@ mod tests {
         let listing = t.reference_yaml("trainer");
         assert!(
             listing.contains("# Adam learning rate; read-only"),
+            "{listing}"
+        );
+        // rcl cannot type an empty array: at its default it is a comment.
+        assert!(
+            listing.contains("    # opponent_pool: [] (the default;")
+                && !listing.contains("opponent_pool: []\n"),
             "{listing}"
         );
     }

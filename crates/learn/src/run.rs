@@ -16,6 +16,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use maddpg_params::Params;
 use maddpg_world::GameName;
 
 use serde::{Deserialize, Serialize};
@@ -255,15 +256,20 @@ pub fn params_yaml(params: &TrainParams) -> Result<String, RunError> {
     node.insert(TRAINER_NODE, inner);
     let text =
         serde_norway::to_string(&node).map_err(|e| content_err(Path::new("params.yaml"), e))?;
-    Ok(ros2_yaml(&text))
+    let empty_by_default: Vec<&str> = TrainParams::specs(params.scenario)
+        .into_iter()
+        .filter(|s| s.default.as_array().is_some_and(Vec::is_empty))
+        .map(|s| s.name)
+        .collect();
+    Ok(ros2_yaml(&text, &empty_by_default))
 }
 
 /// Makes the YAML readable by ROS 2's own readers:
 /// - exponent floats as `1.0e-8`: YAML 1.1 readers (PyYAML, so rclpy and ROS 2 launch)
 ///   take `1e-8` for a string;
-/// - an empty array as a comment: rcl gives `[]` no type, and rclpy then refuses to declare
-///   the parameter, so the entry is left out and takes its default (the empty array).
-fn ros2_yaml(text: &str) -> String {
+/// - an empty array that is its parameter's default (`empty_by_default`) as a comment
+///   ([`maddpg_params::empty_array_default_line`]).
+fn ros2_yaml(text: &str, empty_by_default: &[&str]) -> String {
     let mut out = String::with_capacity(text.len());
     for line in text.lines() {
         match line.rsplit_once(": ") {
@@ -271,13 +277,10 @@ fn ros2_yaml(text: &str) -> String {
                 let (mantissa, exp) = value.split_once(['e', 'E']).unwrap_or((value, "0"));
                 out.push_str(&format!("{key}: {mantissa}.0e{exp}"));
             }
-            Some((key, "[]")) => {
-                let indent = key.len() - key.trim_start().len();
-                out.push_str(&format!(
-                    "{}# {}: [] (empty; ROS 2 parameter files cannot type an empty array)",
-                    &key[..indent],
-                    key.trim_start()
-                ));
+            Some((key, "[]")) if empty_by_default.contains(&key.trim_start()) => {
+                let name = key.trim_start();
+                let indent = &key[..key.len() - name.len()];
+                out.push_str(&maddpg_params::empty_array_default_line(indent, name));
             }
             _ => out.push_str(line),
         }
@@ -825,7 +828,7 @@ mod tests {
         let (text, read) = back(&defaults);
         assert_eq!(read, defaults);
         assert!(
-            text.contains("    # opponent_pool: [] (empty;") && !text.contains(": []\n"),
+            text.contains("    # opponent_pool: [] (the default;") && !text.contains(": []\n"),
             "{text}"
         );
         assert!(text.contains("adam_eps: 1.0e-8"), "{text}");
@@ -836,5 +839,13 @@ mod tests {
         };
         let (text, read) = back(&pooled);
         assert_eq!(read, pooled, "{text}");
+        // An empty array that is not the default stays, or it would read back as the default.
+        let linear = TrainParams {
+            hidden: Vec::new(),
+            ..TrainParams::for_game(GameName::Simple)
+        };
+        let (text, read) = back(&linear);
+        assert!(text.contains("    hidden: []\n"), "{text}");
+        assert_eq!(read, linear);
     }
 }

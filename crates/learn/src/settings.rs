@@ -88,7 +88,7 @@ maddpg_params::params! {
         /// What a team set to scripted plays: scripted (the game's baseline), idle (stands still) or random; idle or random is a weaker opponent for a curriculum's first stage. Demonstrations always play the baseline
         #[param(read_only)]
         scripted_plays: BuiltinPolicy = BuiltinPolicy::Scripted,
-        /// Players that take turns with scripted_plays as the scripted team, each a policy file (a run folder or its .safetensors, relative to the working folder) or a built-in (scripted, idle, random): each episode the team plays one of scripted_plays and these, drawn uniformly, so a learning team meets earlier learned opponents, or a weak and a strong one, too. In process only; empty, the original, plays scripted_plays in every episode
+        /// Other players of the scripted team, beside scripted_plays: each a policy file (a run folder or its .safetensors, relative to the working folder, with an actor for every agent of this game; its actors play deterministically) or a built-in (scripted, idle, random). Each episode the team plays one of scripted_plays and these, drawn uniformly from the seed and the episode's index (an entry named twice, twice as often), so a learning team also meets earlier learned opponents, or a weak and a strong one. Validations (select_every) still play the script alone. In process only; empty, the original, plays scripted_plays in every episode
         #[param(read_only)]
         opponent_pool: Vec<String> = Vec::new(),
         /// Share of episodes, in [0, 1], in which the good team plays the game's script while it learns from them as demonstrations (in process only; 0, the original, never)
@@ -784,12 +784,16 @@ mod tests {
             let path = repo_file(file);
             let got = resolve(Some(&path), "trainer", &BTreeMap::new()).unwrap();
             assert_eq!(got, want, "{file} has drifted from the defaults");
+            // Every parameter, the empty arrays at their defaults as comments.
             let listed = read_ros_params(&path, "trainer").unwrap();
-            assert_eq!(
-                listed.len(),
-                TrainParams::names().len(),
-                "{file} lists every parameter"
-            );
+            let text = std::fs::read_to_string(&path).unwrap();
+            for name in TrainParams::names() {
+                let commented = maddpg_params::empty_array_default_line("    ", name);
+                assert!(
+                    listed.contains_key(name) != text.contains(&commented),
+                    "{file} lists {name} once"
+                );
+            }
         }
     }
 

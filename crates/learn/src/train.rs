@@ -438,6 +438,19 @@ fn read_opponent_pool(settings: &TrainParams) -> Result<Vec<Opponent>, LearnErro
                     dims.len()
                 )));
             }
+            // A run in which the pooled agents played their script holds untrained actors.
+            if path.join("checkpoint.json").is_file() {
+                let ck = crate::run::read_checkpoint(&path)
+                    .map_err(|e| LearnError::Config(format!("opponent_pool: {e}")))?;
+                let pooled = settings.algorithms().into_iter().enumerate();
+                for (i, _) in pooled.filter(|(_, a)| !a.learns()) {
+                    if ck.learner.is_scripted(i).unwrap_or(false) {
+                        return Err(LearnError::Config(format!(
+                            "opponent_pool: agent {i} played its script in {entry}, so its actors there never trained; give a run in which it learned"
+                        )));
+                    }
+                }
+            }
             Ok(Opponent::Learned(set))
         })
         .collect()
@@ -1022,9 +1035,7 @@ mod tests {
         );
         let mut count = [0usize; 3];
         for e in 0..3000 {
-            let m = pool_member(3, e, 2);
-            assert_eq!(m, pool_member(3, e, 2));
-            count[m] += 1;
+            count[pool_member(3, e, 2)] += 1;
         }
         assert!(count.iter().all(|&c| (850..1150).contains(&c)), "{count:?}");
         let other: Vec<usize> = (0..64).map(|e| pool_member(4, e, 2)).collect();
@@ -1057,22 +1068,43 @@ mod tests {
         t.run(&mut ()).unwrap();
         let replay = t.learner().replay();
         let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
-        let (mut script, mut pooled) = (0, 0);
+        let (mut episode, mut pooled, mut rows) = (0, 0, 0);
         for row in 0..replay.len() {
             let obs = replay.get(row, Field::Obs(0)).unwrap();
-            let u = actors[0].act(obs, false, &mut rng).unwrap().control();
-            if replay.get(row, Field::Act(0)).unwrap() == u {
+            let act = replay.get(row, Field::Act(0)).unwrap();
+            // Each episode is played by the member drawn for its index, from its first step.
+            if pool_member(p.seed, episode, 1) == 1 {
+                let u = actors[0].act(obs, false, &mut rng).unwrap().control();
+                assert_eq!(act, u, "row {row}, episode {episode}: the pool's actor");
                 pooled += 1;
             } else {
-                assert!(poacher_row_is_scripted(replay, row), "row {row}");
-                script += 1;
+                assert!(
+                    poacher_row_is_scripted(replay, row),
+                    "row {row}, episode {episode}"
+                );
+            }
+            rows += 1;
+            let last = row + 1 == replay.len();
+            let ends = last
+                || replay.get(row, Field::Done).unwrap() == [1.0]
+                || replay.get(row, Field::NextObs(0)).unwrap()
+                    != replay.get(row + 1, Field::Obs(0)).unwrap();
+            if ends {
+                episode += 1;
+            } else {
+                // The critics' next control is what the same player plays next.
+                assert_eq!(
+                    replay.get(row, Field::NextAct(0)).unwrap(),
+                    replay.get(row + 1, Field::Act(0)).unwrap(),
+                    "row {row}"
+                );
             }
         }
-        // About half of the episodes each (pool_member's draw is checked on its own).
-        let share = pooled as f64 / (pooled + script) as f64;
+        assert_eq!(episode, p.episodes, "every episode is in the replay");
+        let share = pooled as f64 / rows as f64;
         assert!(
             (0.25..0.75).contains(&share),
-            "{pooled} pooled, {script} scripted"
+            "{pooled} of {rows} rows pooled"
         );
         // A built-in joins the pool by name: an idle poacher in its share of the episodes.
         let mut t = Trainer::new(TrainParams {
@@ -1111,6 +1143,29 @@ mod tests {
             e.contains("opponent_pool") && e.contains("trained on this game"),
             "{e}"
         );
+        // A run in which the poacher played its script: its poacher actor never trained.
+        let scripted_run = dir.join("scripted-run");
+        std::fs::create_dir_all(&scripted_run).unwrap();
+        let mut s = Trainer::new(p.clone()).unwrap();
+        s.run(&mut ()).unwrap();
+        crate::run::write_checkpoint(&scripted_run, &p, s.learning()).unwrap();
+        let actors: Vec<_> = (0..3)
+            .map(|i| s.learner().policy(i).unwrap().clone())
+            .collect();
+        crate::policy_file::write_policy_file(
+            &scripted_run.join("policy.safetensors"),
+            game,
+            &actors,
+        )
+        .unwrap();
+        let e = Trainer::new(TrainParams {
+            opponent_pool: vec![scripted_run.display().to_string()],
+            ..p.clone()
+        })
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(e.contains("agent 0 played its script"), "{e}");
         let e = Trainer::new(TrainParams {
             opponent_pool: vec![dir.join("missing").display().to_string()],
             ..p.clone()

@@ -333,6 +333,15 @@ pub fn markdown_table(specs: &[ParamSpec]) -> String {
     out
 }
 
+/// The line a ROS 2 parameter file holds for parameter `name`, at `indent`, when its
+/// value is an empty array and so is its default: a comment. rcl gives `[]` no type and
+/// rclpy then refuses to declare the parameter, so the entry is left out, and a reader
+/// gives it its default. (An empty array that is not the default stays `[]`: leaving it
+/// out would read back as the default.)
+pub fn empty_array_default_line(indent: &str, name: &str) -> String {
+    format!("{indent}# {name}: [] (the default; ROS 2 parameter files cannot type an empty array)")
+}
+
 /// The doc lines of a field as one description.
 #[doc(hidden)]
 pub fn join_doc(lines: &[&str]) -> String {
