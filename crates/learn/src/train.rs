@@ -351,7 +351,8 @@ impl ScriptedAgent {
         }
     }
 
-    fn script(&mut self) -> &mut dyn Policy {
+    /// The player of this episode.
+    fn player(&mut self) -> &mut dyn Policy {
         self.players[self.playing].as_mut()
     }
 
@@ -362,7 +363,7 @@ impl ScriptedAgent {
             Some(u) => u,
             None => {
                 let obs = env.game().observation(self.agent);
-                self.script().act(&obs)
+                self.player().act(&obs)
             }
         }
     }
@@ -370,7 +371,7 @@ impl ScriptedAgent {
     /// Chooses the control for the state the env is in now, to play next.
     fn choose_next(&mut self, env: &Env) -> [f32; 2] {
         let obs = env.game().observation(self.agent);
-        let u = self.script().act(&obs);
+        let u = self.player().act(&obs);
         self.next = Some(u);
         [u.0.x as f32, u.0.y as f32]
     }
@@ -382,7 +383,7 @@ impl ScriptedAgent {
         } else {
             0
         };
-        self.script().reset();
+        self.player().reset();
         self.next = None;
     }
 }
@@ -391,16 +392,24 @@ impl ScriptedAgent {
 /// file) plays episode `episode`: a uniform draw from the run's seed and the episode
 /// alone, so a resumed run meets the opponents the uninterrupted one meets.
 fn pool_member(seed: u64, episode: u64, pool: usize) -> usize {
-    use rand::{Rng, SeedableRng};
+    use rand::Rng;
     if pool == 0 {
         return 0;
     }
     // Apart from every other use of the seed (the demonstrations' stream is 0xde30).
     const STREAM: u64 = 0x9001;
+    episode_draws(seed, STREAM, episode).random_range(0..=pool)
+}
+
+/// The generator of the draws made for episode `episode` on stream `stream` of `seed`: a
+/// function of those alone, so a resumed run draws what the uninterrupted one drew. Each
+/// episode has 4 words (two `f64` or one small range draw).
+fn episode_draws(seed: u64, stream: u64, episode: u64) -> rand_chacha::ChaCha8Rng {
+    use rand::SeedableRng;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(STREAM);
+    rng.set_stream(stream);
     rng.set_word_pos(u128::from(episode) * 4);
-    rng.random_range(0..=pool)
+    rng
 }
 
 /// One entry of `opponent_pool`, read.
@@ -439,12 +448,20 @@ fn read_opponent_pool(settings: &TrainParams) -> Result<Vec<Opponent>, LearnErro
                 )));
             }
             // A run in which the pooled agents played their script holds untrained actors.
-            if path.join("checkpoint.json").is_file() {
-                let ck = crate::run::read_checkpoint(&path)
-                    .map_err(|e| LearnError::Config(format!("opponent_pool: {e}")))?;
+            // Its params.yaml says who learned; the checkpoint would say it too, at the cost
+            // of reading every network and optimiser.
+            let params_file = path.join("params.yaml");
+            if params_file.is_file() {
+                let source = crate::settings::resolve(
+                    Some(&params_file),
+                    crate::run::TRAINER_NODE,
+                    &Default::default(),
+                )
+                .map_err(|e| LearnError::Config(format!("opponent_pool: {e}")))?;
+                let learned = source.algorithms();
                 let pooled = settings.algorithms().into_iter().enumerate();
                 for (i, _) in pooled.filter(|(_, a)| !a.learns()) {
-                    if ck.learner.is_scripted(i).unwrap_or(false) {
+                    if !learned.get(i).is_some_and(|a| a.learns()) {
                         return Err(LearnError::Config(format!(
                             "opponent_pool: agent {i} played its script in {entry}, so its actors there never trained; give a run in which it learned"
                         )));
@@ -504,13 +521,11 @@ impl Demonstrations {
 
     /// Draws which teams demonstrate in episode `episode` (one draw per team).
     fn draw(&mut self, episode: u64) {
-        use rand::{Rng, SeedableRng};
+        use rand::Rng;
         if self.agents.is_empty() {
             return;
         }
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(self.seed);
-        rng.set_stream(Self::STREAM);
-        rng.set_word_pos(u128::from(episode) * 4);
+        let mut rng = episode_draws(self.seed, Self::STREAM, episode);
         let (adv, good): (f64, f64) = (rng.random(), rng.random());
         for (now, &(adversary, rate)) in self.now.iter_mut().zip(&self.teams) {
             *now = if adversary { adv } else { good } < rate;
@@ -746,6 +761,7 @@ mod tests {
     use crate::maddpg::{Algorithm, NetKind};
     use maddpg_nn::replay::Field;
     use maddpg_world::GameName;
+    use std::path::Path;
 
     fn small(game: GameName, reward: RewardChoice) -> TrainParams {
         TrainParams {
@@ -1132,13 +1148,16 @@ mod tests {
             &[simple.learner().policy(0).unwrap().clone()],
         )
         .unwrap();
-        let e = Trainer::new(TrainParams {
-            opponent_pool: vec![simple_file.display().to_string()],
-            ..p.clone()
-        })
-        .err()
-        .unwrap()
-        .to_string();
+        let refused = |entry: &Path| {
+            Trainer::new(TrainParams {
+                opponent_pool: vec![entry.display().to_string()],
+                ..p.clone()
+            })
+            .err()
+            .unwrap()
+            .to_string()
+        };
+        let e = refused(&simple_file);
         assert!(
             e.contains("opponent_pool") && e.contains("trained on this game"),
             "{e}"
@@ -1148,7 +1167,7 @@ mod tests {
         std::fs::create_dir_all(&scripted_run).unwrap();
         let mut s = Trainer::new(p.clone()).unwrap();
         s.run(&mut ()).unwrap();
-        crate::run::write_checkpoint(&scripted_run, &p, s.learning()).unwrap();
+        crate::run::write_params(&scripted_run, &p).unwrap();
         let actors: Vec<_> = (0..3)
             .map(|i| s.learner().policy(i).unwrap().clone())
             .collect();
@@ -1158,21 +1177,9 @@ mod tests {
             &actors,
         )
         .unwrap();
-        let e = Trainer::new(TrainParams {
-            opponent_pool: vec![scripted_run.display().to_string()],
-            ..p.clone()
-        })
-        .err()
-        .unwrap()
-        .to_string();
+        let e = refused(&scripted_run);
         assert!(e.contains("agent 0 played its script"), "{e}");
-        let e = Trainer::new(TrainParams {
-            opponent_pool: vec![dir.join("missing").display().to_string()],
-            ..p.clone()
-        })
-        .err()
-        .unwrap()
-        .to_string();
+        let e = refused(&dir.join("missing"));
         assert!(e.contains("opponent_pool") && e.contains("missing"), "{e}");
         let e = TrainParams {
             adv_policy: Algorithm::Maddpg,
